@@ -1,0 +1,22 @@
+# One library per module; each lists the modules it may use (those to its left in
+# core -> model -> trajectory -> control -> sim -> report -> cli), so the build enforces the direction.
+
+add_library(flgrip_core STATIC core/error.cpp core/version.cpp)
+target_include_directories(flgrip_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(flgrip_core PUBLIC Eigen3::Eigen)
+target_compile_definitions(flgrip_core PRIVATE FLGRIP_VERSION="${PROJECT_VERSION}")
+
+add_library(flgrip_model STATIC model/parameters.cpp model/dynamics.cpp)
+target_link_libraries(flgrip_model PUBLIC flgrip_core)
+
+add_library(flgrip_trajectory STATIC trajectory/trapezoid.cpp)
+target_link_libraries(flgrip_trajectory PUBLIC flgrip_core)
+
+add_library(flgrip_control STATIC control/controller.cpp)
+target_link_libraries(flgrip_control PUBLIC flgrip_model flgrip_trajectory)
+
+add_library(flgrip_sim STATIC sim/simulate.cpp sim/steppers.cpp sim/linear_error.cpp sim/verify.cpp)
+target_link_libraries(flgrip_sim PUBLIC flgrip_control
+  PRIVATE SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
+          Boost::headers)
+

@@ -1,0 +1,44 @@
+#pragma once
+// What to simulate (the plant, the controller with its own model, the reference) and how.
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "control/controller.hpp"
+#include "core/types.hpp"
+#include "model/parameters.hpp"
+#include "trajectory/trapezoid.hpp"
+
+namespace flgrip::sim {
+
+/// One closed-loop experiment. The controller never reads `plant`; it acts on controller.model.
+struct Scenario {
+  model::Parameters plant;                 ///< the simulated ("true") gripper
+  control::ControllerOptions controller;   ///< law, gains, limits and the controller's model
+  trajectory::TrapezoidTrajectory reference =
+      trajectory::TrapezoidTrajectory::from_times(Vec2(deg_to_rad(80), deg_to_rad(-30)),
+                                                  Vec2(deg_to_rad(45), deg_to_rad(-45)), 6.0, 2.0);
+  Vec2 initial_offset = Vec2::Zero();      ///< q(0) = q_d(0) + offset [rad]; dq(0) = 0
+
+  /// Throws InputError naming the field (plant, controller) unless every part is valid.
+  void validate() const;
+};
+
+enum class Integrator { dopri5, cvodes };
+std::string_view to_string(Integrator integrator);
+Integrator parse_integrator(std::string_view text, std::string_view where);
+
+/// Integration and output settings (Ceres-style Options with working defaults).
+struct SimOptions {
+  double t_end = 8.0;                    ///< end of the simulation [s]
+  Integrator integrator = Integrator::dopri5;
+  double rtol = 1e-8;                    ///< relative tolerance
+  double atol = 1e-10;                   ///< absolute tolerance (states are errors e [rad], de [rad/s])
+  double output_dt = 0.0;                ///< spacing of logged rows [s]; 0 = no log
+  std::int64_t max_steps = 1000000;      ///< per simulation, all segments together
+
+  /// Throws InputError naming `where` and the field for invalid values.
+  void validate(std::string_view where) const;
+};
+
+}  // namespace flgrip::sim
