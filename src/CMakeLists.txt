@@ -20,3 +20,14 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
   PRIVATE SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
           Boost::headers)
 
+
+add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp)
+target_link_libraries(flgrip_report PUBLIC flgrip_sim PRIVATE nlohmann_json::nlohmann_json)
+
+add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
+  cli/verify_command.cpp cli/main.cpp)
+target_link_libraries(flgrip_cli PUBLIC flgrip_report Boost::program_options)
+
+add_executable(flgrip cli/flgrip.cpp)
+target_link_libraries(flgrip PRIVATE flgrip_cli)
+set_target_properties(flgrip PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

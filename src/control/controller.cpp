@@ -71,7 +71,7 @@ void ControllerOptions::validate(std::string_view where) const {
           "must be a finite number >= 0");
   require(d.noise_std == 0.0 || d.enabled(), where, "noise_std", d.noise_std,
           "needs sample_period > 0");
-  model.validate(std::string(where) + " model");
+  model.validate(std::string(where) + "_model");
 }
 
 Controller::Controller(const ControllerOptions& options)

@@ -25,6 +25,7 @@ struct Parameters {
   void validate(std::string_view where) const;
 
   bool has_friction() const { return viscous.any() || coulomb.any(); }
+  bool operator==(const Parameters&) const = default;
 };
 
 /// Number of lumped (base) parameters in the linear-in-parameters form tau = Y pi.

@@ -1,0 +1,21 @@
+#pragma once
+// Subcommands of the flgrip executable. Each takes its arguments (after the subcommand name) and
+// returns the process exit code: 0 success, 2 bad input (one-line message on stderr, nothing
+// written), 3 a numerical failure or failed check (recorded in the outputs), 1 an I/O failure.
+#include <string>
+#include <vector>
+
+namespace flgrip::cli {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitIo = 1;
+inline constexpr int kExitBadInput = 2;
+inline constexpr int kExitNumerical = 3;
+
+int simulate_command(const std::vector<std::string>& args);
+int verify_command(const std::vector<std::string>& args);
+
+/// Dispatches `flgrip <subcommand> ...`; argv[0] excluded.
+int run_main(const std::vector<std::string>& args);
+
+}  // namespace flgrip::cli

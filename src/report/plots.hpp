@@ -1,0 +1,12 @@
+#pragma once
+// gnuplot figures (PNG + SVG) of a simulation: paper Figures 4-11 plus torques.
+#include "report/output_dir.hpp"
+#include "report/simulation_report.hpp"
+
+namespace flgrip::report {
+
+/// Writes plots.gp next to trajectory.csv in `dir` and runs gnuplot on it. A missing or failing
+/// gnuplot is reported in the result (made = false), never thrown.
+PlotSet make_simulation_plots(const OutputDir& dir, const SimulationRun& run);
+
+}  // namespace flgrip::report
