@@ -104,8 +104,11 @@ Command Controller::sample(DigitalState& s, std::uint64_t k, const Vec2& q, cons
     return now;
   }
   // One-sample delay: apply what was computed at the previous sample. Before t = 0 the gripper
-  // rested at the start pose, so the command computed then equals the first one.
-  const Command applied = s.started ? s.pending : now;
+  // rested at the start pose under a controller holding it there (reference at rest: no
+  // velocity or acceleration feedforward), which is what the first interval applies.
+  const Command applied =
+      s.started ? s.pending
+                : evaluate(model::Trig::of(q_meas), dq_meas, e, -dq_meas, Vec2::Zero(), Vec2::Zero());
   s.pending = now;
   s.started = true;
   return applied;

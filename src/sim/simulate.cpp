@@ -255,16 +255,19 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
         t_b = std::min(t_b, phase_breaks[k]);
         break;
       }
-    const Phase phase = reference.phase_at(t);
-    if (is_digital) {
-      if (same_instant(t, static_cast<double>(next_sample) * digital.sample_period)) {
-        // Measure, compute and hold (zero-order hold) at the sample instant.
-        system.begin_segment(phase, nullptr);
-        const Signals s = system.signals(x, t);
-        held = controller.sample(digital_state, next_sample, s.q, s.dq, s.ref);
-        ++next_sample;
-      }
-      t_b = std::min(t_b, static_cast<double>(next_sample) * digital.sample_period);
+    const bool sample_due =
+        is_digital && same_instant(t, static_cast<double>(next_sample) * digital.sample_period);
+    if (is_digital)
+      t_b = std::min(t_b, static_cast<double>(next_sample + (sample_due ? 1 : 0)) * digital.sample_period);
+    // The segment's phase is read at its midpoint: a segment start that rounds to just below a
+    // phase break (k Ts for a sample instant) must not take the previous phase's formula.
+    const Phase phase = reference.phase_at(0.5 * (t + t_b));
+    if (sample_due) {
+      // Measure, compute and hold (zero-order hold) at the sample instant.
+      system.begin_segment(phase, nullptr);
+      const Signals s = system.signals(x, t);
+      held = controller.sample(digital_state, next_sample, s.q, s.dq, s.ref);
+      ++next_sample;
     }
     system.begin_segment(phase, is_digital ? &held : nullptr);
     stepper_->restart(t, x);

@@ -91,10 +91,17 @@ TrapezoidTrajectory TrapezoidTrajectory::from_limits(const Vec2& q_start, const 
     A = std::max(A, D / a_max[i]);
   }
   double u = std::max(V, std::sqrt(A));
-  double Ta = u > 0.0 ? A / u : 0.0;
-  if (Ta + u < min_duration) {  // (near-)zero move: any profile is feasible; use the minimum
-    u = 0.5 * min_duration;
-    Ta = 0.5 * min_duration;
+  // Triangle when no joint reaches its v_max: Ta = u exactly (A / u may round one ulp off).
+  double Ta = V <= std::sqrt(A) ? u : A / u;
+  if (Ta + u < min_duration) {
+    // A (near-)zero move: stretch the cruise to the minimum duration, which keeps u >= V,
+    // Ta u >= A and Ta <= u; with no motion at all, use a triangle of that duration.
+    if (Ta > 0.0) {
+      u = min_duration - Ta;
+    } else {
+      u = 0.5 * min_duration;
+      Ta = 0.5 * min_duration;
+    }
   }
   Ta = std::min(Ta, u);  // guard rounding so that Ta <= Tf / 2 holds exactly
   return from_times(q_start, q_goal, Ta + u, Ta, where);

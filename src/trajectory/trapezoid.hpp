@@ -60,8 +60,8 @@ class TrapezoidTrajectory {
                                         double Ta, std::string_view where = "trajectory");
   /// The limits form: the shortest synchronized move with |dq_i| <= v_max_i, |ddq_i| <= a_max_i
   /// and a common Ta (trapezoidal, or triangular when no joint can reach its v_max). Throws
-  /// InputError unless limits are finite and > 0. A zero move gets Tf = 0 is not allowed, so a
-  /// zero displacement on all joints returns a profile with Tf = min_duration.
+  /// InputError unless limits are finite and > 0. Moves shorter than min_duration [s] are
+  /// stretched to it (still within the limits); a zero displacement gives a rest profile.
   static TrapezoidTrajectory from_limits(const Vec2& q_start, const Vec2& q_goal,
                                          const Vec2& v_max, const Vec2& a_max,
                                          double min_duration = 1e-3,
