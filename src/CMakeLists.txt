@@ -4,6 +4,7 @@
 add_library(flgrip_core STATIC core/error.cpp core/version.cpp)
 target_include_directories(flgrip_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flgrip_core PUBLIC Eigen3::Eigen)
+target_compile_features(flgrip_core PUBLIC cxx_std_20)
 target_compile_definitions(flgrip_core PRIVATE FLGRIP_VERSION="${PROJECT_VERSION}")
 
 add_library(flgrip_model STATIC model/parameters.cpp model/dynamics.cpp)

@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -290,8 +291,17 @@ class Source {
     const std::string rest = msg.substr(colon + 2);
     const auto eq = rest.find(" = ");
     if (eq != std::string::npos) {
-      const std::string key = section + "." + rest.substr(0, eq);
-      throw InputError(src.where(key) + ": " + key + rest.substr(eq));
+      std::string key = section + "." + rest.substr(0, eq), tail = rest.substr(eq);
+      // Fields that the study file gives in degrees: name the key and show the value as given.
+      for (const char* field : {"controller.encoder_resolution", "controller.noise_std"}) {
+        if (key != field) continue;
+        key += "_deg";
+        const std::string value_and_rule = rest.substr(eq + 3);
+        const auto end = value_and_rule.find(": ");
+        tail = " = " + format_number(rad_to_deg(std::strtod(value_and_rule.c_str(), nullptr))) +
+               value_and_rule.substr(end == std::string::npos ? value_and_rule.size() : end);
+      }
+      throw InputError(src.where(key) + ": " + key + tail);
     }
   }
   throw InputError(src.index().file + ": " + msg);
@@ -340,7 +350,7 @@ void build_scenario(SimulationStudy& s) {
 }  // namespace
 
 po::options_description simulation_study_options() {
-  po::options_description desc("Study keys ([section] key = value in the study file, or --section.key value)");
+  po::options_description desc("Study keys ([section] key = value in the study file, or --section.key value)", 110, 60);
   for (const TextKey& k : text_keys()) {
     std::string help = k.help;
     if (!k.choices.empty()) {

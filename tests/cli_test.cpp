@@ -1,0 +1,306 @@
+// Study-file loading and the flgrip executable end to end: every bad input gives exit code 2 and
+// a one-line message naming the file (and line or key), the value and the rule, and writes
+// nothing; good inputs give outputs that agree with the library.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cli/study_file.hpp"
+#include "core/error.hpp"
+#include "sim/simulate.hpp"
+
+namespace fs = std::filesystem;
+using flgrip::InputError;
+using flgrip::cli::load_simulation_study;
+using flgrip::cli::po::variables_map;
+
+namespace {
+
+class TempDir {
+ public:
+  TempDir() {
+    path_ = fs::temp_directory_path() / ("flgrip-cli-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++));
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() { fs::remove_all(path_); }
+  fs::path write(const std::string& name, const std::string& text) const {
+    std::ofstream(path_ / name) << text;
+    return path_ / name;
+  }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+  static inline int counter_ = 0;
+};
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+variables_map parse_overrides(const std::vector<std::string>& args) {
+  namespace po = flgrip::cli::po;
+  variables_map vm;
+  po::store(po::command_line_parser(args).options(flgrip::cli::simulation_study_options()).run(), vm);
+  return vm;
+}
+
+std::string load_error(const std::string& file, const std::vector<std::string>& overrides = {}) {
+  try {
+    load_simulation_study(file, parse_overrides(overrides));
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+struct CommandResult {
+  int code;
+  std::string out, err;
+};
+
+CommandResult run_flgrip(const std::string& args, const fs::path& dir) {
+  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  const std::string cmd = std::string(FLGRIP_EXE) + " " + args + " >" + out.string() + " 2>" + err.string();
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read(out), read(err)};
+}
+
+// A catalogue of broken study files: content, the location the message must name, and a piece
+// of the rule it must state.
+struct BadInput {
+  const char* name;
+  const char* content;
+  const char* location;  // appended to the file name, e.g. ":2"
+  const char* key_and_rule;
+};
+
+const BadInput kBadInputs[] = {
+    {"negative_mass", "[plant]\nm1 = -1\n", ":2", "plant.m1 = -1: must be a finite number > 0"},
+    {"zero_length", "[plant]\nl2 = 0\n", ":2", "plant.l2 = 0: must be a finite number > 0"},
+    {"nan_mass", "[plant]\nm2 = nan\n", ":2", "plant.m2 = nan: must be a finite number > 0"},
+    {"inf_length", "[plant]\nl1 = inf\n", ":2", "plant.l1 = inf: must be a finite number > 0"},
+    {"negative_friction", "[plant]\nviscous2 = -1e-3\n", ":2", "plant.viscous2 = -0.001: must be a finite number >= 0"},
+    {"negative_payload", "[plant]\n\npayload_mass = -0.1\n", ":3", "plant.payload_mass = -0.1"},
+    {"model_negative_mass", "[controller_model]\nm1 = -2\n", ":2", "controller_model.m1 = -2"},
+    {"unknown_key", "[plant]\nmass1 = 1\n", ":2", "unknown key plant.mass1"},
+    {"unknown_section", "[plnt]\nm1 = 1\n", ":1", "unknown section [plnt]"},
+    {"duplicate_key", "[plant]\nm1 = 0.1\nm1 = 0.2\n", ":3", "duplicate key plant.m1"},
+    {"text_in_number", "[plant]\nm1 = 0.008kg\n", ":2", "plant.m1 = 0.008kg: must be a number"},
+    {"key_outside_section", "m1 = 1\n", ":1", "must be inside a [section]"},
+    {"line_without_equals", "[plant]\nm1\n", ":2", "expected key = value"},
+    {"ta_too_long", "[trajectory]\nta = 4\n", ":2", "trajectory.ta = 4: must be <= tf / 2"},
+    {"tf_zero", "[trajectory]\ntf = 0\n", ":2", "trajectory.tf = 0: must be a finite number > 0"},
+    {"ta_negative", "[trajectory]\nta = -1\n", ":2", "trajectory.ta = -1"},
+    {"angle_nan", "[trajectory]\nq1_goal_deg = nan\n", ":2", "trajectory.q1_goal_deg = nan: must be a finite number"},
+    {"limits_missing", "[trajectory]\nmode = limits\n", "", "trajectory.v1_max_deg_s = inf: must be given when mode = limits"},
+    {"limits_key_in_times_mode", "[trajectory]\nv1_max_deg_s = 10\n", ":2", "applies only with trajectory.mode = limits"},
+    {"times_key_in_limits_mode",
+     "[trajectory]\nmode = limits\nv1_max_deg_s = 10\nv2_max_deg_s = 10\na1_max_deg_s2 = 10\na2_max_deg_s2 = 10\ntf = 5\n", ":7",
+     "applies only with trajectory.mode = times"},
+    {"bad_mode", "[trajectory]\nmode = fast\n", ":2", "trajectory.mode = fast: must be one of times, limits"},
+    {"bad_law", "[controller]\nlaw = pid\n", ":2", "controller.law = pid: must be one of"},
+    {"kp_in_damping_form", "[controller]\nkp1 = 10\n", ":2", "applies only with controller.gains = direct"},
+    {"negative_gain", "[controller]\ngains = direct\nkd2 = -1\n", ":3", "controller.kd2 = -1: must be a finite number >= 0"},
+    {"zero_torque_limit", "[controller]\ntau_max1 = 0\n", ":2", "controller.tau_max1 = 0: must be a number > 0"},
+    {"delay_without_sampling", "[controller]\ndelay_samples = 1\n", ":2", "controller.delay_samples = 1: needs sample_period > 0"},
+    {"delay_two", "[controller]\nsample_period = 0.001\ndelay_samples = 2\n", ":3", "controller.delay_samples = 2: must be an integer in [0, 1]"},
+    {"encoder_without_sampling", "[controller]\nencoder_resolution_deg = 0.1\n", ":2", "controller.encoder_resolution_deg = 0.1: needs sample_period > 0"},
+    {"negative_noise", "[controller]\nnoise_std_deg = -1\n", ":2", "controller.noise_std_deg = -1"},
+    {"bad_velocity", "[controller]\nvelocity = guess\n", ":2", "controller.velocity = guess: must be one of"},
+    {"bad_integrator", "[sim]\nintegrator = euler\n", ":2", "sim.integrator = euler: must be one of dopri5, cvodes"},
+    {"rtol_too_small", "[sim]\nrtol = 1e-20\n", ":2", "sim.rtol = 1e-20: must be in [1e-14, 1e-2]"},
+    {"t_end_negative", "[sim]\nt_end = -8\n", ":2", "sim.t_end = -8"},
+    {"max_steps_zero", "[sim]\nmax_steps = 0\n", ":2", "sim.max_steps = 0"},
+    {"output_dt_zero", "[sim]\noutput_dt = 0\n", ":2", "sim.output_dt = 0: must be a finite number > 0"},
+    {"bad_name", "[study]\nname = a/b\n", ":2", "study.name = a/b: may contain only"},
+    {"bad_plots", "[output]\nplots = maybe\n", ":2", "output.plots = maybe: must be one of true, false"},
+    {"empty_file", "", "", "no keys"},
+    {"only_comments", "# nothing\n; here\n", "", "no keys"},
+};
+
+}  // namespace
+
+TEST(StudyFile, EveryBadInputNamesFileLineKeyValueAndRule) {
+  const TempDir dir;
+  for (const BadInput& bad : kBadInputs) {
+    SCOPED_TRACE(bad.name);
+    const fs::path file = dir.write(std::string(bad.name) + ".ini", bad.content);
+    const std::string message = load_error(file.string());
+    ASSERT_FALSE(message.empty()) << "no error for " << bad.name;
+    EXPECT_EQ(message.rfind(file.string() + bad.location + ": ", 0), 0u) << message;
+    EXPECT_NE(message.find(bad.key_and_rule), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << "message must be one line: " << message;
+  }
+}
+
+TEST(StudyFile, MissingFileIsNamed) {
+  const std::string message = load_error("no/such/study.ini");
+  EXPECT_EQ(message.rfind("no/such/study.ini: cannot open study file", 0), 0u) << message;
+}
+
+TEST(StudyFile, CommandLineOverridesFileAndIsNamedInErrors) {
+  const TempDir dir;
+  const fs::path file = dir.write("s.ini", "[plant]\nm1 = 0.01\n");
+  const auto s = load_simulation_study(file.string(), parse_overrides({"--plant.m1", "0.02"}));
+  EXPECT_EQ(s.scenario.plant.m1, 0.02);
+  const std::string message = load_error(file.string(), {"--plant.l1", "-3"});
+  EXPECT_EQ(message.rfind("command line (--plant.l1): plant.l1 = -3: must be", 0), 0u) << message;
+}
+
+TEST(StudyFile, ControllerModelDefaultsToPlantKeyByKey) {
+  const TempDir dir;
+  const fs::path file = dir.write("s.ini", "[plant]\nm1 = 0.01\npayload_mass = 0.001\n[controller_model]\nm2 = 0.006\n");
+  const auto s = load_simulation_study(file.string(), {});
+  EXPECT_EQ(s.scenario.controller.model.m1, 0.01);
+  EXPECT_EQ(s.scenario.controller.model.payload_mass, 0.001);
+  EXPECT_EQ(s.scenario.controller.model.m2, 0.006);
+  EXPECT_EQ(s.scenario.plant.m2, flgrip::model::Parameters{}.m2);
+}
+
+TEST(StudyFile, DegreesBecomeRadiansAndDampingGainsFollowEq29) {
+  const TempDir dir;
+  const fs::path file = dir.write("s.ini",
+                                  "[trajectory]\nq1_start_deg = 90\nq2_goal_deg = -90\n[controller]\nzeta1 = 0.5\n"
+                                  "omega0_1 = 4\nsample_period = 0.001\nencoder_resolution_deg = 0.1\n");
+  const auto s = load_simulation_study(file.string(), {});
+  EXPECT_DOUBLE_EQ(s.scenario.reference.joint(0).q_start(), flgrip::kPi / 2);
+  EXPECT_DOUBLE_EQ(s.scenario.reference.joint(1).q_goal(), -flgrip::kPi / 2);
+  EXPECT_DOUBLE_EQ(s.scenario.controller.gains.kp[0], 16.0);
+  EXPECT_DOUBLE_EQ(s.scenario.controller.gains.kd[0], 4.0);
+  EXPECT_DOUBLE_EQ(s.scenario.controller.digital.encoder_resolution, 0.1 * flgrip::kPi / 180);
+}
+
+TEST(StudyFile, ResolvedIniRepeatsTheStudyExactly) {
+  const TempDir dir;
+  for (const char* study : {"paper.ini", "paper-computed-torque.ini", "paper-realistic.ini"}) {
+    SCOPED_TRACE(study);
+    const auto first = load_simulation_study(std::string(FLGRIP_SOURCE_DIR) + "/studies/" + study, {});
+    const std::string text = flgrip::cli::resolved_ini(first);
+    const fs::path again_file = dir.write("resolved.ini", text);
+    const auto again = load_simulation_study(again_file.string(), {});
+    EXPECT_TRUE(again.scenario.plant == first.scenario.plant);
+    EXPECT_TRUE(again.scenario.controller.model == first.scenario.controller.model);
+    EXPECT_EQ(again.scenario.controller.gains.kp, first.scenario.controller.gains.kp);
+    EXPECT_EQ(again.scenario.controller.gains.kd, first.scenario.controller.gains.kd);
+    EXPECT_EQ(again.scenario.controller.digital.encoder_resolution, first.scenario.controller.digital.encoder_resolution);
+    EXPECT_EQ(again.scenario.reference.Ta(), first.scenario.reference.Ta());
+    EXPECT_EQ(again.output_dir, first.output_dir);
+    // A fixed point: resolving the resolved file gives the same text (but for its source name).
+    std::string text_again = flgrip::cli::resolved_ini(again);
+    text_again.replace(text_again.find(again_file.string()), again_file.string().size(), first.file);
+    EXPECT_EQ(text_again, text);
+    // And the same simulation, bit for bit.
+    flgrip::sim::SimOptions o = first.sim;
+    const auto a = flgrip::sim::simulate(first.scenario, o), b = flgrip::sim::simulate(again.scenario, again.sim);
+    EXPECT_EQ(a.metrics.max_abs_error, b.metrics.max_abs_error);
+    EXPECT_EQ(a.metrics.rms_error, b.metrics.rms_error);
+  }
+}
+
+TEST(FlgripExecutable, BadInputExitsTwoWithOneLineAndWritesNothing) {
+  const TempDir dir;
+  const fs::path file = dir.write("bad.ini", "[plant]\nm1 = -1\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("simulate " + file.string() + " --out " + out.string(), dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err, "flgrip simulate: error: " + file.string() + ":2: plant.m1 = -1: must be a finite number > 0\n");
+  EXPECT_FALSE(fs::exists(out));
+  for (const auto& entry : fs::directory_iterator(dir.path()))
+    EXPECT_EQ(entry.path().filename().string().find(".out."), std::string::npos) << "staging left behind";
+}
+
+TEST(FlgripExecutable, UnwritableOutputExitsTwo) {
+  const TempDir dir;
+  const fs::path file = dir.write("ok.ini", "[sim]\nt_end = 1\n");
+  const fs::path blocker = dir.write("blocker", "a file, not a directory");
+  const CommandResult r = run_flgrip("simulate " + file.string() + " --out " + (blocker / "out").string(), dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("output dir"), std::string::npos) << r.err;
+}
+
+TEST(FlgripExecutable, UnknownSubcommandAndOptionExitTwo) {
+  const TempDir dir;
+  EXPECT_EQ(run_flgrip("frobnicate", dir.path()).code, 2);
+  const fs::path file = dir.write("ok.ini", "[sim]\nt_end = 1\n");
+  const CommandResult r = run_flgrip("simulate " + file.string() + " --plant.m5 3", dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--plant.m5"), std::string::npos) << r.err;
+}
+
+TEST(FlgripExecutable, HelpListsEveryKeyWithUnitsAndDefaults) {
+  const TempDir dir;
+  const CommandResult r = run_flgrip("simulate --help", dir.path());
+  EXPECT_EQ(r.code, 0);
+  for (const char* expected : {"--plant.m1", "[kg]", "(default 0.00799)", "--controller.zeta1", "--sim.rtol",
+                               "--trajectory.ta", "[s]", "--out"})
+    EXPECT_NE(r.out.find(expected), std::string::npos) << expected;
+  EXPECT_EQ(run_flgrip("verify --help", dir.path()).code, 0);
+  EXPECT_EQ(run_flgrip("--version", dir.path()).code, 0);
+}
+
+TEST(FlgripExecutable, SimulateWritesOutputsThatAgreeWithTheLibrary) {
+  const TempDir dir;
+  const fs::path file = dir.write("short.ini", "[study]\nname = short\n[trajectory]\ntf = 2\nta = 0.5\n[sim]\nt_end = 3\n"
+                                               "output_dt = 0.01\n[output]\nplots = false\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("simulate " + file.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("report: " + (out / "report.md").string()), std::string::npos) << r.out;
+  for (const char* f : {"trajectory.csv", "summary.json", "resolved.ini", "report.md"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+
+  const auto study = load_simulation_study(file.string(), {});
+  const auto summary = flgrip::sim::simulate(study.scenario, study.sim);
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["status"], "success");
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(j["metrics"]["max_abs_error"][i].get<double>(), summary.metrics.max_abs_error[i]);
+    EXPECT_EQ(j["metrics"]["rms_error"][i].get<double>(), summary.metrics.rms_error[i]);
+    EXPECT_EQ(j["metrics"]["final_error"][i].get<double>(), summary.metrics.final_error[i]);
+    EXPECT_EQ(j["metrics"]["peak_abs_torque"][i].get<double>(), summary.metrics.peak_abs_torque[i]);
+  }
+  // 0, 0.01, ..., 3: 301 rows after the header, columns as documented.
+  std::istringstream csv(read(out / "trajectory.csv"));
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2");
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 301);
+
+  // A second run replaces the directory; resolved.ini repeats it with identical metrics.
+  const fs::path out2 = dir.path() / "out2";
+  const CommandResult again = run_flgrip("simulate " + (out / "resolved.ini").string() + " --out " + out2.string(), dir.path());
+  ASSERT_EQ(again.code, 0) << again.err;
+  const auto j2 = nlohmann::json::parse(read(out2 / "summary.json"));
+  EXPECT_EQ(j2["metrics"], j["metrics"]);
+}
+
+TEST(FlgripExecutable, NumericalFailureIsWrittenWithExitThree) {
+  const TempDir dir;
+  const fs::path file = dir.write("f.ini", "[sim]\nmax_steps = 5\n[output]\nplots = false\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("simulate " + file.string() + " --out " + out.string(), dir.path());
+  EXPECT_EQ(r.code, 3);
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["status"], "max_steps");
+  EXPECT_NE(j["message"].get<std::string>().find("max_steps = 5"), std::string::npos);
+}
+
+TEST(FlgripExecutable, VerifyPassesOnThePaperStudy) {
+  const TempDir dir;
+  const CommandResult r = run_flgrip("verify " + std::string(FLGRIP_SOURCE_DIR) + "/studies/paper.ini --states 200", dir.path());
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("8 passed, 0 failed"), std::string::npos) << r.out;
+}
