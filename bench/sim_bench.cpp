@@ -175,6 +175,13 @@ void BM_PaperCase_Dopri5(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperCase_Dopri5)->Unit(benchmark::kMicrosecond);
 
+void BM_PaperCase_Rkf78(benchmark::State& state) {
+  sim::SimOptions options;  // the default integrator
+  options.integrator = sim::Integrator::rkf78;
+  run_simulation_benchmark(state, paper_case(), options, /*accuracy=*/true);
+}
+BENCHMARK(BM_PaperCase_Rkf78)->Unit(benchmark::kMicrosecond);
+
 void BM_PaperCase_Cvodes(benchmark::State& state) {
   sim::SimOptions options;
   options.integrator = sim::Integrator::cvodes;
@@ -231,11 +238,12 @@ void BM_Mismatch_Continuous(benchmark::State& state) {
 }
 BENCHMARK(BM_Mismatch_Continuous)->Unit(benchmark::kMicrosecond);
 
-// ---- tolerance sweeps (dopri5, paper case) ----------------------------------------------------
+// ---- tolerance sweeps (paper case) ----------------------------------------------------
 
 /// rtol = 10^-arg with atol = rtol / 100 (the ratio of the defaults 1e-8 / 1e-10).
 void BM_Dopri5_Rtol(benchmark::State& state) {
   sim::SimOptions options;
+  options.integrator = sim::Integrator::dopri5;
   options.rtol = std::pow(10.0, -static_cast<double>(state.range(0)));
   options.atol = 1e-2 * options.rtol;
   run_simulation_benchmark(state, paper_case(), options, /*accuracy=*/true);
@@ -246,10 +254,21 @@ BENCHMARK(BM_Dopri5_Rtol)->DenseRange(6, 10)->Unit(benchmark::kMicrosecond);
 /// 1e-3, so below rtol ~ 1e-7 atol dominates and rtol hardly matters.
 void BM_Dopri5_RtolFixedAtol(benchmark::State& state) {
   sim::SimOptions options;
+  options.integrator = sim::Integrator::dopri5;
   options.rtol = std::pow(10.0, -static_cast<double>(state.range(0)));
   run_simulation_benchmark(state, paper_case(), options, /*accuracy=*/true);
 }
 BENCHMARK(BM_Dopri5_RtolFixedAtol)->DenseRange(6, 10)->Unit(benchmark::kMicrosecond);
+
+/// The same sweep for the default integrator, Fehlberg 7(8).
+void BM_Rkf78_Rtol(benchmark::State& state) {
+  sim::SimOptions options;
+  options.integrator = sim::Integrator::rkf78;
+  options.rtol = std::pow(10.0, -static_cast<double>(state.range(0)));
+  options.atol = 1e-2 * options.rtol;
+  run_simulation_benchmark(state, paper_case(), options, /*accuracy=*/true);
+}
+BENCHMARK(BM_Rkf78_Rtol)->DenseRange(6, 10)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

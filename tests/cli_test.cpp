@@ -119,7 +119,7 @@ const BadInput kBadInputs[] = {
     {"encoder_without_sampling", "[controller]\nencoder_resolution_deg = 0.1\n", ":2", "controller.encoder_resolution_deg = 0.1: needs sample_period > 0"},
     {"negative_noise", "[controller]\nnoise_std_deg = -1\n", ":2", "controller.noise_std_deg = -1"},
     {"bad_velocity", "[controller]\nvelocity = guess\n", ":2", "controller.velocity = guess: must be one of"},
-    {"bad_integrator", "[sim]\nintegrator = euler\n", ":2", "sim.integrator = euler: must be one of dopri5, cvodes"},
+    {"bad_integrator", "[sim]\nintegrator = euler\n", ":2", "sim.integrator = euler: must be one of dopri5, rkf78, cvodes"},
     {"rtol_too_small", "[sim]\nrtol = 1e-20\n", ":2", "sim.rtol = 1e-20: must be in [1e-14, 1e-2]"},
     {"t_end_negative", "[sim]\nt_end = -8\n", ":2", "sim.t_end = -8"},
     {"max_steps_zero", "[sim]\nmax_steps = 0\n", ":2", "sim.max_steps = 0"},

@@ -44,9 +44,11 @@ constexpr double kTolQuadrature = 1e-6;     // relative, RMS against Simpson qua
 constexpr double kTolEnergyDrift = 1e-9;    // relative, zero torque, no friction, rtol 1e-12
 constexpr double kTolIntegrators = 1e-8;    // [rad], dopri5 vs cvodes at rtol 1e-10
 constexpr double kTolEquilibrium = 1e-8;    // [rad]
+constexpr double kTolRkf78Peaks = 1e-4;     // relative, peaks refined inside rkf78's long steps (spec: 1e-3)
 constexpr double kTolRoundoff = 1e-12;
 
-const Integrator kIntegrators[] = {Integrator::dopri5, Integrator::cvodes};
+const Integrator kIntegrators[] = {Integrator::dopri5, Integrator::rkf78, Integrator::cvodes};
+constexpr int kNumIntegrators = 3;  // the last one, CVODES, is the reference
 
 std::string name(Integrator i) { return std::string(sim::to_string(i)); }
 
@@ -312,12 +314,13 @@ TEST(SimMetrics, PaperCaseMaximaMatchClosedFormAtDefaultTolerance) {
     o.integrator = integrator;
     const SimSummary s = sim::simulate(sc, o);
     ASSERT_TRUE(s.ok()) << s.message;
+    const double tol = integrator == Integrator::rkf78 ? kTolRkf78Peaks : kTolRefinedMax;
     for (int i = 0; i < 2; ++i) {
-      expect_relative(s.metrics.max_abs_error[i], truth.max_abs_error[i], kTolRefinedMax, "max |e|");
+      expect_relative(s.metrics.max_abs_error[i], truth.max_abs_error[i], tol, "max |e|");
       for (int ph = 0; ph < 4; ++ph)
         expect_relative(s.metrics.max_abs_error_phase[ph][i], truth.max_abs_error_phase[ph][i],
-                        kTolRefinedMax, "max |e| in phase " + std::to_string(ph));
-      expect_relative(s.metrics.peak_abs_torque[i], truth.peak_abs_torque[i], kTolRefinedMax, "peak |tau|");
+                        tol, "max |e| in phase " + std::to_string(ph));
+      expect_relative(s.metrics.peak_abs_torque[i], truth.peak_abs_torque[i], tol, "peak |tau|");
     }
     // The accelerate phase holds the maximum (to the 0.1 % resolution of the metric).
     EXPECT_GE(s.metrics.max_abs_error_phase[0][0], (1.0 - kTolMetric) * s.metrics.max_abs_error[0]);
@@ -338,12 +341,13 @@ TEST(SimMetrics, MaximaAreRefinedBetweenStepsAtDefaultTolerance) {
     o.integrator = integrator;
     const SimSummary s = sim::simulate(sc, o);
     ASSERT_TRUE(s.ok()) << s.message;
+    const double tol = integrator == Integrator::rkf78 ? kTolRkf78Peaks : kTolRefinedMax;
     for (int i = 0; i < 2; ++i) {
-      expect_relative(s.metrics.max_abs_error[i], truth.max_abs_error[i], kTolRefinedMax, "max |e|");
+      expect_relative(s.metrics.max_abs_error[i], truth.max_abs_error[i], tol, "max |e|");
       for (int ph = 0; ph < 4; ++ph)
         expect_relative(s.metrics.max_abs_error_phase[ph][i], truth.max_abs_error_phase[ph][i],
-                        kTolRefinedMax, "max |e| in phase " + std::to_string(ph));
-      expect_relative(s.metrics.peak_abs_torque[i], truth.peak_abs_torque[i], kTolRefinedMax, "peak |tau|");
+                        tol, "max |e| in phase " + std::to_string(ph));
+      expect_relative(s.metrics.peak_abs_torque[i], truth.peak_abs_torque[i], tol, "peak |tau|");
     }
   }
 }
@@ -444,27 +448,36 @@ TEST(SimEnergy, ViscousFrictionDissipatesEnergyMonotonically) {
 // ---- integrators agree --------------------------------------------------------------------------
 
 void expect_integrators_agree(const Scenario& sc, double t_end, double tol) {
-  TrajectoryLog logs[2];
-  SimSummary sums[2];
-  for (int j = 0; j < 2; ++j) {
+  TrajectoryLog logs[kNumIntegrators];
+  SimSummary sums[kNumIntegrators];
+  for (int j = 0; j < kNumIntegrators; ++j) {
     sums[j] = sim::simulate(sc, accurate_options(kIntegrators[j], t_end), &logs[j]);
     ASSERT_TRUE(sums[j].ok()) << sums[j].message;
   }
-  ASSERT_EQ(logs[0].rows.size(), logs[1].rows.size());
-  double worst = 0.0;
-  for (std::size_t n = 0; n < logs[0].rows.size(); ++n) {
-    ASSERT_EQ(logs[0].rows[n].t, logs[1].rows[n].t);
-    worst = std::max(worst, (logs[0].rows[n].e - logs[1].rows[n].e).cwiseAbs().maxCoeff());
+  const int ref = kNumIntegrators - 1;
+  for (int j = 0; j < ref; ++j) {
+    SCOPED_TRACE(name(kIntegrators[j]) + " vs " + name(kIntegrators[ref]));
+    ASSERT_EQ(logs[j].rows.size(), logs[ref].rows.size());
+    double worst = 0.0;
+    for (std::size_t n = 0; n < logs[j].rows.size(); ++n) {
+      ASSERT_EQ(logs[j].rows[n].t, logs[ref].rows[n].t);
+      worst = std::max(worst, (logs[j].rows[n].e - logs[ref].rows[n].e).cwiseAbs().maxCoeff());
+    }
+    EXPECT_LE(worst, tol);
+    const sim::Metrics &a = sums[j].metrics, &b = sums[ref].metrics;
+    // Peaks are refined inside steps by Hermite interpolation (O((omega h)^4)); rkf78's steps
+    // are long, so its peaks are good to kTolRkf78Peaks relative rather than to the state tolerance.
+    const bool long_steps = kIntegrators[j] == Integrator::rkf78;
+    for (int i = 0; i < 2; ++i) {
+      EXPECT_NEAR(a.max_abs_error[i], b.max_abs_error[i],
+                  long_steps ? kTolRkf78Peaks * b.max_abs_error[i] : tol);
+      EXPECT_NEAR(a.rms_error[i], b.rms_error[i], tol);
+      EXPECT_NEAR(a.final_error[i], b.final_error[i], tol);
+      EXPECT_NEAR(a.peak_abs_torque[i], b.peak_abs_torque[i],
+                  (long_steps ? kTolRkf78Peaks : 1e-6) * b.peak_abs_torque[i]);
+    }
+    EXPECT_EQ(sums[j].solver.segments, sums[ref].solver.segments);
   }
-  EXPECT_LE(worst, tol);
-  const sim::Metrics &a = sums[0].metrics, &b = sums[1].metrics;
-  for (int i = 0; i < 2; ++i) {
-    EXPECT_NEAR(a.max_abs_error[i], b.max_abs_error[i], tol);
-    EXPECT_NEAR(a.rms_error[i], b.rms_error[i], tol);
-    EXPECT_NEAR(a.final_error[i], b.final_error[i], tol);
-    EXPECT_NEAR(a.peak_abs_torque[i], b.peak_abs_torque[i], 1e-6 * a.peak_abs_torque[i]);
-  }
-  EXPECT_EQ(sums[0].solver.segments, sums[1].solver.segments);
 }
 
 // Model mismatch (controller model m2 +20 %, 2 g payload and friction in the plant only).

@@ -170,7 +170,8 @@ const std::vector<TextKey>& text_keys() {
        {"difference", "state"}},
       {"trajectory.mode", "times (tf, ta as in the paper) or limits (time-optimal from v_max, a_max)",
        {"times", "limits"}},
-      {"sim.integrator", "dopri5 (fast, Boost.Odeint) or cvodes (SUNDIALS reference)", {"dopri5", "cvodes"}},
+      {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
+       {"dopri5", "rkf78", "cvodes"}},
       {"output.dir", "output directory; default results/<study name>", {}},
       {"output.plots", "make PNG/SVG figures with gnuplot", {"true", "false"}},
   };

@@ -24,7 +24,10 @@ struct Scenario {
   void validate() const;
 };
 
-enum class Integrator { dopri5, cvodes };
+/// dopri5: Dormand-Prince 5(4) with dense output (default); rkf78: Fehlberg 7(8), fewest RHS
+/// evaluations, but its long steps make the in-step peak refinement coarser (about 1e-4 relative
+/// instead of 1e-6); cvodes: SUNDIALS Adams, the reference.
+enum class Integrator { dopri5, rkf78, cvodes };
 std::string_view to_string(Integrator integrator);
 Integrator parse_integrator(std::string_view text, std::string_view where);
 

@@ -23,14 +23,20 @@ std::string_view to_string(Status status) {
 }
 
 std::string_view to_string(Integrator integrator) {
-  return integrator == Integrator::dopri5 ? "dopri5" : "cvodes";
+  switch (integrator) {
+    case Integrator::rkf78: return "rkf78";
+    case Integrator::dopri5: return "dopri5";
+    case Integrator::cvodes: return "cvodes";
+  }
+  return "?";
 }
 
 Integrator parse_integrator(std::string_view text, std::string_view where) {
   if (text == "dopri5") return Integrator::dopri5;
+  if (text == "rkf78") return Integrator::rkf78;
   if (text == "cvodes") return Integrator::cvodes;
   throw InputError(std::string(where) + ": integrator = " + std::string(text) +
-                   ": must be one of dopri5, cvodes");
+                   ": must be one of dopri5, rkf78, cvodes");
 }
 
 void Scenario::validate() const {
@@ -195,8 +201,11 @@ bool diverged(const State& x) {
 }  // namespace
 
 Simulator::Simulator(const SimOptions& options) : options_(options) {
-  stepper_ = options.integrator == Integrator::cvodes ? make_cvodes_stepper(options)
-                                                      : make_dopri5_stepper(options);
+  switch (options.integrator) {
+    case Integrator::rkf78: stepper_ = make_rkf78_stepper(options); break;
+    case Integrator::dopri5: stepper_ = make_dopri5_stepper(options); break;
+    case Integrator::cvodes: stepper_ = make_cvodes_stepper(options); break;
+  }
 }
 Simulator::~Simulator() = default;
 Simulator::Simulator(Simulator&&) noexcept = default;

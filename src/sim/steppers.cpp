@@ -84,6 +84,85 @@ class Dopri5Stepper final : public Stepper {
   State snapped_{};
 };
 
+// ---- Fehlberg 7(8) ---------------------------------------------------------------------------
+
+// Runge-Kutta-Fehlberg 7(8) with step-size control (Boost.Odeint); no dense output of its own.
+// interpolate() takes one uncontrolled RKF78 step from the last step's start to t: as accurate
+// as the accepted step (its size is at most the accepted one), and it leaves the main trajectory
+// untouched, so a run with a log gives bit-identical metrics to one without.
+class Rkf78Stepper final : public Stepper {
+ public:
+// GCC 12 warns that copying the stepper's (not yet used) scratch arrays reads them uninitialized;
+// they are always written before being read.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+  explicit Rkf78Stepper(const SimOptions& o) : controlled_(ErrorChecker(o.atol, o.rtol)) {}
+#pragma GCC diagnostic pop
+
+  void bind(const ClosedLoop& system) override {
+    system_ = &system;
+    rhs_count_ = 0;
+    dt_ = 0.0;
+  }
+
+  void restart(double t, const State& x) override {
+    if (dt_ <= 0.0) dt_ = 1e-3;
+    t_ = t_prev_ = t;
+    x_ = x_prev_ = x;
+  }
+
+  bool step(double t_stop, std::string& reason) override {
+    auto counted = [this](const State& x, State& dx, double tt) {
+      ++rhs_count_;
+      (*system_)(x, dx, tt);
+    };
+    const double dt_wanted = dt_;
+    const bool clipped = t_ + dt_ > t_stop;
+    double dt = clipped ? t_stop - t_ : dt_;
+    State x = x_;
+    double t = t_;
+    for (int failures = 0;; ++failures) {
+      if (failures == kMaxFailures || !(dt > 0.0)) {
+        reason = "rkf78: no acceptable step size after " + std::to_string(failures) + " tries";
+        return false;
+      }
+      if (controlled_.try_step(std::ref(counted), x, t, dt) == odeint::success) break;
+    }
+    x_prev_ = x_;
+    t_prev_ = t_;
+    x_ = x;
+    t_ = reached(t, t_stop) ? t_stop : t;
+    // After a step shortened to land on t_stop, keep the longer step size for the next segment.
+    dt_ = clipped ? std::max(dt, dt_wanted) : dt;
+    return true;
+  }
+
+  double time() const override { return t_; }
+  const State& state() const override { return x_; }
+  void interpolate(double t, State& x) const override {
+    x = x_prev_;
+    if (t <= t_prev_) return;
+    if (t >= t_) {
+      x = x_;
+      return;
+    }
+    auto counted = [this](const State& xx, State& dx, double tt) { (*system_)(xx, dx, tt); };
+    const_cast<odeint::runge_kutta_fehlberg78<State>&>(plain_).do_step(std::ref(counted), x, t_prev_, t - t_prev_);
+  }
+  std::int64_t rhs_evaluations() const override { return rhs_count_; }
+
+ private:
+  static constexpr int kMaxFailures = 500;
+  using ErrorChecker = odeint::default_error_checker<double, odeint::array_algebra, odeint::default_operations>;
+  using Controlled = odeint::controlled_runge_kutta<odeint::runge_kutta_fehlberg78<State>, ErrorChecker>;
+  Controlled controlled_;
+  odeint::runge_kutta_fehlberg78<State> plain_;
+  const ClosedLoop* system_ = nullptr;
+  std::int64_t rhs_count_ = 0;
+  double dt_ = 0.0, t_ = 0.0, t_prev_ = 0.0;
+  State x_{}, x_prev_{};
+};
+
 // ---- CVODES -----------------------------------------------------------------------------------
 
 class CvodesStepper final : public Stepper {
@@ -200,6 +279,9 @@ class CvodesStepper final : public Stepper {
 
 std::unique_ptr<Stepper> make_dopri5_stepper(const SimOptions& options) {
   return std::make_unique<Dopri5Stepper>(options);
+}
+std::unique_ptr<Stepper> make_rkf78_stepper(const SimOptions& options) {
+  return std::make_unique<Rkf78Stepper>(options);
 }
 std::unique_ptr<Stepper> make_cvodes_stepper(const SimOptions& options) {
   return std::make_unique<CvodesStepper>(options);

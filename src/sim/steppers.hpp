@@ -29,6 +29,9 @@ class Stepper {
 /// Dormand-Prince 5(4) with dense output (Boost.Odeint), on a fixed-size std::array state: no
 /// allocation per step.
 std::unique_ptr<Stepper> make_dopri5_stepper(const SimOptions& options);
+/// Runge-Kutta-Fehlberg 7(8) (Boost.Odeint): fewest RHS evaluations at tight tolerances; log rows
+/// by one extra uncontrolled step from the last step's start.
+std::unique_ptr<Stepper> make_rkf78_stepper(const SimOptions& options);
 /// CVODES (SUNDIALS), Adams-Moulton with Newton iteration and a dense linear solver.
 std::unique_ptr<Stepper> make_cvodes_stepper(const SimOptions& options);
 
