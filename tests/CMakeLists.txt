@@ -7,10 +7,21 @@ set(FLGRIP_TESTS
   trajectory_test
   control_test
   sim_test
+  hot_path_test
+)
+set(FLGRIP_IDENT_TESTS
+  ident_data_test
+  ident_estimator_test
 )
 foreach(name IN LISTS FLGRIP_TESTS)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE flgrip_sim GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endforeach()
+foreach(name IN LISTS FLGRIP_IDENT_TESTS)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE flgrip_ident GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
