@@ -92,27 +92,27 @@ const std::vector<NumberKey>& number_keys() {
     add_parameter_keys(k, "plant", [](SimulationStudy& s) -> model::Parameters& { return s.scenario.plant; }, false);
     add_parameter_keys(k, "controller_model",
                        [](SimulationStudy& s) -> model::Parameters& { return s.scenario.controller.model; }, true);
-    const auto add = [&](std::string key, const char* unit, const char* help, Rule rule, Group group,
+    const auto add = [&](std::string key, const char* unit, std::string help, Rule rule, Group group,
                          std::function<double&(SimulationStudy&)> ref) {
-      k.push_back({std::move(key), unit, help, rule, group, std::move(ref)});
+      k.push_back({std::move(key), unit, std::move(help), rule, group, std::move(ref)});
     };
     using S = SimulationStudy;
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("controller.zeta" + n, "-", "damping ratio (paper eq. 29)", Rule::non_negative, Group::damping,
+      add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative, Group::damping,
           [i](S& s) -> double& { return s.gains.zeta[i]; });
-      add("controller.omega0_" + n, "rad/s", "natural frequency (paper eq. 29)", Rule::non_negative,
+      add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)", Rule::non_negative,
           Group::damping, [i](S& s) -> double& { return s.gains.omega0[i]; });
-      add("controller.kp" + n, "1/s^2", "proportional gain", Rule::non_negative, Group::direct,
+      add("controller.kp" + n, "1/s^2", "proportional gain of joint " + n, Rule::non_negative, Group::direct,
           [i](S& s) -> double& { return s.gains.kp[i]; });
-      add("controller.kd" + n, "1/s", "derivative gain", Rule::non_negative, Group::direct,
+      add("controller.kd" + n, "1/s", "derivative gain of joint " + n, Rule::non_negative, Group::direct,
           [i](S& s) -> double& { return s.gains.kd[i]; });
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("controller.ki" + n, "1/s^3", "integral gain (0 = none)", Rule::non_negative, Group::always,
+      add("controller.ki" + n, "1/s^3", "integral gain of joint " + n + " (0 = none)", Rule::non_negative, Group::always,
           [i](S& s) -> double& { return s.scenario.controller.gains.ki[i]; });
-      add("controller.tau_max" + n, "N m", "torque saturation (inf = none)", Rule::positive_or_inf, Group::always,
+      add("controller.tau_max" + n, "N m", "torque limit of joint " + n + " (inf = none)", Rule::positive_or_inf, Group::always,
           [i](S& s) -> double& { return s.scenario.controller.tau_max[i]; });
     }
     add("controller.sample_period", "s", "digital controller period Ts (0 = continuous)", Rule::non_negative,
@@ -123,9 +123,9 @@ const std::vector<NumberKey>& number_keys() {
         [](S& s) -> double& { return s.scenario.controller.digital.noise_std; });
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_start_deg", "deg", "start angle", Rule::finite, Group::always,
+      add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n, Rule::finite, Group::always,
           [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
-      add("trajectory.q" + n + "_goal_deg", "deg", "goal angle", Rule::finite, Group::always,
+      add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::always,
           [i](S& s) -> double& { return s.trajectory.q_goal_deg[i]; });
     }
     add("trajectory.tf", "s", "duration of the move Tf", Rule::positive, Group::times,
@@ -134,14 +134,14 @@ const std::vector<NumberKey>& number_keys() {
         [](S& s) -> double& { return s.trajectory.ta; });
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit", Rule::positive, Group::limits,
+      add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive, Group::limits,
           [i](S& s) -> double& { return s.trajectory.v_max_deg_s[i]; });
-      add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit", Rule::positive, Group::limits,
+      add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive, Group::limits,
           [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_offset_deg", "deg", "initial error: q(0) = q_start + offset", Rule::finite,
+      add("trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset", Rule::finite,
           Group::always, [i](S& s) -> double& { return s.trajectory.offset_deg[i]; });
     }
     add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
