@@ -117,11 +117,13 @@ std::string report_markdown(const SimulationRun& run, const PlotSet& plots) {
   if (!s.ok()) md << "**The simulation failed: " << sim::to_string(s.status) << ": " << s.message << ".** "
                   << "The numbers below cover [0, " << fmt(s.t_reached) << "] s.\n\n";
   const double e1 = m.max_abs_error[0];
-  md << "**Headline.** With the " << control::to_string(c.law) << " controller, link 1 tracks within "
-     << fmt(e1 * 1e3, "%.3f") << " mrad (" << fmt(rad_to_deg(e1), "%.4f") << " deg) and link 2 within "
-     << fmt(m.max_abs_error[1] * 1e3, "%.3f") << " mrad; the final errors at t = " << fmt(run.options.t_end)
-     << " s are " << fmt(m.final_error[0] * 1e3, "%.3g") << " and " << fmt(m.final_error[1] * 1e3, "%.3g")
-     << " mrad.\n\n";
+  md << "**Headline.** With the " << control::to_string(c.law) << " controller the largest tracking errors are "
+     << fmt(e1 * 1e3, "%.4g") << " mrad (" << fmt(rad_to_deg(e1), "%.3g") << " deg) on link 1 and "
+     << fmt(m.max_abs_error[1] * 1e3, "%.4g") << " mrad (" << fmt(rad_to_deg(m.max_abs_error[1]), "%.3g")
+     << " deg) on link 2; at t = " << fmt(run.options.t_end) << " s they are " << fmt(m.final_error[0] * 1e3, "%.3g")
+     << " and " << fmt(m.final_error[1] * 1e3, "%.3g") << " mrad.";
+  if (!(c.model == run.scenario.plant)) md << " The controller's model differs from the plant.";
+  md << "\n\n";
   md << "| metric | joint 1 | joint 2 | unit |\n|---|---|---|---|\n";
   const auto row = [&](const char* name, const Vec2& v, double scale, const char* unit, const char* f = "%.6g") {
     md << "| " << name << " | " << fmt(v[0] * scale, f) << " | " << fmt(v[1] * scale, f) << " | " << unit << " |\n";
