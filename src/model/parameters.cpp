@@ -27,11 +27,9 @@ void Parameters::validate(std::string_view where) const {
 }
 
 LumpedVector lumped_parameters(const Parameters& p) {
-  const double mp = p.payload_mass;
   LumpedVector pi;
-  pi << (p.m1 / 3.0 + p.m2 + mp) * p.l1 * p.l1, (p.m2 / 3.0 + mp) * p.l2 * p.l2,
-      (p.m2 / 2.0 + mp) * p.l1 * p.l2, (p.m1 / 2.0 + p.m2 + mp) * p.l1, (p.m2 / 2.0 + mp) * p.l2,
-      p.viscous[0], p.viscous[1], p.coulomb[0], p.coulomb[1];
+  pi << inertial_lumped_parameters(p.m1, p.l1, p.m2, p.l2, p.payload_mass), p.viscous[0], p.viscous[1],
+      p.coulomb[0], p.coulomb[1];
   return pi;
 }
 

@@ -32,6 +32,17 @@ struct Parameters {
 inline constexpr int kNumLumped = 9;
 using LumpedVector = Eigen::Matrix<double, kNumLumped, 1>;
 
+/// The five inertial lumped parameters (p1..p5 below) of link masses and lengths and a tip
+/// payload; templated so that Ceres can differentiate it (AutoDiff Jets).
+template <class T>
+Eigen::Matrix<T, 5, 1> inertial_lumped_parameters(const T& m1, const T& l1, const T& m2, const T& l2,
+                                                  const T& mp) {
+  Eigen::Matrix<T, 5, 1> p;
+  p << (m1 / 3.0 + m2 + mp) * l1 * l1, (m2 / 3.0 + mp) * l2 * l2, (m2 / 2.0 + mp) * l1 * l2,
+      (m1 / 2.0 + m2 + mp) * l1, (m2 / 2.0 + mp) * l2;
+  return p;
+}
+
 /// Lumped parameters pi, in docs/model.md notation:
 ///   p1 = (m1/3 + m2 + mp) l1^2, p2 = (m2/3 + mp) l2^2, p3 = (m2/2 + mp) l1 l2,
 ///   p4 = (m1/2 + m2 + mp) l1,   p5 = (m2/2 + mp) l2,

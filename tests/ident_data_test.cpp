@@ -1,0 +1,600 @@
+// Tests of src/ident data handling: the dataset CSV loader and writer (every input rule names file,
+// line, column and rule; the round trip is bit-exact), and Savitzky-Golay differentiation against
+// published coefficient tables, exact polynomial derivatives, the filter's own predicted frequency
+// response and noise gain (checked against sinusoids and seeded white noise), and linearity.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "core/error.hpp"
+#include "core/random.hpp"
+#include "ident/dataset.hpp"
+#include "ident/differentiate.hpp"
+#include "test_support.hpp"
+
+namespace flgrip {
+namespace {
+
+namespace fs = std::filesystem;
+using ident::Dataset;
+using ident::DerivativeEstimate;
+using ident::SavitzkyGolayOptions;
+using test::Draws;
+using test::expect_input_error;
+
+constexpr std::uint64_t kSeed = 20240613;
+
+// Tolerances, each relative to the scale named next to its use.
+constexpr double kTolTable = 1e-13;        // filter weights vs exact rational table entries
+constexpr double kTolPolynomial = 1e-9;    // derivative of a polynomial vs the max |derivative|
+constexpr double kTolBiasRelative = 0.01;  // measured sinusoid error vs predicted bias
+constexpr double kTolBiasAbsolute = 1e-10; // ... or absolutely, where the bias is below roundoff
+constexpr double kTolNoise = 0.02;         // empirical noise std vs predicted gain
+constexpr double kTolRoundoff = 1e-12;     // two algebraically equal double computations
+constexpr double kTolCollinear = 1e-9;     // error orthogonal to the true signal, vs its norm
+
+// ---- files ---------------------------------------------------------------------------------
+
+/// A scratch directory removed at the end of the test.
+class TempDir {
+ public:
+  TempDir() {
+    static int counter = 0;
+    path_ = fs::temp_directory_path() /
+            ("flgrip-ident-data-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  std::string write(const std::string& name, const std::string& content) const {
+    const std::string file = (path_ / name).string();
+    std::ofstream(file, std::ios::binary) << content;
+    return file;
+  }
+  std::string path(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  fs::path path_;
+};
+
+/// `count` valid rows of t,q1,q2,tau1,tau2 at t = 0, 0.01, ... (each ending in '\n').
+std::string valid_rows(int count, int first = 0) {
+  std::string rows;
+  for (int k = first; k < first + count; ++k) {
+    rows += format_number(0.01 * k) + ",0.5,-0.25,0.001,-0.002\n";
+  }
+  return rows;
+}
+
+/// Loads `content` from a file and returns the InputError message ("" and a failure otherwise).
+std::string load_error(const TempDir& dir, const std::string& content, std::size_t min_samples,
+                       std::string* path_out = nullptr) {
+  static int counter = 0;
+  const std::string path = dir.write("case" + std::to_string(counter++) + ".csv", content);
+  if (path_out) *path_out = path;
+  try {
+    ident::load_dataset_csv(path, min_samples);
+    ADD_FAILURE() << "no InputError for content:\n" << content;
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return {};
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+bool same_bits(const std::vector<Vec2>& a, const std::vector<Vec2>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    if (!same_bits(a[k][0], b[k][0]) || !same_bits(a[k][1], b[k][1])) return false;
+  }
+  return true;
+}
+
+bool same_bits(const Dataset& a, const Dataset& b) {
+  if (a.t.size() != b.t.size()) return false;
+  for (std::size_t k = 0; k < a.t.size(); ++k) {
+    if (!same_bits(a.t[k], b.t[k])) return false;
+  }
+  return same_bits(a.q, b.q) && same_bits(a.tau, b.tau) && same_bits(a.dq, b.dq) &&
+         same_bits(a.ddq, b.ddq);
+}
+
+// ---- dataset -------------------------------------------------------------------------------
+
+TEST(Dataset, LoadsColumnsInAnyOrderWithCommentsCrlfSpacesAndTrailingEmptyLine) {
+  TempDir dir;
+  const std::string content =
+      "# recorded on the bench\r\n"
+      "#   angles in rad\r\n"
+      " tau2 , q1,t ,dq2,dq1, q2,tau1\r\n"
+      " 4 , 1.5 ,0, -1e-3 , +2 , -0.25 ,3\r\n"
+      "8,2.5,0.125,7,6,-0.5,6e0\r\n"
+      "\r\n";
+  const Dataset d = ident::load_dataset_csv(dir.write("ok.csv", content), 2);
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_TRUE(d.has_velocities());
+  EXPECT_FALSE(d.has_accelerations());
+  EXPECT_EQ(d.t, (std::vector<double>{0.0, 0.125}));
+  EXPECT_EQ(d.q[0], Vec2(1.5, -0.25));
+  EXPECT_EQ(d.q[1], Vec2(2.5, -0.5));
+  EXPECT_EQ(d.tau[0], Vec2(3.0, 4.0));
+  EXPECT_EQ(d.tau[1], Vec2(6.0, 8.0));
+  EXPECT_EQ(d.dq[0], Vec2(2.0, -1e-3));
+  EXPECT_EQ(d.dq[1], Vec2(6.0, 7.0));
+  EXPECT_TRUE(d.ddq.empty());
+}
+
+TEST(Dataset, CsvRoundTripIsBitExact) {
+  // 200 rows of random values spanning many magnitudes, plus -0, the smallest subnormal and the
+  // largest double; each combination of optional columns.
+  Draws draws(kSeed);
+  const auto value = [&] {
+    return (draws.uniform(0.0, 1.0) < 0.5 ? -1.0 : 1.0) * std::exp(draws.uniform(-40.0, 40.0));
+  };
+  for (int variant = 0; variant < 4; ++variant) {
+    Dataset d;
+    double t = -1.0;
+    for (int k = 0; k < 200; ++k) {
+      t += std::exp(draws.uniform(-20.0, 0.0));
+      d.t.push_back(t);
+      d.q.emplace_back(value(), value());
+      d.tau.emplace_back(value(), value());
+      if (variant & 1) d.dq.emplace_back(value(), value());
+      if (variant & 2) d.ddq.emplace_back(value(), value());
+    }
+    d.q[3] = Vec2(-0.0, std::numeric_limits<double>::denorm_min());
+    d.tau[4] = Vec2(std::numeric_limits<double>::max(), -std::numeric_limits<double>::min());
+    TempDir dir;
+    const std::string path = dir.write("round.csv", ident::dataset_csv(d));
+    const Dataset back = ident::load_dataset_csv(path);
+    EXPECT_TRUE(same_bits(back, d)) << "variant " << variant;
+    EXPECT_TRUE(back == d) << "variant " << variant;
+    EXPECT_EQ(back.has_velocities(), (variant & 1) != 0);
+    EXPECT_EQ(back.has_accelerations(), (variant & 2) != 0);
+    // Writing what was read gives the same text.
+    EXPECT_EQ(ident::dataset_csv(back), ident::dataset_csv(d));
+  }
+}
+
+TEST(Dataset, UnreadableFileNamesPathAndReason) {
+  TempDir dir;
+  const std::string path = dir.path("does-not-exist.csv");
+  try {
+    ident::load_dataset_csv(path);
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), path + ": cannot open: " + std::strerror(ENOENT));
+  }
+  // A directory opens but cannot be read.
+  const std::string directory = dir.path("");
+  try {
+    ident::load_dataset_csv(directory);
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), directory + ": cannot read: " + std::strerror(EISDIR));
+  }
+}
+
+TEST(Dataset, EveryBadInputNamesFileLineColumnAndRule) {
+  TempDir dir;
+  const std::string header = "t,q1,q2,tau1,tau2\n";
+  struct Case {
+    std::string what, content;
+    std::size_t min_samples;
+    std::string location;           // ":<line>: " or ": " after the path
+    std::vector<std::string> parts;  // substrings the message must contain
+  };
+  const std::vector<Case> cases = {
+      {"empty file", "", 2, ": ", {"empty file", "t,q1,q2,tau1,tau2"}},
+      {"comments only", "# nothing\n\n# here\n", 2, ": ", {"empty file"}},
+      {"missing column", "t,q1,tau2,q2\n" + valid_rows(2), 2, ":1: ",
+       {"missing required column tau1"}},
+      {"unknown column", "# c\nt,q1,q2,tau1,tau2,qq3\n", 2, ":2: ",
+       {"unknown column \"qq3\"", "field 6", "must be one of"}},
+      {"duplicate column", "t,q1,q2,tau1,q1,tau2\n", 2, ":1: ",
+       {"duplicate column q1", "fields 2 and 5"}},
+      {"dq1 without dq2", "t,q1,q2,tau1,tau2,dq1\n", 2, ":1: ",
+       {"column dq1 without dq2", "both present or both absent"}},
+      {"ddq2 without ddq1", "t,q1,q2,ddq2,tau1,tau2\n", 2, ":1: ",
+       {"column ddq2 without ddq1", "both present or both absent"}},
+      {"too few fields", header + valid_rows(2) + "0.5,1,2,3\n", 2, ":4: ",
+       {"row has 4 fields, expected 5"}},
+      {"too many fields", "#\n" + header + "0,1,2,3,4,5\n", 2, ":3: ",
+       {"row has 6 fields, expected 5"}},
+      {"word", header + "0,abc,2,3,4\n", 2, ":2: ", {"q1 = \"abc\"", "must be a number"}},
+      {"trailing garbage", header + valid_rows(1) + "1,1,2,3,1.0x\n", 2, ":3: ",
+       {"tau2 = \"1.0x\"", "must be a number"}},
+      {"empty field", header + "0,1, ,3,4\n", 2, ":2: ", {"q2 = \"\"", "must be a number"}},
+      {"hex", header + "0,1,2,0x10,4\n", 2, ":2: ", {"tau1 = \"0x10\"", "must be a number"}},
+      {"nan", header + "0,1,2,3,nan\n", 2, ":2: ", {"tau2 = \"nan\"", "must be a finite number"}},
+      {"inf", header + valid_rows(2) + "1,-inf,2,3,4\n", 2, ":4: ",
+       {"q1 = \"-inf\"", "must be a finite number"}},
+      {"overflow", header + "1e999,1,2,3,4\n", 2, ":2: ",
+       {"t = \"1e999\"", "must be a finite number"}},
+      {"t repeated", header + valid_rows(3) + "0.02,1,2,3,4\n", 2, ":5: ",
+       {"t = 0.02", "must be strictly increasing", "previous t = 0.02 at line 4"}},
+      {"t decreasing", "# a\n" + header + valid_rows(2) + "-1,1,2,3,4\n", 2, ":5: ",
+       {"t = -1", "must be strictly increasing", "previous t = 0.01 at line 4"}},
+      {"empty line inside", header + valid_rows(2) + "\n" + valid_rows(2, 2), 2, ":4: ",
+       {"empty line inside the data", "expected 5 fields"}},
+      {"too few samples", header + valid_rows(3) + "\n\n", 20, ": ",
+       {"needs at least 20 samples, found 3"}},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    std::string path;
+    const std::string message = load_error(dir, c.content, c.min_samples, &path);
+    EXPECT_EQ(message.rfind(path + c.location, 0), 0u)
+        << "message '" << message << "' does not start with '" << path + c.location << "'";
+    EXPECT_EQ(message.find('\n'), std::string::npos) << "message is not one line: " << message;
+    for (const std::string& part : c.parts) {
+      EXPECT_NE(message.find(part), std::string::npos)
+          << "message '" << message << "' does not contain '" << part << "'";
+    }
+  }
+}
+
+TEST(Dataset, ExactlyMinSamplesRowsAreAccepted) {
+  TempDir dir;
+  const Dataset d = ident::load_dataset_csv(dir.write("20.csv", "t,q1,q2,tau1,tau2\n" + valid_rows(20)));
+  EXPECT_EQ(d.size(), 20u);
+  EXPECT_FALSE(d.has_velocities());
+  EXPECT_FALSE(d.has_accelerations());
+}
+
+// ---- Savitzky-Golay ------------------------------------------------------------------------
+
+TEST(SavitzkyGolay, WeightsMatchPublishedTables) {
+  // Savitzky & Golay (1964) convolution tables (as corrected by Steinier et al. 1972).
+  struct Table {
+    int half_window, order, derivative;
+    std::vector<double> numerators;
+    double denominator;
+  };
+  const std::vector<Table> tables = {
+      {2, 2, 0, {-3, 12, 17, 12, -3}, 35},
+      {2, 2, 1, {-2, -1, 0, 1, 2}, 10},
+      {2, 2, 2, {2, -1, -2, -1, 2}, 7},
+      {2, 3, 1, {1, -8, 0, 8, -1}, 12},
+      {3, 4, 0, {5, -30, 75, 131, 75, -30, 5}, 231},
+      {3, 2, 0, {-2, 3, 6, 7, 6, 3, -2}, 21},
+      {3, 2, 2, {5, 0, -3, -4, -3, 0, 5}, 42},
+  };
+  for (const Table& tab : tables) {
+    SCOPED_TRACE("m = " + std::to_string(tab.half_window) + ", order = " +
+                 std::to_string(tab.order) + ", d = " + std::to_string(tab.derivative));
+    const Eigen::VectorXd h = ident::savitzky_golay_weights({tab.half_window, tab.order},
+                                                            tab.derivative);
+    ASSERT_EQ(h.size(), static_cast<Eigen::Index>(tab.numerators.size()));
+    for (Eigen::Index j = 0; j < h.size(); ++j) {
+      EXPECT_NEAR(h[j], tab.numerators[j] / tab.denominator, kTolTable) << "j = " << j;
+    }
+  }
+}
+
+TEST(SavitzkyGolay, NoiseGainOfQuadraticFitMatchesClosedForm) {
+  // For the quadratic fit, ||h_0||^2 is the centre weight 3(3m^2 + 3m - 1)/((2m-1)(2m+1)(2m+3))
+  // (h_0 is a row of a projection) and h_1 = j / sum j^2, so ||h_1||^2 = 3 / (m(m+1)(2m+1)).
+  const double dt = 0.004;
+  for (int m = 2; m <= 30; ++m) {
+    const Eigen::Vector3d gain = ident::savitzky_golay_noise_gain({m, 2}, dt);
+    const double mm = m;
+    const double g0 = std::sqrt(3.0 * (3 * mm * mm + 3 * mm - 1) /
+                                ((2 * mm - 1) * (2 * mm + 1) * (2 * mm + 3)));
+    const double g1 = std::sqrt(3.0 / (mm * (mm + 1) * (2 * mm + 1))) / dt;
+    EXPECT_NEAR(gain[0], g0, kTolRoundoff * g0) << "m = " << m;
+    EXPECT_NEAR(gain[1], g1, kTolRoundoff * g1) << "m = " << m;
+  }
+}
+
+TEST(SavitzkyGolay, PolynomialsUpToOrderAreDifferentiatedExactlyIncludingEdges) {
+  // 60 cases: orders 2..6, three window widths each, four random polynomials of degree 0..order
+  // in the scaled time s = (t - tc) / T, 150 samples from t0 = 0.37 s with dt = 0.01 s.
+  Draws draws(kSeed, 1);
+  const int n = 150;
+  const double t0 = 0.37, dt = 0.01, T = 0.5, tc = t0 + 0.5 * (n - 1) * dt;
+  int cases = 0;
+  for (int order = 2; order <= 6; ++order) {
+    for (int m : {order / 2 + 1, order + 3, 20}) {
+      for (int trial = 0; trial < 4; ++trial, ++cases) {
+        const int degree = trial == 0 ? order : static_cast<int>(draws.uniform(0.0, order + 1.0));
+        std::vector<Vec2> c(degree + 1);
+        for (Vec2& ck : c) ck = draws.uniform2(-1.0, 1.0);
+        // p(t) = sum c_k s^k: value and derivatives in t by Horner on the derivative coefficients.
+        const auto eval = [&](double t, int d) {
+          const double s = (t - tc) / T;
+          Vec2 sum = Vec2::Zero();
+          for (int k = degree; k >= d; --k) {
+            double falling = 1.0;
+            for (int i = 0; i < d; ++i) falling *= (k - i);
+            sum = sum * s + falling * c[k];
+          }
+          return Vec2(sum / std::pow(T, d));
+        };
+        std::vector<double> t(n);
+        std::vector<Vec2> q(n);
+        for (int k = 0; k < n; ++k) {
+          t[k] = t0 + k * dt;
+          q[k] = eval(t[k], 0);
+        }
+        const DerivativeEstimate est = ident::savitzky_golay(t, q, {m, order});
+        ASSERT_EQ(est.first, static_cast<std::size_t>(m));
+        ASSERT_EQ(est.last, static_cast<std::size_t>(n - 1 - m));
+        const std::vector<Vec2>* got[3] = {&est.q, &est.dq, &est.ddq};
+        for (int d = 0; d < 3; ++d) {
+          double scale = 1e-300;
+          for (int k = 0; k < n; ++k) scale = std::max(scale, eval(t[k], d).cwiseAbs().maxCoeff());
+          if (degree < d) scale = std::max(scale, eval(t[0], 0).cwiseAbs().maxCoeff() / std::pow(T, d));
+          for (int k = 0; k < n; ++k) {
+            const double error = ((*got[d])[k] - eval(t[k], d)).cwiseAbs().maxCoeff();
+            ASSERT_LE(error, kTolPolynomial * scale)
+                << "order " << order << ", m " << m << ", degree " << degree << ", d " << d
+                << ", sample " << k;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(cases, 60);
+}
+
+TEST(SavitzkyGolay, SinusoidInteriorErrorEqualsPredictedBias) {
+  // For q = A sin(w t + phi) the centred estimate of the d-th derivative is the true one scaled by
+  // a real factor (the filter is zero-phase), so ||error|| / ||true|| over the interior is the
+  // predicted relative bias |H_d - (i w)^d| / w^d. 8 filter/frequency cases x 3 derivatives.
+  struct Case {
+    SavitzkyGolayOptions options;
+    double dt, omega;
+  };
+  const std::vector<Case> cases = {
+      {{12, 4}, 1e-3, 10.0}, {{12, 4}, 1e-3, 40.0},  {{12, 4}, 1e-3, 120.0},
+      {{5, 2}, 0.01, 2.0},   {{5, 2}, 0.01, 8.0},    {{20, 6}, 2e-3, 30.0},
+      {{20, 6}, 2e-3, 80.0}, {{3, 3}, 0.005, 50.0},
+  };
+  for (const Case& c : cases) {
+    const int n = 2000;
+    const double A = 0.7, phi = 0.3;
+    std::vector<double> t(n);
+    std::vector<Vec2> q(n);
+    for (int k = 0; k < n; ++k) {
+      t[k] = 0.1 + k * c.dt;
+      q[k] = Vec2(A * std::sin(c.omega * t[k] + phi), -A * std::cos(c.omega * t[k]));
+    }
+    const DerivativeEstimate est = ident::savitzky_golay(t, q, c.options);
+    const std::vector<Vec2>* got[3] = {&est.q, &est.dq, &est.ddq};
+    for (int d = 0; d < 3; ++d) {
+      const double bias = ident::savitzky_golay_bias(c.options, c.dt, d, c.omega);
+      const double wd = std::pow(c.omega, d);
+      for (int joint = 0; joint < 2; ++joint) {
+        double err2 = 0.0, true2 = 0.0;
+        for (std::size_t k = est.first; k <= est.last; ++k) {
+          // d-th derivative of sin(x + phi) is sin(x + phi + d pi/2); of -cos(x), -cos(x + d pi/2).
+          const double x = c.omega * t[k] + d * kPi / 2;
+          const double exact = joint == 0 ? A * wd * std::sin(x + phi) : -A * wd * std::cos(x);
+          const double e = (*got[d])[k][joint] - exact;
+          err2 += e * e;
+          true2 += exact * exact;
+        }
+        const double measured = std::sqrt(err2 / true2);
+        EXPECT_NEAR(measured, bias, kTolBiasRelative * bias + kTolBiasAbsolute)
+            << "m " << c.options.half_window << ", order " << c.options.order << ", omega "
+            << c.omega << ", d " << d << ", joint " << joint;
+      }
+    }
+  }
+  // The cases span biases from negligible to large, so the comparison is not vacuous.
+  EXPECT_LT(ident::savitzky_golay_bias({12, 4}, 1e-3, 2, 10.0), 1e-6);
+  EXPECT_GT(ident::savitzky_golay_bias({5, 2}, 0.01, 1, 8.0), 1e-2);
+}
+
+TEST(SavitzkyGolay, InteriorEstimatesHaveNoTimeLag) {
+  // Zero phase: the interior error is a multiple of the true derivative (nothing in quadrature),
+  // whereas a lag of even 1 % of a sample would leave a quadrature part of 0.01 w dt ||true||.
+  const SavitzkyGolayOptions options{12, 4};
+  const double dt = 1e-3, omega = 60.0;
+  const int n = 1500;
+  std::vector<double> t(n);
+  std::vector<Vec2> q(n);
+  for (int k = 0; k < n; ++k) {
+    t[k] = k * dt;
+    q[k] = Vec2(std::sin(omega * t[k] + 1.0), std::sin(omega * t[k]));
+  }
+  const DerivativeEstimate est = ident::savitzky_golay(t, q, options);
+  const std::vector<Vec2>* got[3] = {&est.q, &est.dq, &est.ddq};
+  for (int d = 0; d < 3; ++d) {
+    Eigen::VectorXd exact(est.last - est.first + 1), error(exact.size());
+    for (std::size_t k = est.first; k <= est.last; ++k) {
+      exact[k - est.first] = std::pow(omega, d) * std::sin(omega * t[k] + 1.0 + d * kPi / 2);
+      error[k - est.first] = (*got[d])[k][0] - exact[k - est.first];
+    }
+    const double along = error.dot(exact) / exact.squaredNorm();
+    const double quadrature = (error - along * exact).norm();
+    EXPECT_LE(quadrature, kTolCollinear * exact.norm()) << "d " << d;
+    EXPECT_GT(std::abs(along), 1e-9) << "d " << d << ": the test needs a measurable bias";
+    EXPECT_LT(kTolCollinear, 0.01 * omega * dt);
+  }
+}
+
+TEST(SavitzkyGolay, WhiteNoiseStdMatchesNoiseGain) {
+  // 200000 samples of white noise, std 1e-3 rad, independent streams per joint; the filter output
+  // is correlated over a window (about 25 samples), so about 8000 independent values per estimate
+  // and a statistical spread of about 0.8 % of the std: 2 % is 2.5 sigma.
+  const SavitzkyGolayOptions options{12, 4};
+  const double dt = 2e-3, sigma = 1e-3;
+  const int n = 200000;
+  const CounterRng rng1(kSeed, 11), rng2(kSeed, 12);
+  std::vector<double> t(n);
+  std::vector<Vec2> q(n);
+  for (int k = 0; k < n; ++k) {
+    t[k] = k * dt;
+    q[k] = sigma * Vec2(rng1.normal(k), rng2.normal(k));
+  }
+  const DerivativeEstimate est = ident::savitzky_golay(t, q, options);
+  const Eigen::Vector3d gain = ident::savitzky_golay_noise_gain(options, dt);
+  const std::vector<Vec2>* got[3] = {&est.q, &est.dq, &est.ddq};
+  for (int d = 0; d < 3; ++d) {
+    for (int joint = 0; joint < 2; ++joint) {
+      double sum = 0.0, sum2 = 0.0;
+      const double count = static_cast<double>(est.last - est.first + 1);
+      for (std::size_t k = est.first; k <= est.last; ++k) {
+        const double v = (*got[d])[k][joint];
+        sum += v;
+        sum2 += v * v;
+      }
+      const double mean = sum / count;
+      const double std_dev = std::sqrt(sum2 / count - mean * mean);
+      EXPECT_NEAR(std_dev, gain[d] * sigma, kTolNoise * gain[d] * sigma)
+          << "d " << d << ", joint " << joint;
+    }
+  }
+}
+
+TEST(SavitzkyGolay, EdgeSamplesComeFromEndWindowsAndAreNoisierAtTheEnds) {
+  // The first m and last m outputs are the end windows' fits evaluated off-centre: they equal the
+  // off-centre weights applied to the first/last 2m+1 samples, and at the very first and last
+  // sample those weights amplify white noise at least as much as the centred ones.
+  const SavitzkyGolayOptions options{6, 3};
+  const int m = options.half_window, width = 2 * m + 1, n = 40;
+  const double dt = 0.02;
+  Draws draws(kSeed, 2);
+  std::vector<double> t(n);
+  std::vector<Vec2> q(n);
+  for (int k = 0; k < n; ++k) {
+    t[k] = k * dt;
+    q[k] = draws.angles();
+  }
+  const DerivativeEstimate est = ident::savitzky_golay(t, q, options);
+  const std::vector<Vec2>* got[3] = {&est.q, &est.dq, &est.ddq};
+  for (const SavitzkyGolayOptions& o : {options, SavitzkyGolayOptions{}, SavitzkyGolayOptions{5, 2}}) {
+    for (int d = 0; d < 3; ++d) {
+      const double centred = ident::savitzky_golay_weights(o, d, 0).norm();
+      for (int end : {-o.half_window, o.half_window}) {
+        EXPECT_GE(ident::savitzky_golay_weights(o, d, end).norm(), centred * (1 - kTolRoundoff))
+            << "m " << o.half_window << ", order " << o.order << ", d " << d << ", end " << end;
+      }
+    }
+  }
+  for (int d = 0; d < 3; ++d) {
+    const double scale = std::pow(dt, -d);
+    for (int offset = -m; offset <= m; ++offset) {
+      if (offset == 0) continue;
+      const Eigen::VectorXd h = ident::savitzky_golay_weights(options, d, offset);
+      // Left end: sample k = m + offset for offset < 0; right end: n - 1 - m + offset for > 0.
+      const int k = offset < 0 ? m + offset : n - 1 - m + offset;
+      const int start = offset < 0 ? 0 : n - width;
+      Vec2 expected = Vec2::Zero();
+      for (int j = 0; j < width; ++j) expected += h[j] * q[start + j];
+      expected *= scale;
+      const double tol = kTolRoundoff * h.lpNorm<1>() * scale * kPi;
+      EXPECT_NEAR((*got[d])[k][0], expected[0], tol) << "d " << d << ", k " << k;
+      EXPECT_NEAR((*got[d])[k][1], expected[1], tol) << "d " << d << ", k " << k;
+    }
+  }
+}
+
+TEST(SavitzkyGolay, FilterIsLinear) {
+  // filter(a x + b y) = a filter(x) + b filter(y) on 500 samples of two random signals, up to
+  // roundoff of the (2m+1)-term sums, bounded via the noise gain.
+  const SavitzkyGolayOptions options{9, 5};
+  const double dt = 0.005, a = 2.5, b = -0.75;
+  const int n = 500;
+  Draws draws(kSeed, 3);
+  std::vector<double> t(n);
+  std::vector<Vec2> x(n), y(n), z(n);
+  for (int k = 0; k < n; ++k) {
+    t[k] = 3.0 + k * dt;
+    x[k] = Vec2(std::sin(3.0 * t[k]), std::cos(t[k])) + 0.01 * draws.uniform2(-1.0, 1.0);
+    y[k] = draws.angles();
+    z[k] = a * x[k] + b * y[k];
+  }
+  const DerivativeEstimate fx = ident::savitzky_golay(t, x, options);
+  const DerivativeEstimate fy = ident::savitzky_golay(t, y, options);
+  const DerivativeEstimate fz = ident::savitzky_golay(t, z, options);
+  const Eigen::Vector3d gain = ident::savitzky_golay_noise_gain(options, dt);
+  const double input_scale = std::abs(a) * 1.01 + std::abs(b) * kPi;
+  const DerivativeEstimate* f[3] = {&fx, &fy, &fz};
+  for (int d = 0; d < 3; ++d) {
+    const auto& get = [d](const DerivativeEstimate& e) -> const std::vector<Vec2>& {
+      return d == 0 ? e.q : (d == 1 ? e.dq : e.ddq);
+    };
+    // Edge weights are larger than centred ones: bound them by the worst offset's gain.
+    double worst = 0.0;
+    for (int offset = -options.half_window; offset <= options.half_window; ++offset) {
+      worst = std::max(worst, ident::savitzky_golay_weights(options, d, offset).lpNorm<1>());
+    }
+    const double tol = kTolRoundoff * worst * std::pow(dt, -d) * input_scale;
+    EXPECT_GT(worst, gain[d] * std::pow(dt, d) - 1e-15);
+    for (int k = 0; k < n; ++k) {
+      const Vec2 lhs = get(*f[2])[k], rhs = a * get(*f[0])[k] + b * get(*f[1])[k];
+      ASSERT_LE((lhs - rhs).cwiseAbs().maxCoeff(), tol) << "d " << d << ", k " << k;
+    }
+  }
+}
+
+TEST(SavitzkyGolay, NonUniformSamplingIsAnInputErrorNamingTheSample) {
+  const SavitzkyGolayOptions options{4, 2};
+  const int n = 80;
+  const double dt = 0.01;
+  std::vector<double> t(n);
+  std::vector<Vec2> q(n, Vec2(0.1, 0.2));
+  for (int k = 0; k < n; ++k) t[k] = 1.0 + k * dt;
+  // Jitter of 1e-7 dt is within the 1e-6 tolerance.
+  std::vector<double> jittered = t;
+  jittered[37] += 1e-7 * dt;
+  EXPECT_NO_THROW(ident::savitzky_golay(jittered, q, options));
+  // 1e-5 dt on sample 37 breaks the rule first at step 36 -> 37.
+  std::vector<double> bad = t;
+  bad[37] += 1e-5 * dt;
+  const std::string message = expect_input_error(
+      [&] { ident::savitzky_golay(bad, q, options); }, "t[37]", "savitzky_golay");
+  EXPECT_NE(message.find("t[37] = " + format_number(bad[37])), std::string::npos) << message;
+  EXPECT_NE(message.find("must be uniform"), std::string::npos) << message;
+  // A missing sample (a gap of 2 dt) is named by the sample after the gap, t[50] = 1.51.
+  std::vector<double> gap;
+  std::vector<Vec2> q_gap;
+  for (int k = 0; k < n; ++k) {
+    if (k == 50) continue;
+    gap.push_back(t[k]);
+    q_gap.push_back(q[k]);
+  }
+  const std::string gap_message =
+      expect_input_error([&] { ident::savitzky_golay(gap, q_gap, options); }, "t[50]");
+  EXPECT_NE(gap_message.find("t[50] = " + format_number(gap[50])), std::string::npos);
+}
+
+TEST(SavitzkyGolay, EveryValidateRuleNamesTheField) {
+  const std::vector<double> t = {0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6};
+  const std::vector<Vec2> q(t.size(), Vec2::Zero());
+  expect_input_error([] { SavitzkyGolayOptions{5, 1}.validate("sg"); }, "order", "sg");
+  expect_input_error([] { SavitzkyGolayOptions{20, 11}.validate("sg"); }, "order", "sg");
+  expect_input_error([] { SavitzkyGolayOptions{2, 4}.validate("sg"); }, "half_window", "sg");
+  expect_input_error([] { SavitzkyGolayOptions{1, 2}.validate("sg"); }, "half_window", "sg");
+  expect_input_error([] { SavitzkyGolayOptions{1001, 4}.validate("sg"); }, "half_window", "sg");
+  EXPECT_NO_THROW((SavitzkyGolayOptions{3, 4}.validate("sg")));
+  EXPECT_NO_THROW((SavitzkyGolayOptions{2, 3}.validate("sg")));
+  EXPECT_NO_THROW(SavitzkyGolayOptions{}.validate("sg"));
+  // The filter functions validate their options and arguments.
+  expect_input_error([&] { ident::savitzky_golay(t, q, {4, 2}); }, "samples", "savitzky_golay");
+  EXPECT_NO_THROW(ident::savitzky_golay(t, q, {3, 2}));
+  expect_input_error([&] { ident::savitzky_golay(t, q, {3, 1}); }, "order");
+  expect_input_error([] { ident::savitzky_golay_noise_gain({}, 0.0); }, "dt");
+  expect_input_error([] { ident::savitzky_golay_bias({}, 0.01, 3, 1.0); }, "derivative");
+  expect_input_error([] { ident::savitzky_golay_bias({}, 0.01, 1, 0.0); }, "omega");
+  expect_input_error([] { ident::savitzky_golay_bias({}, -1.0, 1, 1.0); }, "dt");
+  expect_input_error([] { ident::savitzky_golay_weights({}, 1, 13); }, "offset");
+}
+
+}  // namespace
+}  // namespace flgrip
