@@ -24,7 +24,7 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
 
 # Identification: estimators need no simulator (the simulated experiment uses sim).
 add_library(flgrip_ident STATIC ident/dataset.cpp ident/differentiate.cpp ident/linear_ls.cpp
-  ident/nonlinear_ls.cpp)
+  ident/nonlinear_ls.cpp ident/experiment.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp)

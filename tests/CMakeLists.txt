@@ -12,6 +12,7 @@ set(FLGRIP_TESTS
 set(FLGRIP_IDENT_TESTS
   ident_data_test
   ident_estimator_test
+  ident_experiment_test
 )
 foreach(name IN LISTS FLGRIP_TESTS)
   add_executable(${name} ${name}.cpp)

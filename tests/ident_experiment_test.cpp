@@ -1,0 +1,142 @@
+// Simulated identification experiments: the truth is the simulated plant (its torques satisfy
+// the plant's inverse dynamics), the measurement noise has the declared statistics and is
+// reproducible from its seed, quantization and outliers are as declared.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "core/error.hpp"
+#include "ident/experiment.hpp"
+#include "model/dynamics.hpp"
+
+namespace flgrip::ident {
+namespace {
+
+constexpr double kTolInverseDynamics = 1e-9;  // relative to the largest torque
+constexpr double kTolStd = 0.03;              // relative, 2 x 8001 samples per joint
+
+sim::Scenario loaded_scenario() {
+  sim::Scenario sc;
+  sc.plant.payload_mass = 0.001;
+  sc.plant.viscous = Vec2(2e-6, 1e-6);
+  return sc;  // the controller keeps the paper's nominal model
+}
+
+TEST(Experiment, TruthTorquesSatisfyThePlantsInverseDynamics) {
+  const sim::Scenario sc = loaded_scenario();
+  const Experiment ex = simulate_experiment(sc, sim::SimOptions{}, ExperimentOptions{});
+  ASSERT_TRUE(ex.summary.ok()) << ex.summary.message;
+  ASSERT_EQ(ex.truth.size(), 8001u);  // 0, 1 ms, ..., 8 s
+  const model::Model plant(sc.plant);
+  double worst = 0.0, scale = 0.0;
+  for (std::size_t k = 0; k < ex.truth.size(); ++k) {
+    const Vec2 tau = plant.inverse_dynamics(ex.truth.q[k], ex.truth.dq[k], ex.truth.ddq[k]);
+    worst = std::max(worst, (tau - ex.truth.tau[k]).cwiseAbs().maxCoeff());
+    scale = std::max(scale, ex.truth.tau[k].cwiseAbs().maxCoeff());
+  }
+  EXPECT_LE(worst, kTolInverseDynamics * scale);
+  EXPECT_FALSE(ex.measured.has_velocities());
+  EXPECT_EQ(ex.measured.q, ex.truth.q);  // no noise declared: measured == truth
+}
+
+TEST(Experiment, NoiseHasTheDeclaredStdAndIsReproducibleFromItsSeed) {
+  ExperimentOptions o;
+  o.q_noise_std = Vec2(1e-4, 2e-4);
+  o.tau_noise_std = Vec2(1e-5, 3e-6);
+  o.seed = 7;
+  const sim::Scenario sc = loaded_scenario();
+  const Experiment a = simulate_experiment(sc, sim::SimOptions{}, o);
+  const Experiment b = simulate_experiment(sc, sim::SimOptions{}, o);
+  o.seed = 8;
+  const Experiment c = simulate_experiment(sc, sim::SimOptions{}, o);
+  ASSERT_TRUE(a.summary.ok() && c.summary.ok());
+  EXPECT_EQ(a.measured.q, b.measured.q);
+  EXPECT_EQ(a.measured.tau, b.measured.tau);
+  EXPECT_NE(a.measured.q, c.measured.q);
+  const std::size_t n = a.truth.size();
+  for (int j = 0; j < 2; ++j) {
+    double sq = 0, st = 0, mq = 0, cross = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double dq = a.measured.q[k][j] - a.truth.q[k][j], dt = a.measured.tau[k][j] - a.truth.tau[k][j];
+      sq += dq * dq;
+      st += dt * dt;
+      mq += dq;
+      cross += dq / o.q_noise_std[j] * dt / o.tau_noise_std[j];
+    }
+    EXPECT_NEAR(std::sqrt(sq / n), o.q_noise_std[j], kTolStd * o.q_noise_std[j]) << "joint " << j;
+    EXPECT_NEAR(std::sqrt(st / n), o.tau_noise_std[j], kTolStd * o.tau_noise_std[j]) << "joint " << j;
+    EXPECT_LT(std::abs(mq / n), 5.0 * o.q_noise_std[j] / std::sqrt(double(n)));  // zero mean, 5 sigma
+    EXPECT_LT(std::abs(cross / n), 5.0 / std::sqrt(double(n)));                   // independent streams
+  }
+}
+
+TEST(Experiment, QuantizedAnglesAreMultiplesOfTheResolution) {
+  ExperimentOptions o;
+  o.encoder_resolution = 2.0 * kPi / 4096.0;
+  o.q_noise_std = Vec2::Constant(1e-5);
+  const Experiment ex = simulate_experiment(sim::Scenario{}, sim::SimOptions{}, o);
+  ASSERT_TRUE(ex.summary.ok());
+  for (std::size_t k = 0; k < ex.measured.size(); ++k)
+    for (int j = 0; j < 2; ++j) {
+      const double counts = ex.measured.q[k][j] / o.encoder_resolution;
+      EXPECT_NEAR(counts, std::round(counts), 1e-6);
+      EXPECT_LE(std::abs(ex.measured.q[k][j] - ex.truth.q[k][j]), 0.5 * o.encoder_resolution + 6e-5);
+    }
+}
+
+TEST(Experiment, OutliersOccurAtTheDeclaredRateAndSize) {
+  ExperimentOptions o;
+  o.tau_noise_std = Vec2::Constant(1e-6);
+  o.outlier_fraction = 0.01;
+  o.outlier_scale = 20.0;
+  const Experiment ex = simulate_experiment(sim::Scenario{}, sim::SimOptions{}, o);
+  ASSERT_TRUE(ex.summary.ok());
+  const double n = 2.0 * ex.measured.size();
+  double outliers = 0;
+  for (std::size_t k = 0; k < ex.measured.size(); ++k)
+    for (int j = 0; j < 2; ++j)
+      outliers += std::abs(ex.measured.tau[k][j] - ex.truth.tau[k][j]) > 10.0 * o.tau_noise_std[j];  // 10 sigma
+  const double p = o.outlier_fraction, sigma = std::sqrt(n * p * (1 - p));
+  EXPECT_NEAR(outliers, n * p, 4.0 * sigma);
+}
+
+TEST(Experiment, FailedSimulationIsReportedNotThrown) {
+  sim::SimOptions so;
+  so.max_steps = 3;
+  const Experiment ex = simulate_experiment(sim::Scenario{}, so, ExperimentOptions{});
+  EXPECT_EQ(ex.summary.status, sim::Status::max_steps);
+  EXPECT_EQ(ex.measured.size(), 0u);
+}
+
+TEST(Experiment, EveryValidationRuleNamesTheField) {
+  const auto expect_field = [](ExperimentOptions o, const std::string& field) {
+    try {
+      o.validate("experiment");
+      ADD_FAILURE() << field << ": nothing thrown";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("experiment: " + field + " = "), std::string::npos) << e.what();
+    }
+  };
+  ExperimentOptions o;
+  EXPECT_NO_THROW(o.validate("experiment"));
+  o.sample_rate = 0;
+  expect_field(o, "sample_rate");
+  o = {};
+  o.q_noise_std[1] = -1;
+  expect_field(o, "q2_noise_std");
+  o = {};
+  o.tau_noise_std[0] = std::nan("");
+  expect_field(o, "tau1_noise_std");
+  o = {};
+  o.encoder_resolution = -1;
+  expect_field(o, "encoder_resolution");
+  o = {};
+  o.outlier_fraction = 0.7;
+  expect_field(o, "outlier_fraction");
+  o = {};
+  o.outlier_scale = -2;
+  expect_field(o, "outlier_scale");
+}
+
+}  // namespace
+}  // namespace flgrip::ident
