@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "ident/experiment.hpp"
+#include "ident/nonlinear_ls.hpp"
 #include "model/dynamics.hpp"
 
 namespace flgrip::ident {
@@ -136,6 +137,39 @@ TEST(Experiment, EveryValidationRuleNamesTheField) {
   o = {};
   o.outlier_scale = -2;
   expect_field(o, "outlier_scale");
+}
+
+}  // namespace
+}  // namespace flgrip::ident
+
+
+namespace flgrip::ident {
+namespace {
+
+// End to end: a noise-free simulated experiment with the true velocities and accelerations gives
+// back the plant's masses, lengths and payload (the controller's nominal model knows none of it).
+TEST(Experiment, NoiseFreeExperimentIdentifiesThePlant) {
+  sim::Scenario sc;
+  sc.plant.m1 = 0.0091;
+  sc.plant.l1 = 0.061;
+  sc.plant.m2 = 0.0048;
+  sc.plant.l2 = 0.040;
+  sc.plant.payload_mass = 0.0007;
+  sc.controller.model = model::Parameters{};
+  const Experiment ex = simulate_experiment(sc, sim::SimOptions{}, ExperimentOptions{});
+  ASSERT_TRUE(ex.summary.ok());
+  FitData data{ex.truth.q, ex.truth.dq, ex.truth.ddq, ex.truth.tau};
+  Unknowns unknowns;
+  unknowns.payload = true;
+  model::Parameters start;  // the paper's values, with a guess for the payload
+  start.payload_mass = 0.001;
+  const NlsResult r = nonlinear_least_squares(data, start, unknowns, NoiseModel{}, NlsOptions{});
+  ASSERT_TRUE(r.converged) << r.termination;
+  EXPECT_NEAR(r.parameters.m1, sc.plant.m1, 1e-6 * sc.plant.m1);
+  EXPECT_NEAR(r.parameters.l1, sc.plant.l1, 1e-6 * sc.plant.l1);
+  EXPECT_NEAR(r.parameters.m2, sc.plant.m2, 1e-6 * sc.plant.m2);
+  EXPECT_NEAR(r.parameters.l2, sc.plant.l2, 1e-6 * sc.plant.l2);
+  EXPECT_NEAR(r.parameters.payload_mass, sc.plant.payload_mass, 1e-6 * sc.plant.payload_mass);
 }
 
 }  // namespace
