@@ -30,33 +30,17 @@ void ExperimentOptions::validate(std::string_view where) const {
           "must be a finite number >= 0");
 }
 
-Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions sim_options,
-                               const ExperimentOptions& options) {
-  sim_options.output_dt = 1.0 / options.sample_rate;
-  sim::TrajectoryLog log;
-  Experiment ex;
-  ex.summary = sim::simulate(scenario, sim_options, &log);
-  if (!ex.summary.ok()) return ex;
-
-  const CounterRng angle_noise(options.seed, kAngleNoise), torque_noise(options.seed, kTorqueNoise),
-      outlier_pick(options.seed, kOutlierPick), outlier_sign(options.seed, kOutlierSign);
-  const std::size_t n = log.rows.size();
-  for (Dataset* d : {&ex.measured, &ex.truth}) {
-    d->t.reserve(n);
-    d->q.reserve(n);
-    d->tau.reserve(n);
-  }
-  ex.truth.dq.reserve(n);
-  ex.truth.ddq.reserve(n);
+Dataset measure(const Dataset& truth, const ExperimentOptions& options, std::uint64_t seed) {
+  const CounterRng angle_noise(seed, kAngleNoise), torque_noise(seed, kTorqueNoise),
+      outlier_pick(seed, kOutlierPick), outlier_sign(seed, kOutlierSign);
+  const std::size_t n = truth.size();
+  Dataset measured;
+  measured.t = truth.t;
+  measured.q.resize(n);
+  measured.tau.resize(n);
   const double r = options.encoder_resolution;
   for (std::size_t k = 0; k < n; ++k) {
-    const sim::LogRow& row = log.rows[k];
-    ex.truth.t.push_back(row.t);
-    ex.truth.q.push_back(row.q);
-    ex.truth.dq.push_back(row.dq);
-    ex.truth.ddq.push_back(row.ddq);
-    ex.truth.tau.push_back(row.tau);
-    Vec2 q = row.q, tau = row.tau;
+    Vec2 q = truth.q[k], tau = truth.tau[k];
     for (int j = 0; j < 2; ++j) {
       const std::uint64_t index = 2 * k + static_cast<std::uint64_t>(j);
       q[j] += options.q_noise_std[j] * angle_noise.normal(index);
@@ -65,10 +49,34 @@ Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions si
       if (options.outlier_fraction > 0.0 && outlier_pick.uniform(index) < options.outlier_fraction)
         tau[j] += (outlier_sign.uniform(index) < 0.5 ? -1.0 : 1.0) * options.outlier_scale * options.tau_noise_std[j];
     }
-    ex.measured.t.push_back(row.t);
-    ex.measured.q.push_back(q);
-    ex.measured.tau.push_back(tau);
+    measured.q[k] = q;
+    measured.tau[k] = tau;
   }
+  return measured;
+}
+
+Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions sim_options,
+                               const ExperimentOptions& options) {
+  sim_options.output_dt = 1.0 / options.sample_rate;
+  sim::TrajectoryLog log;
+  Experiment ex;
+  ex.summary = sim::simulate(scenario, sim_options, &log);
+  if (!ex.summary.ok()) return ex;
+  const std::size_t n = log.rows.size();
+  Dataset& truth = ex.truth;
+  truth.t.reserve(n);
+  truth.q.reserve(n);
+  truth.dq.reserve(n);
+  truth.ddq.reserve(n);
+  truth.tau.reserve(n);
+  for (const sim::LogRow& row : log.rows) {
+    truth.t.push_back(row.t);
+    truth.q.push_back(row.q);
+    truth.dq.push_back(row.dq);
+    truth.ddq.push_back(row.ddq);
+    truth.tau.push_back(row.tau);
+  }
+  ex.measured = measure(truth, options, options.seed);
   return ex;
 }
 

@@ -37,4 +37,9 @@ struct Experiment {
 Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions sim_options,
                                const ExperimentOptions& options);
 
+/// What the sensors report for `truth` (t, q, tau; dq and ddq are not measured): the noise,
+/// quantization and outliers of `options`, drawn with `seed`. The simulation is deterministic,
+/// so repetitions of an experiment simulate once and call this with different seeds.
+Dataset measure(const Dataset& truth, const ExperimentOptions& options, std::uint64_t seed);
+
 }  // namespace flgrip::ident
