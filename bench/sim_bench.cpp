@@ -67,7 +67,7 @@ struct ClosedFormReference {
 
 /// Composite Simpson on each trajectory phase (e is smooth inside a phase, kinked at its ends).
 double closed_form_rms(const sim::Scenario& sc, int i, double t_end) {
-  const auto starts = sc.reference.phase_starts();
+  const auto starts = sc.reference.trapezoid().phase_starts();
   double edges[6] = {0.0, starts[1], starts[2], starts[3], t_end, t_end};
   int n_edges = 0;
   for (double e : edges)

@@ -10,7 +10,7 @@ target_compile_definitions(flgrip_core PRIVATE FLGRIP_VERSION="${PROJECT_VERSION
 add_library(flgrip_model STATIC model/parameters.cpp model/dynamics.cpp)
 target_link_libraries(flgrip_model PUBLIC flgrip_core)
 
-add_library(flgrip_trajectory STATIC trajectory/trapezoid.cpp)
+add_library(flgrip_trajectory STATIC trajectory/trapezoid.cpp trajectory/fourier.cpp trajectory/trajectory.cpp)
 target_link_libraries(flgrip_trajectory PUBLIC flgrip_core)
 
 add_library(flgrip_control STATIC control/controller.cpp)

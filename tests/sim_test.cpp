@@ -187,7 +187,7 @@ TEST(SimClosedForm, LinearErrorHelpersMatchClosedFormAndSatisfyTheOde) {
       EXPECT_NEAR(e, cf.error(p, t), tol_cf) << "t = " << t;
       EXPECT_NEAR(de, cf.error(p, t, 1), tol_cf * g.kd) << "t = " << t;
       // ODE residual with e'' from central differences of e' (away from the breakpoints).
-      const auto starts = paper_scenario().reference.phase_starts();
+      const auto starts = paper_scenario().reference.trapezoid().phase_starts();
       bool near_break = false;
       for (double b : starts) near_break |= std::abs(t - b) < 2 * h;
       if (near_break) continue;
@@ -256,7 +256,7 @@ struct TrueMetrics {
 TrueMetrics true_metrics(const Scenario& sc, double t_end) {
   const control::Gains& k = sc.controller.gains;
   const model::Model plant(sc.plant);
-  const auto phases = phase_intervals(sc.reference, t_end);
+  const auto phases = phase_intervals(sc.reference.trapezoid(), t_end);
   TrueMetrics m;
   for (int i = 0; i < 2; ++i) {
     const ClosedForm cf(k.kp[i], k.kd[i]);
@@ -690,7 +690,7 @@ TEST(SimDigital, LoggedReferenceEqualsTrajectoryWhenSamplesFallJustBeforeAPhaseB
   // up to |a| Ts^2 / 2 = 1.5e-5 rad and q = q_d - e jumped at 1.81 s.
   Scenario sc = paper_scenario();
   sc.reference = TrapezoidTrajectory::from_times(test::paper_q_start(), test::paper_q_goal(), 2.7, 0.9);
-  ASSERT_GT(sc.reference.phase_starts()[2], 1.8);  // the premise: the break is just after 1.8
+  ASSERT_GT(sc.reference.trapezoid().phase_starts()[2], 1.8);  // the premise: the break is just after 1.8
   sc.controller.digital.sample_period = 0.01;
   SimOptions o;
   o.t_end = 3.0;

@@ -56,21 +56,25 @@ PlotSet make_simulation_plots(const OutputDir& dir, const SimulationRun& run) {
     return "data using " + std::to_string(kT) + ":" + d + " with lines lw 2 lc rgb '#1f77b4' title 'desired', " +
            "data using " + std::to_string(kT) + ":" + s + " with lines lw 2 dt 2 lc rgb '#d62728' title 'simulated'";
   };
-  const double Tf = run.scenario.reference.Tf(), Ta = run.scenario.reference.Ta();
   // Detail window (paper Fig. 5): the arrival at the goal, tall enough to show the lag of q1.
-  const double x0 = std::max(0.0, Tf - 0.25 * Ta), x1 = std::min(run.options.t_end, Tf + 0.5 * Ta);
-  const double goal1 = rad_to_deg(run.scenario.reference.joint(0).q_goal());
-  const double half = std::max(4.0 * rad_to_deg(run.summary.metrics.max_abs_error[0]), 1e-3);
+  const trajectory::Trajectory& ref = run.scenario.reference;
+  std::string detail_range;
+  if (ref.is_trapezoid()) {
+    const double Tf = ref.Tf(), Ta = ref.Ta();
+    const double x0 = std::max(0.0, Tf - 0.25 * Ta), x1 = std::min(run.options.t_end, Tf + 0.5 * Ta);
+    const double goal1 = rad_to_deg(ref.joint(0).q_goal());
+    const double half = std::max(4.0 * rad_to_deg(run.summary.metrics.max_abs_error[0]), 1e-3);
+    detail_range = "set xrange [" + format_number(x0) + ":" + format_number(x1) + "]\nset yrange [" +
+                   format_number(goal1 - half) + ":" + format_number(goal1 + half) + "]\n";
+  }
   for (int j = 0; j < 2; ++j) {
     const std::string n = std::to_string(j + 1);
     const std::string fig_pos = j == 0 ? "4" : "8", fig_vel = j == 0 ? "6" : "9", fig_acc = j == 0 ? "7" : "10";
     figure("position_link" + n, "Desired and simulated position, link " + n + " (paper Fig. " + fig_pos + ")",
            "q" + n + " [deg]", pair_plot(col_qd(j), col_q(j), true));
-    if (j == 0)
+    if (j == 0 && !detail_range.empty())
       figure("position_link1_detail", "Detail of the position of link 1 near the end of the move (paper Fig. 5)",
-             "q1 [deg]", pair_plot(col_qd(j), col_q(j), true),
-             "set xrange [" + format_number(x0) + ":" + format_number(x1) + "]\nset yrange [" +
-                 format_number(goal1 - half) + ":" + format_number(goal1 + half) + "]\n");
+             "q1 [deg]", pair_plot(col_qd(j), col_q(j), true), detail_range);
     figure("velocity_link" + n, "Desired and simulated velocity, link " + n + " (paper Fig. " + fig_vel + ")",
            "dq" + n + " [deg/s]", pair_plot(col_dqd(j), col_dq(j), true));
     figure("acceleration_link" + n,

@@ -48,13 +48,35 @@ std::string trajectory_csv(const sim::TrajectoryLog& log) {
 std::string summary_json(const SimulationRun& run, const PlotSet& plots) {
   const sim::SimSummary& s = run.summary;
   const sim::Metrics& m = s.metrics;
-  const trajectory::TrapezoidTrajectory& ref = run.scenario.reference;
+  const trajectory::Trajectory& ref = run.scenario.reference;
   const control::ControllerOptions& c = run.scenario.controller;
   json phases = json::object();
   for (int k = 0; k < trajectory::kNumPhases; ++k)
     phases[std::string(trajectory::to_string(static_cast<trajectory::Phase>(k)))] = pair(m.max_abs_error_phase[k]);
   const model::Model plant(run.scenario.plant);
-  const Vec2 qdd(ref.joint(0).qdd_max(), ref.joint(1).qdd_max());
+  json trajectory_json;
+  Vec2 predicted = Vec2::Constant(std::nan(""));
+  if (ref.is_trapezoid()) {
+    const Vec2 qdd(ref.joint(0).qdd_max(), ref.joint(1).qdd_max());
+    // qdd_max / Kp: the error the exactly linearized loop settles to while accelerating.
+    predicted = Vec2(std::abs(qdd[0]) / c.gains.kp[0], std::abs(qdd[1]) / c.gains.kp[1]);
+    trajectory_json = {{"kind", "trapezoid"},
+                       {"tf", ref.Tf()},
+                       {"ta", ref.Ta()},
+                       {"triangular", ref.joint(0).is_triangular()},
+                       {"q_start", pair(Vec2(ref.joint(0).q_start(), ref.joint(1).q_start()))},
+                       {"q_goal", pair(Vec2(ref.joint(0).q_goal(), ref.joint(1).q_goal()))},
+                       {"qdd_max", pair(qdd)},
+                       {"qd_max", pair(Vec2(ref.joint(0).qd_max(), ref.joint(1).qd_max()))},
+                       {"tip_start", pair(plant.tip_position(Vec2(ref.joint(0).q_start(), ref.joint(1).q_start())))},
+                       {"tip_goal", pair(plant.tip_position(Vec2(ref.joint(0).q_goal(), ref.joint(1).q_goal())))}};
+  } else {
+    const trajectory::FourierTrajectory& f = ref.fourier();
+    trajectory_json = {{"kind", "fourier"},
+                       {"base_frequency", f.base_frequency()},
+                       {"harmonics", f.harmonics()},
+                       {"q_start", pair(f.q0())}};
+  }
   json j = {
       {"flgrip_version", std::string(version())},
       {"study", run.study_name},
@@ -79,16 +101,7 @@ std::string summary_json(const SimulationRun& run, const PlotSet& plots) {
         {"rhs_evaluations", s.solver.rhs_evaluations},
         {"segments", s.solver.segments},
         {"wall_time_s", s.solver.wall_time}}},
-      {"trajectory",
-       {{"tf", ref.Tf()},
-        {"ta", ref.Ta()},
-        {"triangular", ref.joint(0).is_triangular()},
-        {"q_start", pair(Vec2(ref.joint(0).q_start(), ref.joint(1).q_start()))},
-        {"q_goal", pair(Vec2(ref.joint(0).q_goal(), ref.joint(1).q_goal()))},
-        {"qdd_max", pair(qdd)},
-        {"qd_max", pair(Vec2(ref.joint(0).qd_max(), ref.joint(1).qd_max()))},
-        {"tip_start", pair(plant.tip_position(Vec2(ref.joint(0).q_start(), ref.joint(1).q_start())))},
-        {"tip_goal", pair(plant.tip_position(Vec2(ref.joint(0).q_goal(), ref.joint(1).q_goal())))}}},
+      {"trajectory", trajectory_json},
       {"controller",
        {{"law", std::string(control::to_string(c.law))},
         {"kp", pair(c.gains.kp)},
@@ -97,8 +110,7 @@ std::string summary_json(const SimulationRun& run, const PlotSet& plots) {
         {"tau_max", pair(c.tau_max)},
         {"sample_period", c.digital.sample_period},
         {"model_equals_plant", c.model == run.scenario.plant}}},
-      // qdd_max / Kp: the error the exactly linearized loop settles to while accelerating.
-      {"predicted_acceleration_error", pair(Vec2(std::abs(qdd[0]) / c.gains.kp[0], std::abs(qdd[1]) / c.gains.kp[1]))},
+      {"predicted_acceleration_error", pair(predicted)},
       {"plots", {{"made", plots.made}, {"message", plots.message}}},
   };
   return j.dump(2) + "\n";
@@ -107,7 +119,7 @@ std::string summary_json(const SimulationRun& run, const PlotSet& plots) {
 std::string report_markdown(const SimulationRun& run, const PlotSet& plots) {
   const sim::SimSummary& s = run.summary;
   const sim::Metrics& m = s.metrics;
-  const trajectory::TrapezoidTrajectory& ref = run.scenario.reference;
+  const trajectory::Trajectory& ref = run.scenario.reference;
   const control::ControllerOptions& c = run.scenario.controller;
   const model::Model plant(run.scenario.plant);
   std::ostringstream md;
@@ -138,17 +150,24 @@ std::string report_markdown(const SimulationRun& run, const PlotSet& plots) {
   }
   row("peak abs torque", m.peak_abs_torque, 1e3, "mN m");
   row("time saturated", m.saturated_fraction, 100.0, "%", "%.3g");
-  const Vec2 qdd(ref.joint(0).qdd_max(), ref.joint(1).qdd_max());
-  row("trajectory qdd_max (eq. 18)", qdd, 1.0, "rad/s^2");
-  row("predicted accel. error qdd_max/Kp", Vec2(std::abs(qdd[0]) / c.gains.kp[0], std::abs(qdd[1]) / c.gains.kp[1]),
-      1e3, "mrad");
+  if (ref.is_trapezoid()) {
+    const Vec2 qdd(ref.joint(0).qdd_max(), ref.joint(1).qdd_max());
+    row("trajectory qdd_max (eq. 18)", qdd, 1.0, "rad/s^2");
+    row("predicted accel. error qdd_max/Kp", Vec2(std::abs(qdd[0]) / c.gains.kp[0], std::abs(qdd[1]) / c.gains.kp[1]),
+        1e3, "mrad");
+  }
   md << "\n";
-  const Vec2 tip0 = plant.tip_position(Vec2(ref.joint(0).q_start(), ref.joint(1).q_start()));
-  const Vec2 tip1 = plant.tip_position(Vec2(ref.joint(0).q_goal(), ref.joint(1).q_goal()));
-  md << "Move: Tf = " << fmt(ref.Tf()) << " s, Ta = " << fmt(ref.Ta()) << " s"
-     << (ref.joint(0).is_triangular() ? " (triangular profile)" : "") << "; tip from (" << fmt(tip0[0]) << ", "
-     << fmt(tip0[1]) << ") m to (" << fmt(tip1[0]) << ", " << fmt(tip1[1]) << ") m. Gains Kp = ("
-     << fmt(c.gains.kp[0], "%.6g") << ", " << fmt(c.gains.kp[1], "%.6g") << ") 1/s^2, Kd = ("
+  if (ref.is_trapezoid()) {
+    const Vec2 tip0 = plant.tip_position(Vec2(ref.joint(0).q_start(), ref.joint(1).q_start()));
+    const Vec2 tip1 = plant.tip_position(Vec2(ref.joint(0).q_goal(), ref.joint(1).q_goal()));
+    md << "Move: Tf = " << fmt(ref.Tf()) << " s, Ta = " << fmt(ref.Ta()) << " s"
+       << (ref.joint(0).is_triangular() ? " (triangular profile)" : "") << "; tip from (" << fmt(tip0[0]) << ", "
+       << fmt(tip0[1]) << ") m to (" << fmt(tip1[0]) << ", " << fmt(tip1[1]) << ") m.";
+  } else {
+    md << "Excitation: Fourier series with " << ref.fourier().harmonics() << " harmonics of "
+       << fmt(ref.fourier().base_frequency()) << " Hz.";
+  }
+  md << " Gains Kp = (" << fmt(c.gains.kp[0], "%.6g") << ", " << fmt(c.gains.kp[1], "%.6g") << ") 1/s^2, Kd = ("
      << fmt(c.gains.kd[0], "%.6g") << ", " << fmt(c.gains.kd[1], "%.6g") << ") 1/s.\n\n";
   md << "Solver: " << sim::to_string(run.options.integrator) << ", rtol " << fmt(run.options.rtol) << ", atol "
      << fmt(run.options.atol) << "; " << s.solver.steps << " steps, " << s.solver.rhs_evaluations

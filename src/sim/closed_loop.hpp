@@ -8,7 +8,7 @@
 
 #include "control/controller.hpp"
 #include "model/dynamics.hpp"
-#include "trajectory/trapezoid.hpp"
+#include "trajectory/trajectory.hpp"
 
 namespace flgrip::sim {
 
@@ -25,7 +25,7 @@ struct Signals {
 class ClosedLoop {
  public:
   ClosedLoop(const model::Model& plant, const control::Controller& controller,
-             const trajectory::TrapezoidTrajectory& reference)
+             const trajectory::Trajectory& reference)
       : plant_(plant), controller_(controller), reference_(reference) {}
 
   /// Sets the segment being integrated: its trajectory phase and, for a digital controller,
@@ -95,7 +95,7 @@ class ClosedLoop {
 
   const model::Model& plant_;
   const control::Controller& controller_;
-  const trajectory::TrapezoidTrajectory& reference_;
+  const trajectory::Trajectory& reference_;
   trajectory::Phase phase_ = trajectory::Phase::accelerate;
   bool held_ = false;
   control::Command held_command_;

@@ -7,15 +7,16 @@
 #include "control/controller.hpp"
 #include "core/types.hpp"
 #include "model/parameters.hpp"
-#include "trajectory/trapezoid.hpp"
+#include "trajectory/trajectory.hpp"
 
 namespace flgrip::sim {
 
 /// One closed-loop experiment. The controller never reads `plant`; it acts on controller.model.
+/// The reference defaults to the paper's move; an identification experiment uses a Fourier one.
 struct Scenario {
   model::Parameters plant;                 ///< the simulated ("true") gripper
   control::ControllerOptions controller;   ///< law, gains, limits and the controller's model
-  trajectory::TrapezoidTrajectory reference =
+  trajectory::Trajectory reference =
       trajectory::TrapezoidTrajectory::from_times(Vec2(deg_to_rad(80), deg_to_rad(-30)),
                                                   Vec2(deg_to_rad(45), deg_to_rad(-45)), 6.0, 2.0);
   Vec2 initial_offset = Vec2::Zero();      ///< q(0) = q_d(0) + offset [rad]; dq(0) = 0

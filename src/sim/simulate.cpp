@@ -216,7 +216,7 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
   const SimOptions& o = options_;
   const model::Model plant(scenario.plant);
   const control::Controller controller(scenario.controller);
-  const trajectory::TrapezoidTrajectory& reference = scenario.reference;
+  const trajectory::Trajectory& reference = scenario.reference;
   ClosedLoop system(plant, controller, reference);
   stepper_->bind(system);
 
@@ -225,13 +225,12 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
   control::DigitalState digital_state;
   control::Command held;
 
-  // Phase breakpoints in (0, t_end), sorted and without the triangle's duplicate.
-  const auto starts = reference.phase_starts();
+  // Breakpoints of the reference in (0, t_end), ascending.
+  const trajectory::Trajectory::Breakpoints all_breaks = reference.breakpoints();
   double phase_breaks[3];
   int n_breaks = 0;
-  for (int k = 1; k < trajectory::kNumPhases; ++k)
-    if (starts[k] > 0.0 && starts[k] < o.t_end && (n_breaks == 0 || starts[k] > phase_breaks[n_breaks - 1]))
-      phase_breaks[n_breaks++] = starts[k];
+  for (int k = 0; k < all_breaks.count; ++k)
+    if (all_breaks.times[k] < o.t_end) phase_breaks[n_breaks++] = all_breaks.times[k];
 
   const bool logging = log != nullptr && o.output_dt > 0.0;
   std::int64_t next_row = 0;
@@ -322,7 +321,7 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
     (void)t_prev;
     x = stepper_->state();
     t = stepper_->time();
-    if (summary.ok() && reference.Tf() <= o.t_end && same_instant(t, reference.Tf()))
+    if (summary.ok() && reference.is_trapezoid() && reference.Tf() <= o.t_end && same_instant(t, reference.Tf()))
       summary.metrics.error_at_tf = Vec2(std::abs(x[0]), std::abs(x[1]));
   }
 

@@ -90,7 +90,9 @@ std::vector<CheckResult> verify_model(const Scenario& scenario, const VerifyOpti
     out.push_back(make("energy_drift", "max |E(t) - E(0)| / E scale, zero torque, 2 s, rtol 1e-12", drift, 1e-9));
   }
 
-  // Closed loop with plant == controller model (exact linearization).
+  // Closed loop with plant == controller model (exact linearization); the closed form is the
+  // trapezoid's, so these checks run on the paper's kind of move.
+  if (!scenario.reference.is_trapezoid()) return out;
   for (const control::ControlLaw law : {control::ControlLaw::fl_pd, control::ControlLaw::computed_torque}) {
     Scenario exact = scenario;
     exact.controller.law = law;
