@@ -32,7 +32,7 @@ target_link_libraries(flgrip_report PUBLIC flgrip_sim PRIVATE nlohmann_json::nlo
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
   cli/verify_command.cpp cli/main.cpp)
-target_link_libraries(flgrip_cli PUBLIC flgrip_report Boost::program_options)
+target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident Boost::program_options)
 
 add_executable(flgrip cli/flgrip.cpp)
 target_link_libraries(flgrip PRIVATE flgrip_cli)

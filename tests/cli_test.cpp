@@ -126,6 +126,15 @@ const BadInput kBadInputs[] = {
     {"output_dt_zero", "[sim]\noutput_dt = 0\n", ":2", "sim.output_dt = 0: must be a finite number > 0"},
     {"bad_name", "[study]\nname = a/b\n", ":2", "study.name = a/b: may contain only"},
     {"bad_plots", "[output]\nplots = maybe\n", ":2", "output.plots = maybe: must be one of true, false"},
+    {"harmonic_beyond_count", "[trajectory]\nmode = fourier\nharmonics = 2\na1_3 = 0.1\n", ":4",
+     "trajectory.a1_3 = 0.1: harmonic 3 exceeds trajectory.harmonics = 2"},
+    {"harmonics_in_times_mode", "[trajectory]\nharmonics = 3\n", ":2", "applies only with trajectory.mode = fourier"},
+    {"fourier_key_in_times_mode", "[trajectory]\na1_1 = 0.1\n", ":2", "applies only with trajectory.mode = fourier"},
+    {"goal_in_fourier_mode", "[trajectory]\nmode = fourier\nq1_goal_deg = 3\n", ":3",
+     "applies only with trajectory.mode = times or limits"},
+    {"zero_base_frequency", "[trajectory]\nmode = fourier\nbase_frequency = 0\n", ":3",
+     "trajectory.base_frequency = 0: must be a finite number > 0"},
+    {"experiment_section_in_simulate", "[experiment]\nsample_rate = 100\n", ":1", "unknown section [experiment]"},
     {"empty_file", "", "", "no keys"},
     {"only_comments", "# nothing\n; here\n", "", "no keys"},
 };
@@ -207,6 +216,25 @@ TEST(StudyFile, ResolvedIniRepeatsTheStudyExactly) {
     EXPECT_EQ(a.metrics.max_abs_error, b.metrics.max_abs_error);
     EXPECT_EQ(a.metrics.rms_error, b.metrics.rms_error);
   }
+}
+
+TEST(StudyFile, FourierStudyResolvesAndRepeatsExactly) {
+  const TempDir dir;
+  const fs::path file = dir.write("f.ini", "[trajectory]\nmode = fourier\nq1_start_deg = 60\nq2_start_deg = -40\n"
+                                           "base_frequency = 0.2\nharmonics = 2\na1_1 = 0.3\nb2_2 = -0.1\n[sim]\nt_end = 5\n");
+  const auto first = load_simulation_study(file.string(), {});
+  ASSERT_TRUE(first.scenario.reference.is_fourier());
+  const auto& f = first.scenario.reference.fourier();
+  EXPECT_EQ(f.harmonics(), 2);
+  EXPECT_EQ(f.a()[0][0], 0.3);
+  EXPECT_EQ(f.b()[1][1], -0.1);
+  EXPECT_DOUBLE_EQ(f.q0()[0], flgrip::deg_to_rad(60.0));
+  const fs::path again = dir.write("resolved.ini", flgrip::cli::resolved_ini(first));
+  const auto second = load_simulation_study(again.string(), {});
+  const auto a = flgrip::sim::simulate(first.scenario, first.sim), b = flgrip::sim::simulate(second.scenario, second.sim);
+  ASSERT_TRUE(a.ok());
+  EXPECT_EQ(a.metrics.max_abs_error, b.metrics.max_abs_error);
+  EXPECT_EQ(read(again).find("a1_3"), std::string::npos);  // unused harmonics are not written
 }
 
 TEST(FlgripExecutable, BadInputExitsTwoWithOneLineAndWritesNothing) {

@@ -7,7 +7,6 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <optional>
 #include <sstream>
 #include <vector>
 
@@ -16,17 +15,11 @@
 namespace flgrip::cli {
 namespace {
 
+using S = SimulationStudy;
+
 enum class Rule { finite, non_negative, positive, positive_or_inf };
 // Keys that only apply in one mode of the study.
-enum class Group { always, damping, direct, times, limits };
-
-struct NumberKey {
-  std::string key, unit, help;
-  Rule rule;
-  Group group;
-  std::function<double&(SimulationStudy&)> ref;
-  bool defaults_to_plant = false;  // controller_model keys: default is the plant's value
-};
+enum class Group { always, damping, direct, times, limits, move, fourier };
 
 const char* rule_text(Rule r) {
   switch (r) {
@@ -54,17 +47,71 @@ const char* group_text(Group g) {
     case Group::direct: return "controller.gains = direct";
     case Group::times: return "trajectory.mode = times";
     case Group::limits: return "trajectory.mode = limits";
+    case Group::move: return "trajectory.mode = times or limits";
+    case Group::fourier: return "trajectory.mode = fourier";
     case Group::always: return "";
   }
   return "";
 }
 
+bool group_active(Group g, const S& s) {
+  switch (g) {
+    case Group::always: return true;
+    case Group::damping: return s.gains.form == "damping";
+    case Group::direct: return s.gains.form == "direct";
+    case Group::times: return s.trajectory.mode == "times";
+    case Group::limits: return s.trajectory.mode == "limits";
+    case Group::move: return s.trajectory.mode != "fourier";
+    case Group::fourier: return s.trajectory.mode == "fourier";
+  }
+  return true;
+}
+
+const std::vector<std::string>& sections_of(StudyKind kind) {
+  static const std::vector<std::string> simulation = {"study", "plant", "controller_model", "controller",
+                                                      "trajectory", "sim", "output"};
+  static const std::vector<std::string> identification = {"study", "plant", "controller_model", "controller",
+                                                          "trajectory", "sim", "experiment", "identification",
+                                                          "output"};
+  return kind == StudyKind::simulation ? simulation : identification;
+}
+
+bool in_kind(const std::string& key, StudyKind kind) {
+  const std::string section = key.substr(0, key.find('.'));
+  for (const std::string& s : sections_of(kind))
+    if (s == section) return true;
+  return false;
+}
+
+// ---- the key tables ------------------------------------------------------------------------------
+
+struct NumberKey {
+  std::string key, unit, help;
+  Rule rule;
+  Group group;
+  std::function<double&(S&)> ref;
+  bool defaults_to_plant = false;  // controller_model keys: default is the plant's value
+};
+
+struct TextKey {
+  std::string key, help;
+  std::vector<std::string> choices;  // empty = free text; else the first is the default
+  std::function<std::string&(S&)> ref;  // empty for output.dir (a path)
+};
+
+struct IntegerKey {
+  std::string key, help;
+  long long min, max;
+  std::function<long long(const S&)> get;
+  std::function<void(S&, long long)> set;
+};
+
 void add_parameter_keys(std::vector<NumberKey>& keys, const std::string& section,
-                        std::function<model::Parameters&(SimulationStudy&)> sel, bool model) {
+                        std::function<model::Parameters&(S&)> sel, bool model) {
   const auto add = [&](const char* name, const char* unit, const char* help, Rule rule,
                        std::function<double&(model::Parameters&)> field) {
     keys.push_back({section + "." + name, unit, help, rule, Group::always,
-                    [sel, field](SimulationStudy& s) -> double& { return field(sel(s)); }, model});
+                    [sel, field](S& s) -> double& { return field(sel(s)); }, model});
   };
   using P = model::Parameters;
   add("m1", "kg", "mass of link 1", Rule::positive, [](P& p) -> double& { return p.m1; });
@@ -89,20 +136,19 @@ void add_parameter_keys(std::vector<NumberKey>& keys, const std::string& section
 const std::vector<NumberKey>& number_keys() {
   static const std::vector<NumberKey> keys = [] {
     std::vector<NumberKey> k;
-    add_parameter_keys(k, "plant", [](SimulationStudy& s) -> model::Parameters& { return s.scenario.plant; }, false);
-    add_parameter_keys(k, "controller_model",
-                       [](SimulationStudy& s) -> model::Parameters& { return s.scenario.controller.model; }, true);
+    add_parameter_keys(k, "plant", [](S& s) -> model::Parameters& { return s.scenario.plant; }, false);
+    add_parameter_keys(k, "controller_model", [](S& s) -> model::Parameters& { return s.scenario.controller.model; },
+                       true);
     const auto add = [&](std::string key, const char* unit, std::string help, Rule rule, Group group,
-                         std::function<double&(SimulationStudy&)> ref) {
+                         std::function<double&(S&)> ref) {
       k.push_back({std::move(key), unit, std::move(help), rule, group, std::move(ref)});
     };
-    using S = SimulationStudy;
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative, Group::damping,
-          [i](S& s) -> double& { return s.gains.zeta[i]; });
-      add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)", Rule::non_negative,
-          Group::damping, [i](S& s) -> double& { return s.gains.omega0[i]; });
+      add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative,
+          Group::damping, [i](S& s) -> double& { return s.gains.zeta[i]; });
+      add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)",
+          Rule::non_negative, Group::damping, [i](S& s) -> double& { return s.gains.omega0[i]; });
       add("controller.kp" + n, "1/s^2", "proportional gain of joint " + n, Rule::non_negative, Group::direct,
           [i](S& s) -> double& { return s.gains.kp[i]; });
       add("controller.kd" + n, "1/s", "derivative gain of joint " + n, Rule::non_negative, Group::direct,
@@ -110,10 +156,10 @@ const std::vector<NumberKey>& number_keys() {
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("controller.ki" + n, "1/s^3", "integral gain of joint " + n + " (0 = none)", Rule::non_negative, Group::always,
-          [i](S& s) -> double& { return s.scenario.controller.gains.ki[i]; });
-      add("controller.tau_max" + n, "N m", "torque limit of joint " + n + " (inf = none)", Rule::positive_or_inf, Group::always,
-          [i](S& s) -> double& { return s.scenario.controller.tau_max[i]; });
+      add("controller.ki" + n, "1/s^3", "integral gain of joint " + n + " (0 = none)", Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.scenario.controller.gains.ki[i]; });
+      add("controller.tau_max" + n, "N m", "torque limit of joint " + n + " (inf = none)", Rule::positive_or_inf,
+          Group::always, [i](S& s) -> double& { return s.scenario.controller.tau_max[i]; });
     }
     add("controller.sample_period", "s", "digital controller period Ts (0 = continuous)", Rule::non_negative,
         Group::always, [](S& s) -> double& { return s.scenario.controller.digital.sample_period; });
@@ -123,9 +169,9 @@ const std::vector<NumberKey>& number_keys() {
         [](S& s) -> double& { return s.scenario.controller.digital.noise_std; });
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n, Rule::finite, Group::always,
-          [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
-      add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::always,
+      add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n + " (Fourier: the centre q0)",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
+      add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::move,
           [i](S& s) -> double& { return s.trajectory.q_goal_deg[i]; });
     }
     add("trajectory.tf", "s", "duration of the move Tf", Rule::positive, Group::times,
@@ -136,13 +182,23 @@ const std::vector<NumberKey>& number_keys() {
       const std::string n = std::to_string(i + 1);
       add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive, Group::limits,
           [i](S& s) -> double& { return s.trajectory.v_max_deg_s[i]; });
-      add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive, Group::limits,
-          [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
+      add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive,
+          Group::limits, [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
     }
+    add("trajectory.base_frequency", "Hz", "base frequency of the Fourier excitation", Rule::positive,
+        Group::fourier, [](S& s) -> double& { return s.trajectory.base_frequency; });
+    for (int l = 0; l < trajectory::kMaxHarmonics; ++l)
+      for (int i = 0; i < 2; ++i) {
+        const std::string n = std::to_string(i + 1), h = std::to_string(l + 1);
+        add("trajectory.a" + n + "_" + h, "rad/s", "Fourier sine coefficient of joint " + n + ", harmonic " + h,
+            Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.a[l][i]; });
+        add("trajectory.b" + n + "_" + h, "rad/s", "Fourier cosine coefficient of joint " + n + ", harmonic " + h,
+            Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.b[l][i]; });
+      }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset", Rule::finite,
-          Group::always, [i](S& s) -> double& { return s.trajectory.offset_deg[i]; });
+      add("trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.offset_deg[i]; });
     }
     add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
     add("sim.rtol", "-", "relative tolerance", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.rtol; });
@@ -150,59 +206,126 @@ const std::vector<NumberKey>& number_keys() {
         [](S& s) -> double& { return s.sim.atol; });
     add("sim.output_dt", "s", "spacing of trajectory.csv rows", Rule::positive, Group::always,
         [](S& s) -> double& { return s.sim.output_dt; });
+    // [experiment]
+    add("experiment.sample_rate", "Hz", "sampling rate of the measurements", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.experiment_spec.sample_rate; });
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("experiment.q" + n + "_noise_std_deg", "deg", "Gaussian noise on measured angle " + n, Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.experiment_spec.q_noise_std_deg[i]; });
+      add("experiment.tau" + n + "_noise_std", "N m", "Gaussian noise on measured torque " + n, Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.experiment_spec.tau_noise_std[i]; });
+    }
+    add("experiment.encoder_resolution_deg", "deg", "angle quantum of the measurements (0 = none)",
+        Rule::non_negative, Group::always, [](S& s) -> double& { return s.experiment_spec.encoder_resolution_deg; });
+    add("experiment.outlier_fraction", "-", "fraction of torque samples that are outliers", Rule::non_negative,
+        Group::always, [](S& s) -> double& { return s.experiment_spec.outlier_fraction; });
+    add("experiment.outlier_scale", "torque stds", "size of the outliers", Rule::non_negative, Group::always,
+        [](S& s) -> double& { return s.experiment_spec.outlier_scale; });
+    // [identification]
+    add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.identification.loss_scale; });
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("identification.tau" + n + "_std", "N m",
+          "torque noise std used as weight, joint " + n + " (0 = the experiment's, else 1e-5)", Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.identification.tau_std[i]; });
+    }
     return k;
   }();
   return keys;
 }
 
-struct TextKey {
-  std::string key, help;
-  std::vector<std::string> choices;  // empty = free text
-};
-
 const std::vector<TextKey>& text_keys() {
   static const std::vector<TextKey> keys = {
-      {"study.name", "study name; default: the file name without .ini", {}},
-      {"study.description", "one line shown in the report", {}},
-      {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}},
-      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"}},
+      {"study.name", "study name; default: the file name without .ini", {}, [](S& s) -> std::string& { return s.name; }},
+      {"study.description", "one line shown in the report", {}, [](S& s) -> std::string& { return s.description; }},
+      {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}, [](S& s) -> std::string& { return s.law; }},
+      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
+       [](S& s) -> std::string& { return s.gains.form; }},
       {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
-       {"difference", "state"}},
-      {"trajectory.mode", "times (tf, ta as in the paper) or limits (time-optimal from v_max, a_max)",
-       {"times", "limits"}},
+       {"difference", "state"}, [](S& s) -> std::string& { return s.velocity; }},
+      {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
+       "(excitation series)", {"times", "limits", "fourier"}, [](S& s) -> std::string& { return s.trajectory.mode; }},
       {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
-       {"dopri5", "rkf78", "cvodes"}},
-      {"output.dir", "output directory; default results/<study name>", {}},
-      {"output.plots", "make PNG/SVG figures with gnuplot", {"true", "false"}},
+       {"dopri5", "rkf78", "cvodes"}, [](S& s) -> std::string& { return s.integrator; }},
+      {"identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate", {},
+       [](S& s) -> std::string& { return s.identification.data; }},
+      {"identification.loss", "robust loss against outliers", {"none", "huber", "cauchy"},
+       [](S& s) -> std::string& { return s.identification.loss; }},
+      {"identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
+       {"linear", "model"}, [](S& s) -> std::string& { return s.identification.start; }},
+      // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
+      {"output.dir", "output directory; default results/<study name>", {}, nullptr},
   };
   return keys;
 }
 
-struct IntegerKey {
+// Boolean keys are text keys with choices {false, true} or {true, false}; kept apart for their type.
+struct BoolKey {
   std::string key, help;
-  long long min, max;
+  std::function<bool&(S&)> ref;
 };
+
+const std::vector<BoolKey>& bool_keys() {
+  static const std::vector<BoolKey> keys = {
+      {"identification.payload", "estimate the payload mass", [](S& s) -> bool& { return s.identification.payload; }},
+      {"identification.friction", "estimate viscous and Coulomb friction",
+       [](S& s) -> bool& { return s.identification.friction; }},
+      {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
+  };
+  return keys;
+}
 
 const std::vector<IntegerKey>& integer_keys() {
   static const std::vector<IntegerKey> keys = {
-      {"controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1},
-      {"controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62)},
-      {"sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62)},
+      {"controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1,
+       [](const S& s) { return static_cast<long long>(s.scenario.controller.digital.delay_samples); },
+       [](S& s, long long v) { s.scenario.controller.digital.delay_samples = static_cast<int>(v); }},
+      {"controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62),
+       [](const S& s) { return static_cast<long long>(s.scenario.controller.digital.noise_seed); },
+       [](S& s, long long v) { s.scenario.controller.digital.noise_seed = static_cast<std::uint64_t>(v); }},
+      {"trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
+       trajectory::kMaxHarmonics, [](const S& s) { return static_cast<long long>(s.trajectory.harmonics); },
+       [](S& s, long long v) { s.trajectory.harmonics = static_cast<int>(v); }},
+      {"sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
+       [](const S& s) { return static_cast<long long>(s.sim.max_steps); },
+       [](S& s, long long v) { s.sim.max_steps = v; }},
+      {"experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
+       [](const S& s) { return static_cast<long long>(s.experiment_spec.seed); },
+       [](S& s, long long v) { s.experiment_spec.seed = static_cast<std::uint64_t>(v); }},
+      {"identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
+       [](const S& s) { return static_cast<long long>(s.identification.filter_half_window); },
+       [](S& s, long long v) { s.identification.filter_half_window = static_cast<int>(v); }},
+      {"identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
+       [](const S& s) { return static_cast<long long>(s.identification.filter_order); },
+       [](S& s, long long v) { s.identification.filter_order = static_cast<int>(v); }},
+      {"identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0, 1000000,
+       [](const S& s) { return static_cast<long long>(s.identification.repetitions); },
+       [](S& s, long long v) { s.identification.repetitions = static_cast<int>(v); }},
+      {"identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
+       [](const S& s) { return static_cast<long long>(s.identification.threads); },
+       [](S& s, long long v) { s.identification.threads = static_cast<int>(v); }},
   };
   return keys;
 }
 
-const std::vector<std::string>& known_sections() {
-  static const std::vector<std::string> s = {"study", "plant", "controller_model", "controller", "trajectory",
-                                             "sim", "output"};
-  return s;
+bool is_integer_key(const std::string& key) {
+  for (const IntegerKey& k : integer_keys())
+    if (k.key == key) return true;
+  return false;
+}
+
+S defaults() {
+  S d;
+  d.sim.output_dt = 1e-3;
+  return d;
 }
 
 std::string default_text(const NumberKey& k) {
   if (k.defaults_to_plant) return "the plant's value";
-  SimulationStudy defaults;
-  defaults.sim.output_dt = 1e-3;
-  return format_number(k.ref(defaults));
+  S d = defaults();
+  return format_number(k.ref(d));
 }
 
 // Where each key of the study file stands, and a syntax pre-check of sections.
@@ -217,7 +340,7 @@ std::string trim(const std::string& s) {
   return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
 }
 
-FileIndex index_file(const std::string& file, const std::string& text) {
+FileIndex index_file(const std::string& file, const std::string& text, StudyKind kind) {
   FileIndex idx{file, {}, 0};
   std::istringstream in(text);
   std::string line, section;
@@ -229,10 +352,10 @@ FileIndex index_file(const std::string& file, const std::string& text) {
         throw InputError(file + ":" + std::to_string(n) + ": section header " + t + ": must be [name]");
       section = trim(t.substr(1, t.size() - 2));
       bool known = false;
-      for (const std::string& s : known_sections()) known = known || s == section;
+      for (const std::string& s : sections_of(kind)) known = known || s == section;
       if (!known) {
         std::string list;
-        for (const std::string& s : known_sections()) list += (list.empty() ? "" : ", ") + s;
+        for (const std::string& s : sections_of(kind)) list += (list.empty() ? "" : ", ") + s;
         throw InputError(file + ":" + std::to_string(n) + ": unknown section [" + section + "]: must be one of " + list);
       }
       continue;
@@ -294,7 +417,7 @@ class Source {
     if (eq != std::string::npos) {
       std::string key = section + "." + rest.substr(0, eq), tail = rest.substr(eq);
       // Fields that the study file gives in degrees: name the key and show the value as given.
-      for (const char* field : {"controller.encoder_resolution", "controller.noise_std"}) {
+      for (const char* field : {"controller.encoder_resolution", "controller.noise_std", "experiment.encoder_resolution"}) {
         if (key != field) continue;
         key += "_deg";
         const std::string value_and_rule = rest.substr(eq + 3);
@@ -308,24 +431,13 @@ class Source {
   throw InputError(src.index().file + ": " + msg);
 }
 
-bool group_active(Group g, const SimulationStudy& s) {
-  switch (g) {
-    case Group::always: return true;
-    case Group::damping: return s.gains.form == "damping";
-    case Group::direct: return s.gains.form == "direct";
-    case Group::times: return s.trajectory.mode == "times";
-    case Group::limits: return s.trajectory.mode == "limits";
-  }
-  return true;
-}
-
-void build_scenario(SimulationStudy& s) {
+void build_scenario(S& s) {
   const TrajectorySpec& t = s.trajectory;
   const Vec2 q0(deg_to_rad(t.q_start_deg[0]), deg_to_rad(t.q_start_deg[1]));
   const Vec2 qf(deg_to_rad(t.q_goal_deg[0]), deg_to_rad(t.q_goal_deg[1]));
   if (t.mode == "times") {
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, t.tf, t.ta, "trajectory");
-  } else {
+  } else if (t.mode == "limits") {
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
       if (!std::isfinite(t.v_max_deg_s[i]))
@@ -335,8 +447,14 @@ void build_scenario(SimulationStudy& s) {
     }
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_limits(
         q0, qf, t.v_max_deg_s * (kPi / 180.0), t.a_max_deg_s2 * (kPi / 180.0), 1e-3, "trajectory");
+  } else {
+    s.scenario.reference =
+        trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
   }
   s.scenario.initial_offset = t.offset_deg * (kPi / 180.0);
+  s.scenario.controller.law = control::parse_control_law(s.law, "controller");
+  s.scenario.controller.digital.velocity = control::parse_velocity_estimate(s.velocity, "controller");
+  s.sim.integrator = sim::parse_integrator(s.integrator, "sim");
   control::Gains& g = s.scenario.controller.gains;
   const Vec2 ki = g.ki;
   if (s.gains.form == "damping") {
@@ -346,30 +464,49 @@ void build_scenario(SimulationStudy& s) {
     g.kd = s.gains.kd;
   }
   g.ki = ki;
+  // The study file gives angles in degrees; the library works in radians.
+  control::DigitalOptions& d = s.scenario.controller.digital;
+  d.encoder_resolution = deg_to_rad(d.encoder_resolution);
+  d.noise_std = deg_to_rad(d.noise_std);
+  const ExperimentSpec& e = s.experiment_spec;
+  s.experiment.sample_rate = e.sample_rate;
+  s.experiment.q_noise_std = e.q_noise_std_deg * (kPi / 180.0);
+  s.experiment.tau_noise_std = e.tau_noise_std;
+  s.experiment.encoder_resolution = deg_to_rad(e.encoder_resolution_deg);
+  s.experiment.outlier_fraction = e.outlier_fraction;
+  s.experiment.outlier_scale = e.outlier_scale;
+  s.experiment.seed = e.seed;
+}
+
+std::string choices_text(const std::vector<std::string>& choices, const char* separator) {
+  std::string list;
+  for (const std::string& c : choices) list += (list.empty() ? "" : separator) + c;
+  return list;
 }
 
 }  // namespace
 
-po::options_description simulation_study_options() {
+po::options_description study_options(StudyKind kind) {
   po::options_description desc("Study keys ([section] key = value in the study file, or --section.key value)", 110, 60);
   for (const TextKey& k : text_keys()) {
+    if (!in_kind(k.key, kind)) continue;
     std::string help = k.help;
-    if (!k.choices.empty()) {
-      help += " {";
-      for (std::size_t i = 0; i < k.choices.size(); ++i) help += (i ? "|" : "") + k.choices[i];
-      help += "} (default " + k.choices[0] + ")";
-    }
+    if (!k.choices.empty()) help += " {" + choices_text(k.choices, "|") + "} (default " + k.choices[0] + ")";
     desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("TEXT"), help.c_str());
   }
+  for (const BoolKey& k : bool_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    S d = defaults();
+    const std::string help = k.help + " {true|false} (default " + (k.ref(d) ? "true" : "false") + ")";
+    desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("BOOL"), help.c_str());
+  }
   for (const IntegerKey& k : integer_keys()) {
-    SimulationStudy d;
-    const long long def = k.key == "sim.max_steps" ? d.sim.max_steps
-                          : k.key == "controller.noise_seed" ? static_cast<long long>(d.scenario.controller.digital.noise_seed)
-                                                             : d.scenario.controller.digital.delay_samples;
-    const std::string help = k.help + " (default " + std::to_string(def) + ")";
+    if (!in_kind(k.key, kind)) continue;
+    const std::string help = k.help + " (default " + std::to_string(k.get(defaults())) + ")";
     desc.add_options()(k.key.c_str(), po::value<long long>()->value_name("N"), help.c_str());
   }
   for (const NumberKey& k : number_keys()) {
+    if (!in_kind(k.key, kind)) continue;
     std::string help = k.help + " [" + k.unit + "] (default " + default_text(k) + ")";
     if (k.group != Group::always) help += std::string("; only with ") + group_text(k.group);
     desc.add_options()(k.key.c_str(), po::value<double>()->value_name("X"), help.c_str());
@@ -377,18 +514,19 @@ po::options_description simulation_study_options() {
   return desc;
 }
 
-SimulationStudy load_simulation_study(const std::string& file, const po::variables_map& overrides) {
+SimulationStudy load_study(const std::string& file, const po::variables_map& overrides, StudyKind kind) {
   std::ifstream in(file, std::ios::binary);
   if (!in) throw InputError(file + ": cannot open study file: " + std::strerror(errno));
   std::stringstream buffer;
   buffer << in.rdbuf();
   const std::string text = buffer.str();
-  const FileIndex idx = index_file(file, text);
+  const FileIndex idx = index_file(file, text, kind);
   if (idx.key_lines == 0)
     throw InputError(file + ": no keys: a study file needs at least one [section] with key = value");
 
+  const char* command = kind == StudyKind::simulation ? "simulate" : "identify";
   po::variables_map file_vm;
-  const po::options_description desc = simulation_study_options();
+  const po::options_description desc = study_options(kind);
   try {
     std::istringstream stream(text);
     po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), file_vm);
@@ -396,7 +534,7 @@ SimulationStudy load_simulation_study(const std::string& file, const po::variabl
     const std::string key = e.get_option_name();
     const auto it = idx.line_of.find(key);
     throw InputError((it == idx.line_of.end() ? file : file + ":" + std::to_string(it->second)) + ": unknown key " +
-                     key + ": not a study key (flgrip simulate --help lists them)");
+                     key + ": not a study key (flgrip " + command + " --help lists them)");
   } catch (const po::invalid_option_value& e) {
     const std::string key = e.get_option_name();
     const auto it = idx.line_of.find(key);
@@ -408,60 +546,60 @@ SimulationStudy load_simulation_study(const std::string& file, const po::variabl
         if (n == it->second) value = trim(l.substr(l.find('=') + 1));
     }
     throw InputError((it == idx.line_of.end() ? file : file + ":" + std::to_string(it->second)) + ": " + key +
-                     " = " + value + ": must be a number");
+                     " = " + value + ": must be " + (is_integer_key(key) ? "an integer" : "a number"));
   } catch (const po::error& e) {
     throw InputError(file + ": " + e.what());
   }
   const Source src(idx, overrides, file_vm);
 
-  SimulationStudy s;
+  S s = defaults();
+  s.kind = kind;
   s.file = file;
-  s.sim.output_dt = 1e-3;
   // Text keys first: they select which number keys apply.
+  std::string output_dir;
   for (const TextKey& k : text_keys()) {
+    if (!in_kind(k.key, kind)) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) continue;
     const std::string value = v->as<std::string>();
     if (!k.choices.empty()) {
       bool ok = false;
-      std::string list;
-      for (const std::string& c : k.choices) {
-        ok = ok || c == value;
-        list += (list.empty() ? "" : ", ") + c;
-      }
-      if (!ok) fail(src, k.key, value, "must be one of " + list);
+      for (const std::string& c : k.choices) ok = ok || c == value;
+      if (!ok) fail(src, k.key, value, "must be one of " + choices_text(k.choices, ", "));
     }
-    if (k.key == "study.name") s.name = value;
-    else if (k.key == "study.description") s.description = value;
-    else if (k.key == "controller.law") s.scenario.controller.law = control::parse_control_law(value, k.key);
-    else if (k.key == "controller.gains") s.gains.form = value;
-    else if (k.key == "controller.velocity")
-      s.scenario.controller.digital.velocity = control::parse_velocity_estimate(value, k.key);
-    else if (k.key == "trajectory.mode") s.trajectory.mode = value;
-    else if (k.key == "sim.integrator") s.sim.integrator = sim::parse_integrator(value, k.key);
-    else if (k.key == "output.dir") s.output_dir = value;
-    else if (k.key == "output.plots") s.plots = value == "true";
+    if (k.key == "output.dir") output_dir = value;
+    else k.ref(s) = value;
+  }
+  for (const BoolKey& k : bool_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    const po::variable_value* v = src.find(k.key);
+    if (v == nullptr) continue;
+    const std::string value = v->as<std::string>();
+    if (value != "true" && value != "false") fail(src, k.key, value, "must be one of true, false");
+    k.ref(s) = value == "true";
   }
   if (s.name.empty()) s.name = std::filesystem::path(file).stem().string();
   for (char c : s.name)
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.'))
       fail(src, "study.name", s.name, "may contain only letters, digits, '-', '_' and '.'");
-  if (s.output_dir.empty()) s.output_dir = std::filesystem::path("results") / s.name;
+  s.output_dir = output_dir.empty() ? std::filesystem::path("results") / s.name : std::filesystem::path(output_dir);
 
   for (const IntegerKey& k : integer_keys()) {
+    if (!in_kind(k.key, kind)) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) continue;
     const long long value = v->as<long long>();
     if (value < k.min || value > k.max)
       fail(src, k.key, std::to_string(value), "must be an integer in [" + std::to_string(k.min) + ", " +
                                                   std::to_string(k.max) + "]");
-    if (k.key == "controller.delay_samples") s.scenario.controller.digital.delay_samples = static_cast<int>(value);
-    else if (k.key == "controller.noise_seed") s.scenario.controller.digital.noise_seed = static_cast<std::uint64_t>(value);
-    else if (k.key == "sim.max_steps") s.sim.max_steps = value;
+    if (k.key == "trajectory.harmonics" && s.trajectory.mode != "fourier")
+      fail(src, k.key, std::to_string(value), "applies only with trajectory.mode = fourier");
+    k.set(s, value);
   }
 
   std::vector<const NumberKey*> model_defaults;
   for (const NumberKey& k : number_keys()) {
+    if (!in_kind(k.key, kind)) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) {
       if (k.defaults_to_plant) model_defaults.push_back(&k);
@@ -479,14 +617,22 @@ SimulationStudy load_simulation_study(const std::string& file, const po::variabl
     for (const NumberKey& p : number_keys())
       if (p.key == plant_key) k->ref(s) = p.ref(s);
   }
-  // Degrees to radians for the digital measurement keys.
-  control::DigitalOptions& d = s.scenario.controller.digital;
-  d.encoder_resolution = deg_to_rad(d.encoder_resolution);
-  d.noise_std = deg_to_rad(d.noise_std);
+  // Fourier coefficients beyond `harmonics` must not be given (they would be silently unused).
+  if (s.trajectory.mode == "fourier")
+    for (int l = s.trajectory.harmonics; l < trajectory::kMaxHarmonics; ++l)
+      for (const char* c : {"a", "b"})
+        for (int i = 1; i <= 2; ++i) {
+          const std::string key = std::string("trajectory.") + c + std::to_string(i) + "_" + std::to_string(l + 1);
+          if (src.find(key) != nullptr)
+            fail(src, key, format_number(src.find(key)->as<double>()),
+                 "harmonic " + std::to_string(l + 1) + " exceeds trajectory.harmonics = " +
+                     std::to_string(s.trajectory.harmonics));
+        }
   try {
     build_scenario(s);
     s.scenario.validate();
     s.sim.validate("sim");
+    if (kind == StudyKind::identification) s.experiment.validate("experiment");
   } catch (const InputError& e) {
     relocate(src, e);
   }
@@ -494,40 +640,39 @@ SimulationStudy load_simulation_study(const std::string& file, const po::variabl
 }
 
 std::string resolved_ini(const SimulationStudy& s_in) {
-  SimulationStudy s = s_in;
+  S s = s_in;
+  // Back to the study file's units.
   control::DigitalOptions& d = s.scenario.controller.digital;
   d.encoder_resolution = rad_to_deg(d.encoder_resolution);
   d.noise_std = rad_to_deg(d.noise_std);
+  const char* command = s.kind == StudyKind::simulation ? "simulate" : "identify";
   std::ostringstream out;
   out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
-      << "# Every key has its effective value; `flgrip simulate resolved.ini` repeats the run.\n";
-  const std::map<std::string, std::string> text = {
-      {"study.name", s.name},
-      {"study.description", s.description},
-      {"controller.law", std::string(control::to_string(s.scenario.controller.law))},
-      {"controller.gains", s.gains.form},
-      {"controller.velocity", std::string(control::to_string(d.velocity))},
-      {"trajectory.mode", s.trajectory.mode},
-      {"sim.integrator", std::string(sim::to_string(s.sim.integrator))},
-      {"output.dir", s.output_dir.string()},
-      {"output.plots", s.plots ? "true" : "false"},
-  };
-  const std::map<std::string, std::string> integers = {
-      {"controller.delay_samples", std::to_string(d.delay_samples)},
-      {"controller.noise_seed", std::to_string(d.noise_seed)},
-      {"sim.max_steps", std::to_string(s.sim.max_steps)},
-  };
-  for (const std::string& section : known_sections()) {
+      << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";
+  for (const std::string& section : sections_of(s.kind)) {
     out << "\n[" << section << "]\n";
     const auto in_section = [&](const std::string& key) { return key.rfind(section + ".", 0) == 0; };
     const auto name = [&](const std::string& key) { return key.substr(section.size() + 1); };
-    for (const TextKey& k : text_keys())
-      if (in_section(k.key) && !(k.key == "study.description" && s.description.empty()))
-        out << name(k.key) << " = " << text.at(k.key) << "\n";
+    for (const TextKey& k : text_keys()) {
+      if (!in_section(k.key)) continue;
+      const std::string value = k.key == "output.dir" ? s.output_dir.string() : k.ref(s);
+      if (value.empty() && k.choices.empty() && k.key != "output.dir") continue;  // free text left empty
+      out << name(k.key) << " = " << value << "\n";
+    }
+    for (const BoolKey& k : bool_keys())
+      if (in_section(k.key)) out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
     for (const IntegerKey& k : integer_keys())
-      if (in_section(k.key)) out << name(k.key) << " = " << integers.at(k.key) << "\n";
-    for (const NumberKey& k : number_keys())
-      if (in_section(k.key) && group_active(k.group, s)) out << name(k.key) << " = " << format_number(k.ref(s)) << "\n";
+      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == "fourier"))
+        out << name(k.key) << " = " << k.get(s) << "\n";
+    for (const NumberKey& k : number_keys()) {
+      if (!in_section(k.key) || !group_active(k.group, s)) continue;
+      // Only the harmonics in use of a Fourier excitation.
+      if (k.group == Group::fourier && k.key != "trajectory.base_frequency") {
+        const int harmonic = std::stoi(k.key.substr(k.key.rfind('_') + 1));
+        if (harmonic > s.trajectory.harmonics) continue;
+      }
+      out << name(k.key) << " = " << format_number(k.ref(s)) << "\n";
+    }
   }
   return out.str();
 }

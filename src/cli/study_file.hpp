@@ -1,24 +1,34 @@
 #pragma once
-// INI study files for `flgrip simulate` and `flgrip verify`. One table of keys serves the
-// Boost.Program_options description (so `--plant.m1 0.008` overrides `[plant] m1 = 0.008`), the
-// --help text with units and defaults, validation with file:line messages, and resolved.ini.
+// INI study files for every subcommand. One table of keys serves the Boost.Program_options
+// description (so `--plant.m1 0.008` overrides `[plant] m1 = 0.008`), the --help text with units
+// and defaults, validation with file:line messages, and resolved.ini. Each subcommand accepts the
+// sections of its StudyKind.
 #include <boost/program_options.hpp>
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
+#include "ident/experiment.hpp"
 #include "sim/scenario.hpp"
 
 namespace flgrip::cli {
 
 namespace po = boost::program_options;
 
-/// Trajectory keys as the user gives them (degrees), before the profile is built.
+/// Which subcommand a study file is read for; it decides the accepted sections.
+enum class StudyKind { simulation, identification };
+
+/// Trajectory keys as the user gives them (degrees), before the reference is built.
 struct TrajectorySpec {
-  std::string mode = "times";  ///< "times" (tf, ta) or "limits" (v_max, a_max)
+  std::string mode = "times";  ///< "times" (tf, ta), "limits" (v_max, a_max) or "fourier"
   Vec2 q_start_deg{80.0, -30.0}, q_goal_deg{45.0, -45.0};
   double tf = 6.0, ta = 2.0;
   Vec2 v_max_deg_s = Vec2::Constant(kInf), a_max_deg_s2 = Vec2::Constant(kInf);
   Vec2 offset_deg = Vec2::Zero();
+  double base_frequency = 0.1;  ///< Fourier [Hz]
+  int harmonics = 5;            ///< Fourier
+  trajectory::FourierTrajectory::Coefficients a = trajectory::FourierTrajectory::zero_coefficients(),
+                                              b = trajectory::FourierTrajectory::zero_coefficients();
 };
 
 /// Gains as given: damping form (zeta, omega0; paper eq. 29) or direct (Kp, Kd).
@@ -28,27 +38,57 @@ struct GainSpec {
   Vec2 kp = Vec2::Constant(9.3731 * 9.3731), kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
 };
 
-/// A fully resolved simulation study.
+/// [experiment]: the sensors of a simulated identification experiment (angles in degrees).
+struct ExperimentSpec {
+  double sample_rate = 1000.0;
+  Vec2 q_noise_std_deg = Vec2::Zero(), tau_noise_std = Vec2::Zero();
+  double encoder_resolution_deg = 0.0, outlier_fraction = 0.0, outlier_scale = 20.0;
+  std::uint64_t seed = 1;
+};
+
+/// [identification]: what to estimate and how.
+struct IdentificationSpec {
+  std::string data;                 ///< measured CSV; empty = simulate the experiment
+  bool payload = false, friction = false;
+  std::string loss = "none";        ///< none, huber, cauchy
+  double loss_scale = 3.0;          ///< [torque noise stds]
+  int filter_half_window = 12, filter_order = 4;
+  std::string start = "linear";     ///< linear (from the linear estimate) or model ([controller_model])
+  Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
+  int repetitions = 0;              ///< validation by repetition; 0 = none
+  int threads = 0;                  ///< 0 = all cores
+};
+
+/// A fully resolved study.
 struct SimulationStudy {
+  StudyKind kind = StudyKind::simulation;
   std::string name, description;
   std::string file;  ///< the study file as given on the command line
   TrajectorySpec trajectory;
   GainSpec gains;
+  std::string law = "fl-pd", velocity = "difference", integrator = "dopri5";
   sim::Scenario scenario;
   sim::SimOptions sim;
+  ExperimentSpec experiment_spec;
+  ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
+  IdentificationSpec identification;
   std::filesystem::path output_dir;
   bool plots = true;
 };
 
-/// The study keys (section.key) with defaults, units and help.
-po::options_description simulation_study_options();
+/// The study keys (section.key) of `kind` with defaults, units and help.
+po::options_description study_options(StudyKind kind);
+inline po::options_description simulation_study_options() { return study_options(StudyKind::simulation); }
 
-/// Loads `file`, with `overrides` (from the command line, parsed with simulation_study_options)
-/// taking precedence. Throws InputError with a one-line message naming the file and line (or the
+/// Loads `file`, with `overrides` (from the command line, parsed with study_options(kind)) taking
+/// precedence. Throws InputError with a one-line message naming the file and line (or the
 /// command-line option), the key, the value and the rule.
-SimulationStudy load_simulation_study(const std::string& file, const po::variables_map& overrides);
+SimulationStudy load_study(const std::string& file, const po::variables_map& overrides, StudyKind kind);
+inline SimulationStudy load_simulation_study(const std::string& file, const po::variables_map& overrides) {
+  return load_study(file, overrides, StudyKind::simulation);
+}
 
-/// The INI text that repeats the study: every key with its effective value.
+/// The INI text that repeats the study: every key of its kind with its effective value.
 std::string resolved_ini(const SimulationStudy& study);
 
 }  // namespace flgrip::cli
