@@ -27,11 +27,12 @@ add_library(flgrip_ident STATIC ident/dataset.cpp ident/differentiate.cpp ident/
   ident/nonlinear_ls.cpp ident/experiment.cpp ident/identify.cpp ident/repetition.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Threads::Threads)
 
-add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp)
-target_link_libraries(flgrip_report PUBLIC flgrip_sim PRIVATE nlohmann_json::nlohmann_json)
+add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
+  report/identification_report.cpp)
+target_link_libraries(flgrip_report PUBLIC flgrip_ident PRIVATE nlohmann_json::nlohmann_json)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
-  cli/verify_command.cpp cli/main.cpp)
+  cli/verify_command.cpp cli/identify_command.cpp cli/main.cpp)
 target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident Boost::program_options)
 
 add_executable(flgrip cli/flgrip.cpp)

@@ -18,6 +18,7 @@ struct Subcommand {
 constexpr Subcommand kSubcommands[] = {
     {"simulate", "simulate a study's move and write trajectory, metrics, figures and a report", simulate_command},
     {"verify", "check the model and simulator against independent oracles on a study's parameters", verify_command},
+    {"identify", "estimate link masses and lengths from measured or simulated data, with uncertainty", identify_command},
 };
 
 void print_usage() {

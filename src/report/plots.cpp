@@ -87,21 +87,24 @@ PlotSet make_simulation_plots(const OutputDir& dir, const SimulationRun& run) {
   figure("torques", "Applied joint torques", "tau [mN m]",
          "data using 1:(column(" + std::to_string(col_tau(0)) + ")*1000) with lines lw 2 title 'tau1', "
          "data using 1:(column(" + std::to_string(col_tau(1)) + ")*1000) with lines lw 2 title 'tau2'");
-  dir.write("plots.gp", gp.str());
+  run_gnuplot_script(dir, gp.str(), set);
+  return set;
+}
 
+void run_gnuplot_script(const OutputDir& dir, const std::string& script, PlotSet& set) {
+  dir.write("plots.gp", script);
   if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
     set.message = "gnuplot not found: figures skipped (plots.gp is written; install gnuplot-nox)";
-    return set;
+    return;
   }
   const std::string cmd = "cd '" + dir.staging().string() + "' && gnuplot plots.gp > gnuplot.log 2>&1";
   if (std::system(cmd.c_str()) != 0) {
     set.message = "gnuplot failed: see gnuplot.log";
-    return set;
+    return;
   }
   std::error_code ec;
   std::filesystem::remove(dir.path("gnuplot.log"), ec);
   set.made = true;
-  return set;
 }
 
 }  // namespace flgrip::report

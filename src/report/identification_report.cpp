@@ -1,0 +1,378 @@
+#include "report/identification_report.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/version.hpp"
+#include "ident/nonlinear_ls.hpp"
+#include "report/plots.hpp"
+
+namespace flgrip::report {
+namespace {
+
+using nlohmann::json;
+
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json matrix(const Eigen::MatrixXd& m) {
+  json rows = json::array();
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    json row = json::array();
+    for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(number(m(i, j)));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+json vector(const Eigen::VectorXd& v) {
+  json out = json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) out.push_back(number(v[i]));
+  return out;
+}
+
+std::string fmt(double v, const char* f = "%.4g") {
+  if (!std::isfinite(v)) return "n/a";
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// Display unit of a parameter for people: grams, millimetres, else SI.
+struct Display {
+  double scale;
+  const char* unit;
+};
+Display display_of(const std::string& name) {
+  if (name == "m1" || name == "m2" || name == "payload_mass") return {1e3, "g"};
+  if (name == "l1" || name == "l2") return {1e3, "mm"};
+  if (name.rfind("viscous", 0) == 0) return {1.0, "N m s/rad"};
+  return {1.0, "N m"};
+}
+
+double truth_of(const IdentificationRun& run, int i) {
+  if (!run.truth) return std::nan("");
+  return ident::parameter_values(*run.truth, run.options.unknowns)[i];
+}
+
+double crb_std_of(const IdentificationRun& run, int i) {
+  if (!run.crb || run.crb->rows() <= i) return std::nan("");
+  return std::sqrt((*run.crb)(i, i));
+}
+
+}  // namespace
+
+std::string estimates_json(const IdentificationRun& run) {
+  const ident::IdentificationResult& r = run.result;
+  const ident::NlsResult& n = r.nls;
+  json parameters = json::object();
+  json names = json::array();
+  for (std::size_t i = 0; i < n.estimates.size(); ++i) {
+    const ident::ParameterEstimate& e = n.estimates[i];
+    const double truth = truth_of(run, static_cast<int>(i));
+    names.push_back(e.name);
+    parameters[e.name] = {{"value", number(e.value)},
+                          {"std", number(e.std)},
+                          {"lower95", number(e.lower95)},
+                          {"upper95", number(e.upper95)},
+                          {"truth", number(truth)},
+                          {"relative_error", number((e.value - truth) / truth)},
+                          {"crb_std", number(crb_std_of(run, static_cast<int>(i)))}};
+  }
+  json unidentifiable = json::array();
+  for (const std::string& u : n.unidentifiable) unidentifiable.push_back(u);
+  const ident::LinearLsResult& lin = r.linear;
+  json j = {
+      {"flgrip_version", std::string(version())},
+      {"study", run.study_name},
+      {"study_file", run.study_file},
+      {"data_source", run.data_source},
+      {"samples", run.measured.size()},
+      {"samples_fitted", r.t.size()},
+      {"status", std::string(ident::to_string(r.status))},
+      {"ok", r.ok},
+      {"message", r.message},
+      {"started_from_linear", r.started_from_linear},
+      {"start_note", r.start_note},
+      {"derivatives_estimated", r.derivatives_estimated},
+      {"filter",
+       {{"kind", "savitzky-golay"},
+        {"half_window", run.options.filter.half_window},
+        {"order", run.options.filter.order},
+        {"noise_gain_q_dq_ddq", vector(r.filter_noise_gain)}}},
+      {"units", {{"mass", "kg"}, {"length", "m"}, {"viscous", "N m s/rad"}, {"coulomb", "N m"}}},
+      {"names", names},
+      {"parameters", parameters},
+      {"covariance", matrix(n.covariance)},
+      {"correlation", matrix(n.correlation)},
+      {"identifiability",
+       {{"rank", n.rank},
+        {"condition_number", number(n.condition_number)},
+        {"singular_values", vector(n.singular_values)},
+        {"unidentifiable", unidentifiable}}},
+      {"estimator",
+       {{"name", "ceres-nls"},
+        {"loss", std::string(ident::to_string(run.options.nls.loss))},
+        {"loss_scale", run.options.nls.loss_scale},
+        {"converged", n.converged},
+        {"termination", n.termination},
+        {"iterations", n.iterations},
+        {"initial_cost", number(n.initial_cost)},
+        {"final_cost", number(n.final_cost)},
+        {"residual_std", number(n.residual_std)},
+        {"time_s", n.time_s}}},
+      {"linear",
+       {{"status", std::string(ident::to_string(lin.status))},
+        {"message", lin.message},
+        {"rank", lin.rank},
+        {"condition_number", number(lin.condition_number)},
+        {"residual_rms", number(lin.residual_rms)},
+        {"consistency_residual", number(lin.consistency_residual)},
+        {"m1", number(lin.parameters.m1)},
+        {"l1", number(lin.parameters.l1)},
+        {"m2", number(lin.parameters.m2)},
+        {"l2", number(lin.parameters.l2)}}},
+  };
+  if (run.repetitions != nullptr) {
+    const ident::RepetitionSummary& rep = *run.repetitions;
+    json stats = json::array();
+    for (const ident::ParameterStatistics& p : rep.parameters)
+      stats.push_back({{"name", p.name},
+                       {"truth", number(p.truth)},
+                       {"mean", number(p.mean)},
+                       {"bias", number(p.bias)},
+                       {"relative_bias", number(p.relative_bias)},
+                       {"empirical_std", number(p.empirical_std)},
+                       {"mean_reported_std", number(p.mean_reported_std)},
+                       {"crb_std", number(p.crb_std)},
+                       {"coverage95", number(p.coverage95)},
+                       {"coverage95_wilson", {number(p.coverage_low), number(p.coverage_high)}}});
+    json reasons = json::object();
+    for (const auto& [reason, count] : rep.failure_reasons) reasons[reason] = count;
+    j["repetitions"] = {{"repetitions", rep.repetitions},
+                        {"failures", rep.failures},
+                        {"failure_reasons", reasons},
+                        {"first_failure", rep.first_failure},
+                        {"threads", rep.threads_used},
+                        {"time_s", rep.time_s},
+                        {"mean_residual_std", number(rep.mean_residual_std)},
+                        {"parameters", stats}};
+  }
+  return j.dump(2) + "\n";
+}
+
+std::string identified_ini(const IdentificationRun& run) {
+  const model::Parameters& p = run.result.nls.parameters;
+  std::ostringstream out;
+  out << "# Identified by flgrip " << version() << " from " << run.data_source << " (study '" << run.study_name
+      << "'); status " << ident::to_string(run.result.status) << ".\n"
+      << "# Include it in a later study ([study] include = <this file>) so that the controller uses the\n"
+      << "# identified model; the covariance of the estimates is in estimates.json.\n";
+  for (const ident::ParameterEstimate& e : run.result.nls.estimates)
+    out << "#   " << e.name << " = " << format_number(e.value) << " +- " << format_number(e.std) << " (1 std)\n";
+  out << "\n[controller_model]\n"
+      << "m1 = " << format_number(p.m1) << "\nl1 = " << format_number(p.l1) << "\nm2 = " << format_number(p.m2)
+      << "\nl2 = " << format_number(p.l2) << "\ng = " << format_number(p.g)
+      << "\npayload_mass = " << format_number(p.payload_mass) << "\nviscous1 = " << format_number(p.viscous[0])
+      << "\nviscous2 = " << format_number(p.viscous[1]) << "\ncoulomb1 = " << format_number(p.coulomb[0])
+      << "\ncoulomb2 = " << format_number(p.coulomb[1]) << "\ncoulomb_velocity = " << format_number(p.coulomb_velocity)
+      << "\n";
+  return out.str();
+}
+
+std::string fit_csv(const IdentificationRun& run) {
+  const ident::IdentificationResult& r = run.result;
+  std::string out = "t,tau1,tau2,tau1_fit,tau2_fit,r1,r2\n";
+  for (std::size_t k = 0; k < r.t.size() && k < r.tau_predicted.size(); ++k) {
+    const Vec2& m = r.fit.tau[k];
+    const Vec2& f = r.tau_predicted[k];
+    for (double v : {r.t[k], m[0], m[1], f[0], f[1], m[0] - f[0]}) out.append(format_number(v)).append(",");
+    out.append(format_number(m[1] - f[1])).append("\n");
+  }
+  return out;
+}
+
+std::string repetitions_csv(const ident::RepetitionSummary& summary) {
+  std::string out;
+  for (std::size_t i = 0; i < summary.parameters.size(); ++i)
+    out.append(i ? "," : "").append(summary.parameters[i].name);
+  out += "\n";
+  for (const Eigen::VectorXd& e : summary.estimates) {
+    for (Eigen::Index i = 0; i < e.size(); ++i) out.append(i ? "," : "").append(format_number(e[i]));
+    out += "\n";
+  }
+  return out;
+}
+
+std::string identification_markdown(const IdentificationRun& run, const PlotSet& plots) {
+  const ident::IdentificationResult& r = run.result;
+  const ident::NlsResult& n = r.nls;
+  std::ostringstream md;
+  md << "# Identification report: " << run.study_name << "\n\n"
+     << "Study file `" << run.study_file << "`, flgrip " << version() << "; data: " << run.data_source << ", "
+     << run.measured.size() << " samples (" << r.t.size() << " fitted"
+     << (r.derivatives_estimated ? ", velocities and accelerations from a zero-phase Savitzky-Golay filter" : "")
+     << "). `resolved.ini` repeats the run; `identified.ini` carries the estimates into a later study.\n\n";
+  if (!r.ok) md << "**The identification did not succeed: " << ident::to_string(r.status) << ": " << r.message << ".**\n\n";
+
+  // Headline: the estimates and how sure we are.
+  double worst_rel = 0.0;
+  std::string worst_name;
+  for (const ident::ParameterEstimate& e : n.estimates) {
+    const double rel = e.std / std::abs(e.value);
+    if (rel > worst_rel) {
+      worst_rel = rel;
+      worst_name = e.name;
+    }
+  }
+  md << "**Headline.** ";
+  for (std::size_t i = 0; i < n.estimates.size(); ++i) {
+    const ident::ParameterEstimate& e = n.estimates[i];
+    const Display d = display_of(e.name);
+    md << (i ? ", " : "") << e.name << " = " << fmt(e.value * d.scale, "%.5g") << " +- "
+       << fmt(1.96 * e.std * d.scale, "%.2g") << " " << d.unit;
+  }
+  md << " (95 % intervals). The least certain is " << worst_name << " at " << fmt(100.0 * worst_rel, "%.3g")
+     << " % relative standard deviation.";
+  const bool poorly = n.rank < static_cast<int>(n.estimates.size()) || n.condition_number > 1e6 || worst_rel > 0.05;
+  if (poorly)
+    md << " **This experiment identifies some parameters poorly** (condition number " << fmt(n.condition_number, "%.3g")
+       << ", rank " << n.rank << " of " << n.estimates.size() << "): see Identifiability.";
+  md << "\n\n";
+
+  md << "| parameter | estimate | std | 95 % interval | truth | (estimate - truth) / std | Cramer-Rao std | unit |\n"
+     << "|---|---|---|---|---|---|---|---|\n";
+  for (std::size_t i = 0; i < n.estimates.size(); ++i) {
+    const ident::ParameterEstimate& e = n.estimates[i];
+    const Display d = display_of(e.name);
+    const double truth = truth_of(run, static_cast<int>(i));
+    md << "| " << e.name << " | " << fmt(e.value * d.scale, "%.6g") << " | " << fmt(e.std * d.scale, "%.3g") << " | ["
+       << fmt(e.lower95 * d.scale, "%.6g") << ", " << fmt(e.upper95 * d.scale, "%.6g") << "] | "
+       << fmt(truth * d.scale, "%.6g") << " | " << fmt((e.value - truth) / e.std, "%.2f") << " | "
+       << fmt(crb_std_of(run, static_cast<int>(i)) * d.scale, "%.3g") << " | " << d.unit << " |\n";
+  }
+  md << "\nEstimator: Ceres nonlinear least squares on the physical parameters ("
+     << (run.options.nls.loss == ident::NlsOptions::Loss::none ? std::string("no robust loss")
+                                                                : std::string(ident::to_string(run.options.nls.loss)) +
+                                                                      " loss")
+     << "), " << (r.started_from_linear ? "started from the linear least-squares estimate" : "started from [controller_model]")
+     << (r.start_note.empty() ? "" : " (" + r.start_note + ")") << "; " << n.iterations << " iterations, "
+     << fmt(n.time_s * 1e3, "%.3g") << " ms, termination: " << n.termination << ". Residual std "
+     << fmt(n.residual_std, "%.3g") << " torque-noise stds (about 1 when the noise model is right); the covariance is "
+     << "scaled by it.\n\n";
+
+  md << "## Identifiability\n\n"
+     << "Rank " << n.rank << " of " << n.estimates.size() << ", condition number " << fmt(n.condition_number, "%.3g")
+     << " (of the Jacobian in relative coordinates; singular values";
+  for (Eigen::Index i = 0; i < n.singular_values.size(); ++i) md << " " << fmt(n.singular_values[i], "%.3g");
+  md << ").\n\n";
+  if (n.unidentifiable.empty()) md << "Every parameter is identifiable from these data.\n\n";
+  for (const std::string& u : n.unidentifiable) md << "- " << u << "\n";
+  if (!n.unidentifiable.empty()) md << "\n";
+  if (n.correlation.size() > 0) {
+    md << "Correlation of the estimates:\n\n| |";
+    for (const auto& e : n.estimates) md << " " << e.name << " |";
+    md << "\n|---|";
+    for (std::size_t i = 0; i < n.estimates.size(); ++i) md << "---|";
+    md << "\n";
+    for (Eigen::Index i = 0; i < n.correlation.rows(); ++i) {
+      md << "| " << n.estimates[static_cast<std::size_t>(i)].name << " |";
+      for (Eigen::Index j = 0; j < n.correlation.cols(); ++j) md << " " << fmt(n.correlation(i, j), "%.3f") << " |";
+      md << "\n";
+    }
+    md << "\n";
+  }
+  md << "Linear least squares on the lumped parameters: " << ident::to_string(r.linear.status)
+     << (r.linear.message.empty() ? "" : " (" + r.linear.message + ")") << ", condition number "
+     << fmt(r.linear.condition_number, "%.3g") << ", consistency residual of the over-determined relation "
+     << fmt(r.linear.consistency_residual, "%.3g") << ".\n\n";
+
+  if (run.repetitions != nullptr) {
+    const ident::RepetitionSummary& rep = *run.repetitions;
+    md << "## Validation by repetition\n\n"
+       << rep.repetitions << " repetitions of the experiment with independent noise (" << rep.failures << " failed";
+    for (const auto& [reason, count] : rep.failure_reasons) md << "; " << count << " " << reason;
+    md << "), " << fmt(rep.time_s, "%.3g") << " s on " << rep.threads_used << " threads.\n\n"
+       << "| parameter | relative bias | empirical std | mean reported std | Cramer-Rao std | empirical / CRB | "
+          "coverage of 95 % intervals (Wilson 95 %) |\n|---|---|---|---|---|---|---|\n";
+    for (const ident::ParameterStatistics& p : rep.parameters) {
+      const Display d = display_of(p.name);
+      md << "| " << p.name << " | " << fmt(100.0 * p.relative_bias, "%.3g") << " % | "
+         << fmt(p.empirical_std * d.scale, "%.3g") << " " << d.unit << " | " << fmt(p.mean_reported_std * d.scale, "%.3g")
+         << " | " << fmt(p.crb_std * d.scale, "%.3g") << " | " << fmt(p.empirical_std / p.crb_std, "%.3f") << " | "
+         << fmt(100.0 * p.coverage95, "%.1f") << " % [" << fmt(100.0 * p.coverage_low, "%.1f") << ", "
+         << fmt(100.0 * p.coverage_high, "%.1f") << "] |\n";
+    }
+    md << "\nThe Cramer-Rao bound counts torque noise only (exact angles and derivatives); with angle noise and "
+          "filtered derivatives the empirical std may exceed it.\n\n";
+  }
+
+  if (!plots.made) md << "Figures: not made (" << plots.message << ").\n\n";
+  else
+    for (const PlotSet::Figure& f : plots.figures)
+      md << "## " << f.title << "\n\n![" << f.title << "](" << f.stem << ".png)\n\n";
+  return md.str();
+}
+
+PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun& run) {
+  PlotSet set;
+  std::ostringstream gp;
+  gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
+        "set datafile separator ','\nset key autotitle columnhead top right\nset grid\n";
+  const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
+    set.figures.push_back({stem, title});
+    for (const char* term : {"png", "svg"}) {
+      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11'\n"
+                                        : "set terminal svg size 900,540 font 'sans,11' dynamic\n")
+         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+    }
+  };
+  for (int j = 1; j <= 2; ++j) {
+    const std::string n = std::to_string(j), m = std::to_string(1 + j), f = std::to_string(3 + j);
+    figure("torque_fit_joint" + n, "Measured and predicted torque, joint " + n,
+           "set xlabel 't [s]'\nset ylabel 'tau [mN m]'\nplot 'fit.csv' using 1:(column(" + m +
+               ")*1000) with points pt 7 ps 0.2 lc rgb '#999999' title 'measured', 'fit.csv' using 1:(column(" + f +
+               ")*1000) with lines lw 2 lc rgb '#d62728' title 'identified model'");
+  }
+  figure("torque_residuals", "Torque residuals (measured - identified model)",
+         "set xlabel 't [s]'\nset ylabel 'residual [mN m]'\nplot 'fit.csv' using 1:(column(6)*1000) with points pt 7 "
+         "ps 0.2 title 'joint 1', 'fit.csv' using 1:(column(7)*1000) with points pt 7 ps 0.2 title 'joint 2'");
+  // Estimates with their 95 % intervals relative to the truth (or to the estimate itself).
+  {
+    std::ostringstream block;
+    block << "$est << EOD\n";
+    const auto& est = run.result.nls.estimates;
+    for (std::size_t i = 0; i < est.size(); ++i) {
+      const double truth = truth_of(run, static_cast<int>(i));
+      const double ref = std::isfinite(truth) && truth != 0.0 ? truth : est[i].value;
+      block << i << " " << 100.0 * (est[i].value / ref - 1.0) << " " << 100.0 * (est[i].lower95 / ref - 1.0) << " "
+            << 100.0 * (est[i].upper95 / ref - 1.0) << " " << est[i].name << "\n";
+    }
+    block << "EOD\n";
+    gp << block.str();
+    figure("estimates", std::string("Estimates with 95 % intervals, relative to ") + (run.truth ? "the truth" : "the estimate"),
+           "set datafile separator whitespace\nset xlabel ''\nset ylabel 'deviation [%]'\nset xrange [-0.5:" +
+               std::to_string(est.size()) + "-0.5]\nplot $est using 1:2:3:4:xtic(5) with yerrorbars pt 7 lw 2 notitle, 0 "
+               "with lines lc rgb '#999999' notitle\nset datafile separator ','\nunset xrange");
+  }
+  if (run.repetitions != nullptr && !run.repetitions->estimates.empty()) {
+    const auto& params = run.repetitions->parameters;
+    std::ostringstream body;
+    body << "set xlabel 'estimate / truth - 1 [%]'\nset ylabel 'repetitions'\nset style fill solid 0.5\nbin(x, w) = w * "
+            "floor(x / w)\nset multiplot layout 1," << params.size() << "\n";
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      const double width = std::max(1e-6, 100.0 * 4.0 * params[i].empirical_std / std::abs(params[i].truth) / 15.0);
+      body << "set title '" << params[i].name << "'\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
+           << format_number(params[i].truth) << "-1), " << format_number(width)
+           << ")):(1.0) smooth frequency with boxes notitle\n";
+    }
+    body << "unset multiplot";
+    figure("repetition_histograms", "Estimates over the repetitions", body.str());
+  }
+  run_gnuplot_script(dir, gp.str(), set);
+  return set;
+}
+
+}  // namespace flgrip::report

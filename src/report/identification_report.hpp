@@ -1,0 +1,44 @@
+#pragma once
+// Files of a `flgrip identify` run: estimates.json, identified.ini, fit.csv, repetitions.csv,
+// report.md and figures (PNG + SVG).
+#include <optional>
+#include <string>
+
+#include "ident/dataset.hpp"
+#include "ident/identify.hpp"
+#include "ident/repetition.hpp"
+#include "model/parameters.hpp"
+#include "report/output_dir.hpp"
+#include "report/simulation_report.hpp"
+
+namespace flgrip::report {
+
+/// Everything an identification report shows; references stay owned by the caller.
+struct IdentificationRun {
+  std::string study_name, study_file;
+  std::string data_source;                        ///< the CSV path, or "simulated experiment"
+  const ident::Dataset& measured;
+  const ident::IdentificationOptions& options;
+  const ident::IdentificationResult& result;
+  std::optional<model::Parameters> truth;         ///< known for a simulated experiment
+  std::optional<Eigen::MatrixXd> crb;             ///< Cramer-Rao bound at the truth (simulated)
+  const ident::RepetitionSummary* repetitions = nullptr;  ///< when validated by repetition
+};
+
+/// estimates.json: per parameter value, std, 95 % interval, truth where known; covariance,
+/// correlation, identifiability, estimator, termination, cost, iterations, time; linear fit;
+/// repetition statistics. Non-finite numbers are null.
+std::string estimates_json(const IdentificationRun& run);
+/// identified.ini: a [controller_model] section with the estimates, to include in a later study.
+std::string identified_ini(const IdentificationRun& run);
+/// fit.csv: t, tau1, tau2 (measured), tau1_fit, tau2_fit (Y pi_hat), r1, r2 (residuals) [N m].
+std::string fit_csv(const IdentificationRun& run);
+/// repetitions.csv: one row of estimates per successful repetition (header: parameter names).
+std::string repetitions_csv(const ident::RepetitionSummary& summary);
+/// report.md: what was identified and how sure we are, identifiability, repetition validation.
+std::string identification_markdown(const IdentificationRun& run, const PlotSet& plots);
+/// Writes plots.gp (figures of fit.csv and repetitions.csv) and runs gnuplot; never throws on a
+/// missing or failing gnuplot (made = false with the reason).
+PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun& run);
+
+}  // namespace flgrip::report
