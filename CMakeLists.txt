@@ -23,6 +23,7 @@ find_package(SUNDIALS 6 REQUIRED CONFIG COMPONENTS cvodes nvecserial sunmatrixde
 find_package(Boost 1.74 REQUIRED CONFIG COMPONENTS program_options)
 find_package(nlohmann_json 3 REQUIRED CONFIG)
 find_package(Ceres REQUIRED CONFIG)
+find_package(NLopt REQUIRED CONFIG)
 find_package(Threads REQUIRED)
 
 add_subdirectory(src)

@@ -24,8 +24,8 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
 
 # Identification: estimators need no simulator (the simulated experiment uses sim).
 add_library(flgrip_ident STATIC ident/dataset.cpp ident/differentiate.cpp ident/linear_ls.cpp
-  ident/nonlinear_ls.cpp ident/experiment.cpp ident/identify.cpp ident/repetition.cpp)
-target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Threads::Threads)
+  ident/nonlinear_ls.cpp ident/experiment.cpp ident/identify.cpp ident/repetition.cpp ident/excitation.cpp)
+target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Threads::Threads NLopt::nlopt)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp)
