@@ -215,7 +215,7 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
      << run.measured.size() << " samples (" << r.t.size() << " fitted"
      << (r.derivatives_estimated ? ", velocities and accelerations from a zero-phase Savitzky-Golay filter" : "")
      << "). `resolved.ini` repeats the run; `identified.ini` carries the estimates into a later study.\n\n";
-  if (!r.ok) md << "**The identification did not succeed: " << ident::to_string(r.status) << ": " << r.message << ".**\n\n";
+  if (!r.ok) md << "**The identification did not succeed (" << ident::to_string(r.status) << "): " << r.message << "**\n\n";
 
   // Headline: the estimates and how sure we are.
   double worst_rel = 0.0;
@@ -268,7 +268,13 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
      << " (of the Jacobian in relative coordinates; singular values";
   for (Eigen::Index i = 0; i < n.singular_values.size(); ++i) md << " " << fmt(n.singular_values[i], "%.3g");
   md << ").\n\n";
-  if (n.unidentifiable.empty()) md << "Every parameter is identifiable from these data.\n\n";
+  if (n.unidentifiable.empty() && !poorly) md << "Every parameter is identifiable from these data.\n\n";
+  if (n.unidentifiable.empty() && poorly)
+    md << "The Jacobian has full rank, but its condition number " << fmt(n.condition_number, "%.3g")
+       << " means that its weakest direction is determined that many times less precisely than its strongest: "
+       << "the data do not separate some combination of the parameters well (" << worst_name << " has "
+       << fmt(100.0 * worst_rel, "%.3g") << " % relative standard deviation). An excitation with larger "
+       << "accelerations separates inertia from gravity.\n\n";
   for (const std::string& u : n.unidentifiable) md << "- " << u << "\n";
   if (!n.unidentifiable.empty()) md << "\n";
   if (n.correlation.size() > 0) {
