@@ -332,3 +332,86 @@ TEST(FlgripExecutable, VerifyPassesOnThePaperStudy) {
   EXPECT_EQ(r.code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("8 passed, 0 failed"), std::string::npos) << r.out;
 }
+
+// ---- flgrip identify ----------------------------------------------------------------------------
+
+namespace {
+const char* kIdentifyStudy =
+    "[plant]\nm1 = 0.0083\nl1 = 0.0601\nm2 = 0.0049\nl2 = 0.0445\n"
+    "[controller_model]\nm1 = 0.00799\nl1 = 0.05831\nm2 = 0.00521\nl2 = 0.0422\n"
+    "[trajectory]\nmode = fourier\nq1_start_deg = 60\nq2_start_deg = -45\nbase_frequency = 0.25\nharmonics = 3\n"
+    "[sim]\nt_end = 4\n"
+    "[experiment]\nsample_rate = 500\nq1_noise_std_deg = 1e-4\nq2_noise_std_deg = 1e-4\n"
+    "tau1_noise_std = 2e-5\ntau2_noise_std = 2e-5\nseed = 3\n"
+    "[identification]\ndesign = true\ndesign_evaluations = 300\nfilter_half_window = 20\nrepetitions = 30\n"
+    "[output]\nplots = false\n";
+}  // namespace
+
+TEST(FlgripIdentify, SimulatedExperimentGivesEstimatesWithinTheirIntervalsAndAllFiles) {
+  const TempDir dir;
+  const fs::path file = dir.write("id.ini", kIdentifyStudy);
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("identify " + file.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  for (const char* f : {"estimates.json", "identified.ini", "fit.csv", "measured.csv", "repetitions.csv", "resolved.ini",
+                        "report.md"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  const auto j = nlohmann::json::parse(read(out / "estimates.json"));
+  EXPECT_EQ(j["status"], "ok");
+  for (const char* name : {"m1", "l1", "m2", "l2"}) {
+    const auto& p = j["parameters"][name];
+    // Within 5 reported stds of the truth (a 1-in-1.7-million miss for an honest std).
+    EXPECT_LT(std::abs(p["value"].get<double>() - p["truth"].get<double>()), 5.0 * p["std"].get<double>()) << name;
+    EXPECT_GT(p["std"].get<double>(), 0.0);
+  }
+  EXPECT_EQ(j["repetitions"]["repetitions"], 30);
+  EXPECT_EQ(j["repetitions"]["failures"], 0);
+  EXPECT_EQ(j["predicted_accuracy"].size(), 3u);
+  EXPECT_TRUE(j["excitation_design"]["feasible"].get<bool>());
+  // The designed excitation predicts better accuracy than the paper's move.
+  EXPECT_LT(j["predicted_accuracy"][2]["max_relative_std"].get<double>(),
+            j["predicted_accuracy"][0]["max_relative_std"].get<double>());
+}
+
+TEST(FlgripIdentify, MeasuredCsvOfASimulatedRunIdentifiesIdentically) {
+  const TempDir dir;
+  const fs::path file = dir.write("id.ini", kIdentifyStudy);
+  const fs::path out = dir.path() / "sim", out2 = dir.path() / "data";
+  ASSERT_EQ(run_flgrip("identify " + file.string() + " --identification.repetitions 0 --out " + out.string(), dir.path()).code, 0);
+  const CommandResult r = run_flgrip("identify " + file.string() + " --identification.repetitions 0 --data " +
+                                         (out / "measured.csv").string() + " --out " + out2.string(),
+                                     dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto a = nlohmann::json::parse(read(out / "estimates.json")), b = nlohmann::json::parse(read(out2 / "estimates.json"));
+  for (const char* name : {"m1", "l1", "m2", "l2"}) {
+    EXPECT_EQ(a["parameters"][name]["value"], b["parameters"][name]["value"]) << name;
+    EXPECT_EQ(a["parameters"][name]["std"], b["parameters"][name]["std"]) << name;
+    EXPECT_TRUE(b["parameters"][name]["truth"].is_null());  // unknown for measured data
+  }
+}
+
+TEST(FlgripIdentify, BadInputsExitTwoNamingTheProblem) {
+  const TempDir dir;
+  const fs::path study = dir.write("id.ini", kIdentifyStudy);
+  const fs::path bad_csv = dir.write("bad.csv", "t,q1,q2,tau1,tau2\n0,1,2,3,4\n0.1,1,abc,3,4\n");
+  struct Case {
+    std::string args, expected;
+  };
+  const Case cases[] = {
+      {"--data " + bad_csv.string() + " --identification.repetitions 0", bad_csv.string() + ":3: q2"},
+      {"--data " + bad_csv.string(), "identification.repetitions = 30: validation by repetition needs a simulated"},
+      {"--identification.loss l1", "identification.loss = l1: must be one of none, huber, cauchy"},
+      {"--experiment.sample_rate -5", "experiment.sample_rate = -5: must be a finite number > 0"},
+      {"--identification.filter_order 1", "identification.filter_order = 1: must be an integer in [2, 10]"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.args);
+    const fs::path out = dir.path() / "out";
+    const CommandResult r = run_flgrip("identify " + study.string() + " " + c.args + " --out " + out.string(), dir.path());
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.err.find(c.expected), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out));
+  }
+  const fs::path coeffs = dir.write("c.ini", std::string(kIdentifyStudy) + "[trajectory]\n");  // duplicate section is fine
+  (void)coeffs;
+}

@@ -8,6 +8,7 @@
 #include "cli/commands.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "ident/excitation.hpp"
 #include "ident/experiment.hpp"
 #include "ident/identify.hpp"
 #include "ident/nonlinear_ls.hpp"
@@ -67,6 +68,31 @@ int identify_command(const std::vector<std::string>& args) {
     throw InputError(study.file + ": identification.repetitions = " + std::to_string(study.identification.repetitions) +
                      ": validation by repetition needs a simulated experiment (no identification.data / --data)");
 
+  // The excitation: designed (NLopt) within the study's limits, or as given.
+  ident::ExcitationLimits limits;
+  const IdentificationSpec& spec = study.identification;
+  for (int j = 0; j < 2; ++j) {
+    limits.q_min[j] = deg_to_rad(spec.q_min_deg[j]);
+    limits.q_max[j] = deg_to_rad(spec.q_max_deg[j]);
+  }
+  limits.dq_max = spec.dq_max;
+  limits.tau_max = spec.tau_max;
+  std::optional<ident::ExcitationDesign> design;
+  const model::Parameters& nominal = study.scenario.controller.model;
+  if (spec.design) {
+    limits.validate("identification");
+    ident::ExcitationDesignOptions d;
+    d.harmonics = study.trajectory.harmonics;
+    d.base_frequency = study.trajectory.base_frequency;
+    d.criterion = ident::parse_design_criterion(spec.design_criterion, "identification");
+    d.max_evaluations = spec.design_evaluations;
+    d.seed = study.experiment.seed;
+    d.validate("identification");
+    if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
+    design = ident::design_excitation(nominal, options.unknowns, options.noise, limits, d);
+    study.scenario.reference = design->excitation;
+  }
+
   // The data: measured, or a simulated experiment whose truth is known.
   ident::Dataset measured;
   std::optional<ident::Experiment> experiment;
@@ -112,8 +138,23 @@ int identify_command(const std::vector<std::string>& args) {
     }
   }
 
-  const report::IdentificationRun run{study.name, study.file, source, measured, options, result, truth, crb,
-                                      repetitions ? &*repetitions : nullptr};
+  report::IdentificationRun run{study.name, study.file, source, measured, options, result, truth, crb,
+                                repetitions ? &*repetitions : nullptr, {}, design ? &*design : nullptr};
+  // Predicted accuracy of the candidates, for the same sampling and noise as the experiment.
+  if (experiment) {
+    const double rate = study.experiment.sample_rate, duration = study.sim.t_end;
+    run.predictions.push_back({"paper's move", ident::predict_accuracy(sim::Scenario{}.reference, nominal,
+                                                                         options.unknowns, options.noise, rate, duration)});
+    if (limits.q_min[0] < limits.q_max[0] && limits.q_min[1] < limits.q_max[1])
+      run.predictions.push_back(
+          {"hand-picked excitation",
+           ident::predict_accuracy(ident::hand_picked_excitation(limits, study.trajectory.base_frequency,
+                                                                 std::max(3, study.trajectory.harmonics)),
+                                   nominal, options.unknowns, options.noise, rate, duration)});
+    run.predictions.push_back({design ? "designed excitation (used)" : "this experiment",
+                               ident::predict_accuracy(study.scenario.reference, nominal, options.unknowns,
+                                                       options.noise, rate, duration)});
+  }
   out.write("estimates.json", report::estimates_json(run));
   out.write("identified.ini", report::identified_ini(run));
   out.write("fit.csv", report::fit_csv(run));

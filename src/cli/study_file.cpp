@@ -231,6 +231,17 @@ const std::vector<NumberKey>& number_keys() {
           "torque noise std used as weight, joint " + n + " (0 = the experiment's, else 1e-5)", Rule::non_negative,
           Group::always, [i](S& s) -> double& { return s.identification.tau_std[i]; });
     }
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("identification.q" + n + "_min_deg", "deg", "lower position limit of joint " + n + " for the designed excitation",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.identification.q_min_deg[i]; });
+      add("identification.q" + n + "_max_deg", "deg", "upper position limit of joint " + n + " for the designed excitation",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.identification.q_max_deg[i]; });
+      add("identification.dq" + n + "_max", "rad/s", "velocity limit of joint " + n + " for the designed excitation",
+          Rule::positive, Group::always, [i](S& s) -> double& { return s.identification.dq_max[i]; });
+      add("identification.tau" + n + "_max", "N m", "torque limit of joint " + n + " for the designed excitation",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.tau_max[i]; });
+    }
     return k;
   }();
   return keys;
@@ -255,6 +266,8 @@ const std::vector<TextKey>& text_keys() {
        [](S& s) -> std::string& { return s.identification.loss; }},
       {"identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
        {"linear", "model"}, [](S& s) -> std::string& { return s.identification.start; }},
+      {"identification.design_criterion", "criterion of the excitation design", {"max_relative_std", "d_optimal"},
+       [](S& s) -> std::string& { return s.identification.design_criterion; }},
       // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
       {"output.dir", "output directory; default results/<study name>", {}, nullptr},
   };
@@ -272,6 +285,9 @@ const std::vector<BoolKey>& bool_keys() {
       {"identification.payload", "estimate the payload mass", [](S& s) -> bool& { return s.identification.payload; }},
       {"identification.friction", "estimate viscous and Coulomb friction",
        [](S& s) -> bool& { return s.identification.friction; }},
+      {"identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
+       "harmonics) with NLopt instead of using the given coefficients",
+       [](S& s) -> bool& { return s.identification.design; }},
       {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
   };
   return keys;
@@ -303,6 +319,9 @@ const std::vector<IntegerKey>& integer_keys() {
       {"identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0, 1000000,
        [](const S& s) { return static_cast<long long>(s.identification.repetitions); },
        [](S& s, long long v) { s.identification.repetitions = static_cast<int>(v); }},
+      {"identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
+       [](const S& s) { return static_cast<long long>(s.identification.design_evaluations); },
+       [](S& s, long long v) { s.identification.design_evaluations = static_cast<int>(v); }},
       {"identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
        [](const S& s) { return static_cast<long long>(s.identification.threads); },
        [](S& s, long long v) { s.identification.threads = static_cast<int>(v); }},
@@ -617,6 +636,19 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     for (const NumberKey& p : number_keys())
       if (p.key == plant_key) k->ref(s) = p.ref(s);
   }
+  // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
+  if (s.identification.design) {
+    if (s.trajectory.mode != "fourier")
+      fail(src, "identification.design", "true", "needs trajectory.mode = fourier (it designs its coefficients)");
+    for (int l = 0; l < trajectory::kMaxHarmonics; ++l)
+      for (const char* c : {"a", "b"})
+        for (int i = 1; i <= 2; ++i) {
+          const std::string key = std::string("trajectory.") + c + std::to_string(i) + "_" + std::to_string(l + 1);
+          if (src.find(key) != nullptr)
+            fail(src, key, format_number(src.find(key)->as<double>()),
+                 "not allowed with identification.design = true (the design chooses it)");
+        }
+  }
   // Fourier coefficients beyond `harmonics` must not be given (they would be silently unused).
   if (s.trajectory.mode == "fourier")
     for (int l = s.trajectory.harmonics; l < trajectory::kMaxHarmonics; ++l)
@@ -669,7 +701,7 @@ std::string resolved_ini(const SimulationStudy& s_in) {
       // Only the harmonics in use of a Fourier excitation.
       if (k.group == Group::fourier && k.key != "trajectory.base_frequency") {
         const int harmonic = std::stoi(k.key.substr(k.key.rfind('_') + 1));
-        if (harmonic > s.trajectory.harmonics) continue;
+        if (harmonic > s.trajectory.harmonics || s.identification.design) continue;
       }
       out << name(k.key) << " = " << format_number(k.ref(s)) << "\n";
     }

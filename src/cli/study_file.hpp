@@ -57,6 +57,12 @@ struct IdentificationSpec {
   Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
   int repetitions = 0;              ///< validation by repetition; 0 = none
   int threads = 0;                  ///< 0 = all cores
+  bool design = false;              ///< design the Fourier excitation (NLopt) instead of using a, b
+  std::string design_criterion = "max_relative_std";  ///< or d_optimal
+  int design_evaluations = 3000;
+  Vec2 q_min_deg{20.0, -90.0}, q_max_deg{100.0, 0.0};  ///< excitation position limits
+  Vec2 dq_max = Vec2::Constant(2.0);                   ///< [rad/s]
+  Vec2 tau_max = Vec2(8e-3, 2e-3);                     ///< [N m], nominal model along the reference
 };
 
 /// A fully resolved study.

@@ -135,6 +135,22 @@ std::string estimates_json(const IdentificationRun& run) {
         {"m2", number(lin.parameters.m2)},
         {"l2", number(lin.parameters.l2)}}},
   };
+  if (!run.predictions.empty()) {
+    json predictions = json::array();
+    for (const IdentificationRun::Prediction& p : run.predictions)
+      predictions.push_back({{"experiment", p.name},
+                             {"max_relative_std", number(p.accuracy.max_relative_std)},
+                             {"relative_std", vector(p.accuracy.relative_std)},
+                             {"condition_number", number(p.accuracy.condition_number)}});
+    j["predicted_accuracy"] = predictions;
+  }
+  if (run.design != nullptr)
+    j["excitation_design"] = {{"algorithm", run.design->algorithm},
+                              {"evaluations", run.design->evaluations},
+                              {"stopping_reason", run.design->stopping_reason},
+                              {"feasible", run.design->feasible},
+                              {"max_violation", number(run.design->max_violation)},
+                              {"time_s", run.design->time_s}};
   if (run.repetitions != nullptr) {
     const ident::RepetitionSummary& rep = *run.repetitions;
     json stats = json::array();
@@ -294,6 +310,38 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
      << (r.linear.message.empty() ? "" : " (" + r.linear.message + ")") << ", condition number "
      << fmt(r.linear.condition_number, "%.3g") << ", consistency residual of the over-determined relation "
      << fmt(r.linear.consistency_residual, "%.3g") << ".\n\n";
+
+  if (!run.predictions.empty()) {
+    md << "## Excitation: predicted and achieved accuracy\n\n";
+    if (run.design != nullptr)
+      md << "The excitation was designed with NLopt (" << run.design->algorithm << ", " << run.design->evaluations
+         << " evaluations, " << fmt(run.design->time_s, "%.3g") << " s; " << run.design->stopping_reason
+         << "); it " << (run.design->feasible ? "meets" : "**violates**") << " the position, velocity and torque "
+         << "limits on a 1 ms grid (largest relative violation " << fmt(run.design->max_violation, "%.2g") << ").\n\n";
+    md << "Relative standard deviations (Cramer-Rao bound of the same sampling and torque noise, the reference "
+          "tracked exactly) of the candidate experiments, and what this run achieved:\n\n| experiment | largest |";
+    for (const auto& e : n.estimates) md << " " << e.name << " |";
+    md << "\n|---|---|";
+    for (std::size_t i = 0; i < n.estimates.size(); ++i) md << "---|";
+    md << "\n";
+    for (const IdentificationRun::Prediction& p : run.predictions) {
+      md << "| " << p.name << " (predicted) | " << fmt(100.0 * p.accuracy.max_relative_std, "%.3g") << " % |";
+      for (Eigen::Index i = 0; i < p.accuracy.relative_std.size(); ++i)
+        md << " " << fmt(100.0 * p.accuracy.relative_std[i], "%.3g") << " % |";
+      md << "\n";
+    }
+    md << "| this fit (reported) | " << fmt(100.0 * worst_rel, "%.3g") << " % |";
+    for (const auto& e : n.estimates) md << " " << fmt(100.0 * e.std / std::abs(e.value), "%.3g") << " % |";
+    md << "\n";
+    if (run.repetitions != nullptr) {
+      double worst = 0.0;
+      for (const auto& p : run.repetitions->parameters) worst = std::max(worst, p.empirical_std / std::abs(p.truth));
+      md << "| repetitions (empirical) | " << fmt(100.0 * worst, "%.3g") << " % |";
+      for (const auto& p : run.repetitions->parameters) md << " " << fmt(100.0 * p.empirical_std / std::abs(p.truth), "%.3g") << " % |";
+      md << "\n";
+    }
+    md << "\n";
+  }
 
   if (run.repetitions != nullptr) {
     const ident::RepetitionSummary& rep = *run.repetitions;

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "ident/dataset.hpp"
+#include "ident/excitation.hpp"
 #include "ident/identify.hpp"
 #include "ident/repetition.hpp"
 #include "model/parameters.hpp"
@@ -23,6 +24,14 @@ struct IdentificationRun {
   std::optional<model::Parameters> truth;         ///< known for a simulated experiment
   std::optional<Eigen::MatrixXd> crb;             ///< Cramer-Rao bound at the truth (simulated)
   const ident::RepetitionSummary* repetitions = nullptr;  ///< when validated by repetition
+  /// Predicted (Cramer-Rao) accuracy of candidate experiments, e.g. the paper's move, a
+  /// hand-picked excitation and the one used; shown side by side with the achieved accuracy.
+  struct Prediction {
+    std::string name;
+    ident::PredictedAccuracy accuracy;
+  };
+  std::vector<Prediction> predictions;
+  const ident::ExcitationDesign* design = nullptr;  ///< when the excitation was designed
 };
 
 /// estimates.json: per parameter value, std, 95 % interval, truth where known; covariance,
