@@ -415,3 +415,40 @@ TEST(FlgripIdentify, BadInputsExitTwoNamingTheProblem) {
   const fs::path coeffs = dir.write("c.ini", std::string(kIdentifyStudy) + "[trajectory]\n");  // duplicate section is fine
   (void)coeffs;
 }
+
+TEST(StudyFile, IncludedFileProvidesKeysBelowTheIncludingFileAndIsNamedInErrors) {
+  const TempDir dir;
+  fs::create_directories(dir.path() / "run");
+  dir.write("run/identified.ini", "[controller_model]\nm1 = 0.0091\nl1 = 0.061\n");
+  const fs::path study = dir.write("s.ini", "[study]\ninclude = run/identified.ini\n[controller_model]\nl1 = 0.07\n");
+  const auto s = load_simulation_study(study.string(), {});
+  EXPECT_EQ(s.scenario.controller.model.m1, 0.0091);  // from the included file
+  EXPECT_EQ(s.scenario.controller.model.l1, 0.07);    // the including file wins
+  EXPECT_EQ(s.scenario.controller.model.m2, flgrip::model::Parameters{}.m2);  // default: the plant's
+  // resolved.ini is self-contained: loading it gives the same model without the include.
+  const fs::path resolved = dir.write("resolved.ini", flgrip::cli::resolved_ini(s));
+  EXPECT_TRUE(load_simulation_study(resolved.string(), {}).scenario.controller.model == s.scenario.controller.model);
+
+  dir.write("run/bad.ini", "[controller_model]\n\nm2 = -1\n");
+  const fs::path bad = dir.write("b.ini", "[study]\ninclude = run/bad.ini\n");
+  const std::string message = load_error(bad.string());
+  EXPECT_EQ(message.rfind((dir.path() / "run/bad.ini").string() + ":3: controller_model.m2 = -1", 0), 0u) << message;
+
+  dir.write("run/nested.ini", "[study]\ninclude = identified.ini\n");
+  const fs::path nested = dir.write("n.ini", "[study]\ninclude = run/nested.ini\n");
+  EXPECT_NE(load_error(nested.string()).find("an included file may not include another"), std::string::npos);
+  const fs::path missing = dir.write("m.ini", "[study]\ninclude = run/none.ini\n");
+  EXPECT_NE(load_error(missing.string()).find("none.ini: cannot open study file"), std::string::npos);
+}
+
+TEST(FlgripIdentify, IdentifiedIniCarriesTheEstimatesIntoASimulation) {
+  const TempDir dir;
+  const fs::path file = dir.write("id.ini", std::string(kIdentifyStudy) + "");
+  const fs::path out = dir.path() / "id";
+  ASSERT_EQ(run_flgrip("identify " + file.string() + " --identification.repetitions 0 --out " + out.string(), dir.path()).code, 0);
+  const fs::path sim = dir.write("sim.ini", "[study]\ninclude = id/identified.ini\n[sim]\nt_end = 1\n");
+  const auto s = load_simulation_study(sim.string(), {});
+  const auto j = nlohmann::json::parse(read(out / "estimates.json"));
+  EXPECT_EQ(s.scenario.controller.model.m1, j["parameters"]["m1"]["value"].get<double>());
+  EXPECT_EQ(s.scenario.controller.model.l2, j["parameters"]["l2"]["value"].get<double>());
+}

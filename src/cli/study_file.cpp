@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <vector>
 
@@ -251,6 +252,9 @@ const std::vector<TextKey>& text_keys() {
   static const std::vector<TextKey> keys = {
       {"study.name", "study name; default: the file name without .ini", {}, [](S& s) -> std::string& { return s.name; }},
       {"study.description", "one line shown in the report", {}, [](S& s) -> std::string& { return s.description; }},
+      {"study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
+       "one inherits; this file and the command line take precedence", {},
+       [](S& s) -> std::string& { return s.include; }},
       {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}, [](S& s) -> std::string& { return s.law; }},
       {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
        [](S& s) -> std::string& { return s.gains.form; }},
@@ -395,29 +399,37 @@ FileIndex index_file(const std::string& file, const std::string& text, StudyKind
   return idx;
 }
 
-// Looks up a key's value: command-line override first, then the file.
+// Looks up a key's value: command-line override first, then the file, then the file it includes.
 class Source {
  public:
-  Source(const FileIndex& idx, const po::variables_map& cli, const po::variables_map& file)
-      : idx_(idx), cli_(cli), file_(file) {}
+  Source(const FileIndex& idx, const po::variables_map& cli, const po::variables_map& file,
+         const FileIndex* included_idx = nullptr, const po::variables_map* included = nullptr)
+      : idx_(idx), cli_(cli), file_(file), included_idx_(included_idx), included_(included) {}
 
   const po::variable_value* find(const std::string& key) const {
-    if (cli_.count(key) && !cli_[key].defaulted()) return &cli_[key];
-    if (file_.count(key) && !file_[key].defaulted()) return &file_[key];
+    if (given(cli_, key)) return &cli_[key];
+    if (given(file_, key)) return &file_[key];
+    if (included_ != nullptr && given(*included_, key)) return &(*included_)[key];
     return nullptr;
   }
   /// "file:line" or "command line (--key)".
   std::string where(const std::string& key) const {
-    if (cli_.count(key) && !cli_[key].defaulted()) return "command line (--" + key + ")";
-    const auto it = idx_.line_of.find(key);
-    return it == idx_.line_of.end() ? idx_.file : idx_.file + ":" + std::to_string(it->second);
+    if (given(cli_, key)) return "command line (--" + key + ")";
+    const FileIndex& idx = !given(file_, key) && included_ != nullptr && given(*included_, key) ? *included_idx_ : idx_;
+    const auto it = idx.line_of.find(key);
+    return it == idx.line_of.end() ? idx.file : idx.file + ":" + std::to_string(it->second);
   }
   const FileIndex& index() const { return idx_; }
 
  private:
+  static bool given(const po::variables_map& vm, const std::string& key) {
+    return vm.count(key) && !vm[key].defaulted();
+  }
   const FileIndex& idx_;
   const po::variables_map& cli_;
   const po::variables_map& file_;
+  const FileIndex* included_idx_;
+  const po::variables_map* included_;
 };
 
 [[noreturn]] void fail(const Source& src, const std::string& key, const std::string& value, const std::string& rule) {
@@ -533,22 +545,28 @@ po::options_description study_options(StudyKind kind) {
   return desc;
 }
 
-SimulationStudy load_study(const std::string& file, const po::variables_map& overrides, StudyKind kind) {
+namespace {
+
+// A study file read and parsed: where its keys stand and their values.
+struct ParsedFile {
+  FileIndex index;
+  po::variables_map values;
+};
+
+ParsedFile parse_study_file(const std::string& file, StudyKind kind, const po::options_description& desc) {
   std::ifstream in(file, std::ios::binary);
   if (!in) throw InputError(file + ": cannot open study file: " + std::strerror(errno));
   std::stringstream buffer;
   buffer << in.rdbuf();
   const std::string text = buffer.str();
-  const FileIndex idx = index_file(file, text, kind);
+  ParsedFile parsed{index_file(file, text, kind), {}};
+  const FileIndex& idx = parsed.index;
   if (idx.key_lines == 0)
     throw InputError(file + ": no keys: a study file needs at least one [section] with key = value");
-
   const char* command = kind == StudyKind::simulation ? "simulate" : "identify";
-  po::variables_map file_vm;
-  const po::options_description desc = study_options(kind);
   try {
     std::istringstream stream(text);
-    po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), file_vm);
+    po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), parsed.values);
   } catch (const po::unknown_option& e) {
     const std::string key = e.get_option_name();
     const auto it = idx.line_of.find(key);
@@ -569,7 +587,31 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   } catch (const po::error& e) {
     throw InputError(file + ": " + e.what());
   }
-  const Source src(idx, overrides, file_vm);
+  return parsed;
+}
+
+}  // namespace
+
+SimulationStudy load_study(const std::string& file, const po::variables_map& overrides, StudyKind kind) {
+  const po::options_description desc = study_options(kind);
+  const ParsedFile main = parse_study_file(file, kind, desc);
+  // [study] include = FILE (relative to this file's folder): its keys come below this file's.
+  std::optional<ParsedFile> included;
+  {
+    const Source plain(main.index, overrides, main.values);
+    if (const po::variable_value* v = plain.find("study.include")) {
+      std::filesystem::path path = v->as<std::string>();
+      if (path.is_relative()) path = std::filesystem::path(file).parent_path() / path;
+      included = parse_study_file(path.string(), kind, desc);
+      if (included->index.line_of.count("study.include"))
+        throw InputError(path.string() + ":" + std::to_string(included->index.line_of.at("study.include")) +
+                         ": study.include: an included file may not include another");
+    }
+  }
+  const FileIndex& idx = main.index;
+  const po::variables_map& file_vm = main.values;
+  const Source src = included ? Source(idx, overrides, file_vm, &included->index, &included->values)
+                              : Source(idx, overrides, file_vm);
 
   S s = defaults();
   s.kind = kind;
@@ -687,6 +729,10 @@ std::string resolved_ini(const SimulationStudy& s_in) {
     const auto name = [&](const std::string& key) { return key.substr(section.size() + 1); };
     for (const TextKey& k : text_keys()) {
       if (!in_section(k.key)) continue;
+      if (k.key == "study.include") {  // resolved.ini is self-contained: the included values are written out
+        if (!s.include.empty()) out << "# include = " << s.include << " (its values are resolved below)\n";
+        continue;
+      }
       const std::string value = k.key == "output.dir" ? s.output_dir.string() : k.ref(s);
       if (value.empty() && k.choices.empty() && k.key != "output.dir") continue;  // free text left empty
       out << name(k.key) << " = " << value << "\n";

@@ -70,6 +70,7 @@ struct SimulationStudy {
   StudyKind kind = StudyKind::simulation;
   std::string name, description;
   std::string file;  ///< the study file as given on the command line
+  std::string include;  ///< [study] include, as given
   TrajectorySpec trajectory;
   GainSpec gains;
   std::string law = "fl-pd", velocity = "difference", integrator = "dopri5";
