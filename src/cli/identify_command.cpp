@@ -140,6 +140,13 @@ int identify_command(const std::vector<std::string>& args) {
 
   report::IdentificationRun run{study.name, study.file, source, measured, options, result, truth, crb,
                                 repetitions ? &*repetitions : nullptr, {}, design ? &*design : nullptr};
+  if (study.scenario.reference.is_fourier()) {
+    const trajectory::FourierTrajectory& f = study.scenario.reference.fourier();
+    for (int l = 1; l <= f.harmonics(); ++l) run.signal_frequencies.push_back(l * f.base_frequency());
+  } else {
+    run.signal_frequencies = {0.25, 0.5, 1.0, 2.0};
+  }
+  if (experiment) run.angle_noise_std = study.experiment.q_noise_std;
   // Predicted accuracy of the candidates, for the same sampling and noise as the experiment.
   if (experiment) {
     const double rate = study.experiment.sample_rate, duration = study.sim.t_end;

@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "core/version.hpp"
+#include "ident/differentiate.hpp"
 #include "ident/nonlinear_ls.hpp"
 #include "report/plots.hpp"
 
@@ -278,6 +279,32 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
      << fmt(n.time_s * 1e3, "%.3g") << " ms, termination: " << n.termination << ". Residual std "
      << fmt(n.residual_std, "%.3g") << " torque-noise stds (about 1 when the noise model is right); the covariance is "
      << "scaled by it.\n\n";
+
+  if (r.derivatives_estimated && run.measured.size() > 1) {
+    const double dt = (run.measured.t.back() - run.measured.t.front()) / static_cast<double>(run.measured.size() - 1);
+    const ident::SavitzkyGolayOptions& f = run.options.filter;
+    md << "## Velocities and accelerations\n\n"
+       << "Estimated from the measured angles by a zero-phase Savitzky-Golay filter (window " << 2 * f.half_window + 1
+       << " samples = " << fmt(1e3 * dt * (2 * f.half_window + 1), "%.3g") << " ms, polynomial order " << f.order
+       << "): no lag between q, dq, ddq and the torques. White angle noise of std s becomes noise of std "
+       << fmt(r.filter_noise_gain[0], "%.3g") << " s on q, " << fmt(r.filter_noise_gain[1], "%.3g") << " s/s on dq and "
+       << fmt(r.filter_noise_gain[2], "%.3g") << " s/s^2 on ddq";
+    if (std::isfinite(run.angle_noise_std[0]))
+      md << " (here s = " << fmt(run.angle_noise_std[0], "%.3g") << " rad: ddq noise "
+         << fmt(r.filter_noise_gain[2] * run.angle_noise_std[0], "%.3g") << " rad/s^2)";
+    md << ". Noise on the regressor biases least squares (errors in variables), which a wider window reduces.\n\n";
+    if (!run.signal_frequencies.empty()) {
+      md << "Relative bias of the filter on a sinusoid (its frequency response against the exact derivative):\n\n"
+         << "| frequency | q | dq | ddq |\n|---|---|---|---|\n";
+      for (double hz : run.signal_frequencies) {
+        const double w = 2.0 * kPi * hz;
+        md << "| " << fmt(hz, "%.3g") << " Hz |";
+        for (int d = 0; d < 3; ++d) md << " " << fmt(ident::savitzky_golay_bias(f, dt, d, w), "%.2g") << " |";
+        md << "\n";
+      }
+      md << "\n";
+    }
+  }
 
   md << "## Identifiability\n\n"
      << "Rank " << n.rank << " of " << n.estimates.size() << ", condition number " << fmt(n.condition_number, "%.3g")
