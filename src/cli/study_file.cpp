@@ -9,6 +9,8 @@
 #include <map>
 #include <optional>
 #include <sstream>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "core/error.hpp"
@@ -297,38 +299,37 @@ const std::vector<BoolKey>& bool_keys() {
   return keys;
 }
 
+// An integer key bound to a field of any integer type through `ref` (S& -> field&).
+template <class Ref>
+IntegerKey integer_key(std::string key, std::string help, long long min, long long max, Ref ref) {
+  using Field = std::remove_reference_t<decltype(ref(std::declval<S&>()))>;
+  return {std::move(key), std::move(help), min, max,
+          [ref](const S& s) { return static_cast<long long>(ref(const_cast<S&>(s))); },  // read only
+          [ref](S& s, long long v) { ref(s) = static_cast<Field>(v); }};
+}
+
 const std::vector<IntegerKey>& integer_keys() {
   static const std::vector<IntegerKey> keys = {
-      {"controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1,
-       [](const S& s) { return static_cast<long long>(s.scenario.controller.digital.delay_samples); },
-       [](S& s, long long v) { s.scenario.controller.digital.delay_samples = static_cast<int>(v); }},
-      {"controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62),
-       [](const S& s) { return static_cast<long long>(s.scenario.controller.digital.noise_seed); },
-       [](S& s, long long v) { s.scenario.controller.digital.noise_seed = static_cast<std::uint64_t>(v); }},
-      {"trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
-       trajectory::kMaxHarmonics, [](const S& s) { return static_cast<long long>(s.trajectory.harmonics); },
-       [](S& s, long long v) { s.trajectory.harmonics = static_cast<int>(v); }},
-      {"sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
-       [](const S& s) { return static_cast<long long>(s.sim.max_steps); },
-       [](S& s, long long v) { s.sim.max_steps = v; }},
-      {"experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
-       [](const S& s) { return static_cast<long long>(s.experiment_spec.seed); },
-       [](S& s, long long v) { s.experiment_spec.seed = static_cast<std::uint64_t>(v); }},
-      {"identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
-       [](const S& s) { return static_cast<long long>(s.identification.filter_half_window); },
-       [](S& s, long long v) { s.identification.filter_half_window = static_cast<int>(v); }},
-      {"identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
-       [](const S& s) { return static_cast<long long>(s.identification.filter_order); },
-       [](S& s, long long v) { s.identification.filter_order = static_cast<int>(v); }},
-      {"identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0, 1000000,
-       [](const S& s) { return static_cast<long long>(s.identification.repetitions); },
-       [](S& s, long long v) { s.identification.repetitions = static_cast<int>(v); }},
-      {"identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
-       [](const S& s) { return static_cast<long long>(s.identification.design_evaluations); },
-       [](S& s, long long v) { s.identification.design_evaluations = static_cast<int>(v); }},
-      {"identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
-       [](const S& s) { return static_cast<long long>(s.identification.threads); },
-       [](S& s, long long v) { s.identification.threads = static_cast<int>(v); }},
+      integer_key("controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1,
+                  [](S& s) -> int& { return s.scenario.controller.digital.delay_samples; }),
+      integer_key("controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.scenario.controller.digital.noise_seed; }),
+      integer_key("trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
+                  trajectory::kMaxHarmonics, [](S& s) -> int& { return s.trajectory.harmonics; }),
+      integer_key("sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
+                  [](S& s) -> std::int64_t& { return s.sim.max_steps; }),
+      integer_key("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.experiment_spec.seed; }),
+      integer_key("identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
+                  [](S& s) -> int& { return s.identification.filter_half_window; }),
+      integer_key("identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
+                  [](S& s) -> int& { return s.identification.filter_order; }),
+      integer_key("identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0,
+                  1000000, [](S& s) -> int& { return s.identification.repetitions; }),
+      integer_key("identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
+                  [](S& s) -> int& { return s.identification.design_evaluations; }),
+      integer_key("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
+                  [](S& s) -> int& { return s.identification.threads; }),
   };
   return keys;
 }
@@ -337,6 +338,15 @@ bool is_integer_key(const std::string& key) {
   for (const IntegerKey& k : integer_keys())
     if (k.key == key) return true;
   return false;
+}
+
+// The keys of the Fourier coefficients of harmonics first + 1 .. kMaxHarmonics.
+std::vector<std::string> fourier_coefficient_keys(int first) {
+  std::vector<std::string> keys;
+  for (int l = first; l < trajectory::kMaxHarmonics; ++l)
+    for (const char* c : {"a", "b"})
+      for (int i = 1; i <= 2; ++i) keys.push_back(std::string("trajectory.") + c + std::to_string(i) + "_" + std::to_string(l + 1));
+  return keys;
 }
 
 S defaults() {
@@ -682,26 +692,18 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   if (s.identification.design) {
     if (s.trajectory.mode != "fourier")
       fail(src, "identification.design", "true", "needs trajectory.mode = fourier (it designs its coefficients)");
-    for (int l = 0; l < trajectory::kMaxHarmonics; ++l)
-      for (const char* c : {"a", "b"})
-        for (int i = 1; i <= 2; ++i) {
-          const std::string key = std::string("trajectory.") + c + std::to_string(i) + "_" + std::to_string(l + 1);
-          if (src.find(key) != nullptr)
-            fail(src, key, format_number(src.find(key)->as<double>()),
-                 "not allowed with identification.design = true (the design chooses it)");
-        }
+    for (const std::string& key : fourier_coefficient_keys(0))
+      if (src.find(key) != nullptr)
+        fail(src, key, format_number(src.find(key)->as<double>()),
+             "not allowed with identification.design = true (the design chooses it)");
   }
   // Fourier coefficients beyond `harmonics` must not be given (they would be silently unused).
   if (s.trajectory.mode == "fourier")
-    for (int l = s.trajectory.harmonics; l < trajectory::kMaxHarmonics; ++l)
-      for (const char* c : {"a", "b"})
-        for (int i = 1; i <= 2; ++i) {
-          const std::string key = std::string("trajectory.") + c + std::to_string(i) + "_" + std::to_string(l + 1);
-          if (src.find(key) != nullptr)
-            fail(src, key, format_number(src.find(key)->as<double>()),
-                 "harmonic " + std::to_string(l + 1) + " exceeds trajectory.harmonics = " +
-                     std::to_string(s.trajectory.harmonics));
-        }
+    for (const std::string& key : fourier_coefficient_keys(s.trajectory.harmonics))
+      if (src.find(key) != nullptr)
+        fail(src, key, format_number(src.find(key)->as<double>()),
+             "harmonic " + key.substr(key.rfind('_') + 1) + " exceeds trajectory.harmonics = " +
+                 std::to_string(s.trajectory.harmonics));
   try {
     build_scenario(s);
     s.scenario.validate();
