@@ -423,7 +423,7 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
   // Estimates with their 95 % intervals relative to the truth (or to the estimate itself).
   {
     std::ostringstream block;
-    block << "$est << EOD\n";
+    block << "$est << EOD\nindex deviation lower upper name\n";  // a header: the script reads column heads
     const auto& est = run.result.nls.estimates;
     for (std::size_t i = 0; i < est.size(); ++i) {
       const double truth = truth_of(run, static_cast<int>(i));
@@ -444,8 +444,12 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
     body << "set xlabel 'estimate / truth - 1 [%]'\nset ylabel 'repetitions'\nset style fill solid 0.5\nbin(x, w) = w * "
             "floor(x / w)\nset multiplot layout 1," << params.size() << "\n";
     for (std::size_t i = 0; i < params.size(); ++i) {
-      const double width = std::max(1e-6, 100.0 * 4.0 * params[i].empirical_std / std::abs(params[i].truth) / 15.0);
-      body << "set title '" << params[i].name << "'\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
+      const double spread = 100.0 * params[i].empirical_std / std::abs(params[i].truth);  // [%]
+      const double width = std::max(1e-6, 4.0 * spread / 15.0);
+      // Tics about two standard deviations apart, on a 1-2-5 grid.
+      const double raw = std::max(1e-6, 2.0 * spread), decade = std::pow(10.0, std::floor(std::log10(raw)));
+      const double step = raw / decade < 2.0 ? decade : raw / decade < 5.0 ? 2.0 * decade : 5.0 * decade;
+      body << "set xtics " << format_number(step) << "\nset title '" << params[i].name << "'\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
            << format_number(params[i].truth) << "-1), " << format_number(width)
            << ")):(1.0) smooth frequency with boxes notitle\n";
     }
