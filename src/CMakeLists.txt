@@ -27,13 +27,17 @@ add_library(flgrip_ident STATIC ident/dataset.cpp ident/differentiate.cpp ident/
   ident/nonlinear_ls.cpp ident/experiment.cpp ident/identify.cpp ident/repetition.cpp ident/excitation.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Threads::Threads NLopt::nlopt)
 
+# Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.
+add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robust/campaign.cpp)
+target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers)
+
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
-  report/identification_report.cpp)
-target_link_libraries(flgrip_report PUBLIC flgrip_ident PRIVATE nlohmann_json::nlohmann_json)
+  report/identification_report.cpp report/robustness_report.cpp)
+target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust PRIVATE nlohmann_json::nlohmann_json)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
-  cli/verify_command.cpp cli/identify_command.cpp cli/main.cpp)
-target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident Boost::program_options)
+  cli/verify_command.cpp cli/identify_command.cpp cli/robustness_command.cpp cli/main.cpp)
+target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident flgrip_robust Boost::program_options)
 
 add_executable(flgrip cli/flgrip.cpp)
 target_link_libraries(flgrip PRIVATE flgrip_cli)

@@ -16,6 +16,10 @@ foreach(name IN ITEMS ident_data_test ident_estimator_test ident_experiment_test
   flgrip_add_test(${name} flgrip_ident)
 endforeach()
 
+foreach(name IN ITEMS robust_statistics_test robust_sampling_test robust_campaign_test)
+  flgrip_add_test(${name} flgrip_robust)
+endforeach()
+
 # The study-file loader and the flgrip executable end to end (exit codes, messages, outputs).
 flgrip_add_test(cli_test flgrip_cli)
 target_link_libraries(cli_test PRIVATE nlohmann_json::nlohmann_json)

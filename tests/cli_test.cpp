@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -451,4 +452,81 @@ TEST(FlgripIdentify, IdentifiedIniCarriesTheEstimatesIntoASimulation) {
   const auto j = nlohmann::json::parse(read(out / "estimates.json"));
   EXPECT_EQ(s.scenario.controller.model.m1, j["parameters"]["m1"]["value"].get<double>());
   EXPECT_EQ(s.scenario.controller.model.l2, j["parameters"]["l2"]["value"].get<double>());
+}
+
+// ---- flgrip robustness --------------------------------------------------------------------------
+
+namespace {
+const char* kRobustnessStudy =
+    "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
+    "[robustness]\nsamples = 200\ndesign = latin_hypercube\nseed = 9\n[output]\nplots = false\n";
+}  // namespace
+
+TEST(FlgripRobustness, SummaryAgreesWithSamplesAndReplayReproducesARow) {
+  const TempDir dir;
+  const fs::path file = dir.write("r.ini", kRobustnessStudy);
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("robustness " + file.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["samples"], 200);
+  EXPECT_EQ(j["failures"], 0);
+  // Recompute the mean and max of a metric from samples.csv: the summary must agree exactly.
+  std::istringstream csv(read(out / "samples.csv"));
+  std::string header, line;
+  std::getline(csv, header);
+  std::vector<std::string> names;
+  for (std::istringstream h(header); std::getline(h, line, ',');) names.push_back(line);
+  const auto column = std::find(names.begin(), names.end(), "max_abs_error2") - names.begin();
+  const auto l2_column = std::find(names.begin(), names.end(), "l2") - names.begin();
+  double sum = 0, max = 0;
+  int rows = 0;
+  std::vector<std::string> row17;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> fields;
+    for (std::istringstream f(line); std::getline(f, header, ',');) fields.push_back(header);
+    const double v = std::stod(fields[column]);
+    sum += v;
+    max = std::max(max, v);
+    const double l2 = std::stod(fields[l2_column]);
+    EXPECT_GE(l2, 0.03);  // the truncation holds
+    EXPECT_LE(l2, 0.05);
+    if (rows == 17) row17 = fields;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 200);
+  EXPECT_NEAR(j["metrics"]["max_abs_error2"]["mean"].get<double>(), sum / rows, 1e-12 * std::abs(sum / rows));
+  EXPECT_EQ(j["metrics"]["max_abs_error2"]["max"].get<double>(), max);
+  // --replay 17 simulates sample 17 alone: the same metrics as its row.
+  const fs::path replay = dir.path() / "replay";
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + " --replay 17 --out " + replay.string(), dir.path()).code, 0);
+  const auto s = nlohmann::json::parse(read(replay / "summary.json"));
+  EXPECT_EQ(flgrip::format_number(s["metrics"]["max_abs_error"][1].get<double>()), row17[column]);
+}
+
+TEST(FlgripRobustness, BadInputsExitTwoNamingTheProblem) {
+  const TempDir dir;
+  struct Case {
+    std::string content, expected;
+  };
+  const Case cases[] = {
+      {"[uncertainty]\nm1 = gaussian 5%\n", ":2: uncertainty.m1: gaussian 5%"},
+      {"[uncertainty]\nmass = uniform 5%\n", ":2: unknown key uncertainty.mass"},
+      {"[robustness]\nsamples = 0\n", ":2: robustness.samples = 0: must be an integer in [1, 100000000]"},
+      {"[robustness]\ndesign = halton\n", ":2: robustness.design = halton: must be one of monte_carlo, latin_hypercube, sobol"},
+      {"[identification]\nrepetitions = 3\n", ":1: unknown section [identification]"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.content);
+    const fs::path file = dir.write("bad.ini", c.content);
+    const fs::path out = dir.path() / "out";
+    const CommandResult r = run_flgrip("robustness " + file.string() + " --out " + out.string(), dir.path());
+    EXPECT_EQ(r.code, 2);
+    EXPECT_NE(r.err.find(file.string() + c.expected), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out));
+  }
+  const fs::path ok = dir.write("ok.ini", kRobustnessStudy);
+  const CommandResult r = run_flgrip("robustness " + ok.string() + " --replay 200", dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--replay = 200: must be a sample index in [0, 199]"), std::string::npos) << r.err;
 }

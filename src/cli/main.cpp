@@ -19,6 +19,7 @@ constexpr Subcommand kSubcommands[] = {
     {"simulate", "simulate a study's move and write trajectory, metrics, figures and a report", simulate_command},
     {"verify", "check the model and simulator against independent oracles on a study's parameters", verify_command},
     {"identify", "estimate link masses and lengths from measured or simulated data, with uncertainty", identify_command},
+    {"robustness", "Monte-Carlo campaign of tracking degradation under parameter mismatch", robustness_command},
 };
 
 void print_usage() {

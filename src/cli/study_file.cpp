@@ -14,6 +14,8 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "robust/campaign.hpp"
+#include "robust/sampling.hpp"
 
 namespace flgrip::cli {
 namespace {
@@ -76,7 +78,14 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
   static const std::vector<std::string> identification = {"study", "plant", "controller_model", "controller",
                                                           "trajectory", "sim", "experiment", "identification",
                                                           "output"};
-  return kind == StudyKind::simulation ? simulation : identification;
+  static const std::vector<std::string> robustness = {"study", "plant", "controller_model", "controller",
+                                                      "trajectory", "sim", "uncertainty", "robustness", "output"};
+  switch (kind) {
+    case StudyKind::simulation: return simulation;
+    case StudyKind::identification: return identification;
+    case StudyKind::robustness: return robustness;
+  }
+  return simulation;
 }
 
 bool in_kind(const std::string& key, StudyKind kind) {
@@ -245,13 +254,42 @@ const std::vector<NumberKey>& number_keys() {
       add("identification.tau" + n + "_max", "N m", "torque limit of joint " + n + " for the designed excitation",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.tau_max[i]; });
     }
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("robustness.final_error_limit" + n, "rad", "spec on |e(t_end)| of joint " + n + " whose exceedance is estimated",
+          Rule::positive, Group::always, [i](S& s) -> double& { return s.robustness.final_error_limit[i]; });
+      add("robustness.torque_limit" + n, "N m", "spec on the peak |tau| of joint " + n + " (inf = none)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
+    }
     return k;
   }();
   return keys;
 }
 
+std::vector<TextKey> base_text_keys();
+
+std::vector<TextKey> uncertainty_keys() {
+  std::vector<TextKey> keys;
+  for (int i = 0; i < kNumUncertain; ++i)
+    keys.push_back({std::string("uncertainty.") + kUncertainNames[i],
+                    std::string("distribution of the plant's ") + kUncertainNames[i] +
+                        ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
+                        "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
+                    {}, [i](S& s) -> std::string& { return s.uncertainty[i]; }});
+  return keys;
+}
+
 const std::vector<TextKey>& text_keys() {
-  static const std::vector<TextKey> keys = {
+  static const std::vector<TextKey> keys = [] {
+    std::vector<TextKey> k = base_text_keys();
+    for (TextKey& u : uncertainty_keys()) k.push_back(std::move(u));
+    return k;
+  }();
+  return keys;
+}
+
+std::vector<TextKey> base_text_keys() {
+  return {
       {"study.name", "study name; default: the file name without .ini", {}, [](S& s) -> std::string& { return s.name; }},
       {"study.description", "one line shown in the report", {}, [](S& s) -> std::string& { return s.description; }},
       {"study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
@@ -274,10 +312,11 @@ const std::vector<TextKey>& text_keys() {
        {"linear", "model"}, [](S& s) -> std::string& { return s.identification.start; }},
       {"identification.design_criterion", "criterion of the excitation design", {"max_relative_std", "d_optimal"},
        [](S& s) -> std::string& { return s.identification.design_criterion; }},
+      {"robustness.design", "sampling design", {"monte_carlo", "latin_hypercube", "sobol"},
+       [](S& s) -> std::string& { return s.robustness.design; }},
       // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
       {"output.dir", "output directory; default results/<study name>", {}, nullptr},
   };
-  return keys;
 }
 
 // Boolean keys are text keys with choices {false, true} or {true, false}; kept apart for their type.
@@ -330,6 +369,12 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> int& { return s.identification.design_evaluations; }),
       integer_key("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
                   [](S& s) -> int& { return s.identification.threads; }),
+      integer_key("robustness.samples", "Monte-Carlo samples", 1, 100000000,
+                  [](S& s) -> long long& { return s.robustness.samples; }),
+      integer_key("robustness.seed", "seed of the sampling design", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.robustness.seed; }),
+      integer_key("robustness.threads", "threads (0 = all cores)", 0, 1024,
+                  [](S& s) -> int& { return s.robustness.threads; }),
   };
   return keys;
 }
@@ -573,7 +618,7 @@ ParsedFile parse_study_file(const std::string& file, StudyKind kind, const po::o
   const FileIndex& idx = parsed.index;
   if (idx.key_lines == 0)
     throw InputError(file + ": no keys: a study file needs at least one [section] with key = value");
-  const char* command = kind == StudyKind::simulation ? "simulate" : "identify";
+  const char* command = kind == StudyKind::simulation ? "simulate" : kind == StudyKind::identification ? "identify" : "robustness";
   try {
     std::istringstream stream(text);
     po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), parsed.values);
@@ -704,6 +749,20 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
         fail(src, key, format_number(src.find(key)->as<double>()),
              "harmonic " + key.substr(key.rfind('_') + 1) + " exceeds trajectory.harmonics = " +
                  std::to_string(s.trajectory.harmonics));
+  // [uncertainty]: each distribution must parse, relative to the plant's nominal value.
+  if (kind == StudyKind::robustness)
+    for (int i = 0; i < kNumUncertain; ++i) {
+      const std::string key = std::string("uncertainty.") + kUncertainNames[i];
+      if (s.uncertainty[i].empty()) continue;
+      try {
+        robust::Distribution d = robust::parse_distribution(
+            s.uncertainty[i], robust::plant_parameter(s.scenario.plant, kUncertainNames[i]), key);
+        d.validate(key);
+      } catch (const InputError& e) {
+        const std::string message = e.what();
+        throw InputError(src.where(key) + ": " + message);
+      }
+    }
   try {
     build_scenario(s);
     s.scenario.validate();
@@ -721,7 +780,7 @@ std::string resolved_ini(const SimulationStudy& s_in) {
   control::DigitalOptions& d = s.scenario.controller.digital;
   d.encoder_resolution = rad_to_deg(d.encoder_resolution);
   d.noise_std = rad_to_deg(d.noise_std);
-  const char* command = s.kind == StudyKind::simulation ? "simulate" : "identify";
+  const char* command = s.kind == StudyKind::simulation ? "simulate" : s.kind == StudyKind::identification ? "identify" : "robustness";
   std::ostringstream out;
   out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
       << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";

@@ -4,6 +4,7 @@
 // and defaults, validation with file:line messages, and resolved.ini. Each subcommand accepts the
 // sections of its StudyKind.
 #include <boost/program_options.hpp>
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -16,7 +17,7 @@ namespace flgrip::cli {
 namespace po = boost::program_options;
 
 /// Which subcommand a study file is read for; it decides the accepted sections.
-enum class StudyKind { simulation, identification };
+enum class StudyKind { simulation, identification, robustness };
 
 /// Trajectory keys as the user gives them (degrees), before the reference is built.
 struct TrajectorySpec {
@@ -65,6 +66,21 @@ struct IdentificationSpec {
   Vec2 tau_max = Vec2(8e-3, 2e-3);                     ///< [N m], nominal model along the reference
 };
 
+/// [robustness]: the Monte-Carlo campaign and the specs whose exceedance it estimates.
+struct RobustnessSpec {
+  long long samples = 1000;
+  std::string design = "monte_carlo";  ///< monte_carlo, latin_hypercube, sobol
+  std::uint64_t seed = 1;
+  int threads = 0;
+  Vec2 final_error_limit = Vec2::Constant(1e-3);  ///< [rad]
+  Vec2 torque_limit = Vec2::Constant(kInf);       ///< [N m]; inf = no torque spec
+};
+
+/// The plant parameters a [uncertainty] section may name, in order.
+inline constexpr const char* kUncertainNames[] = {"m1", "l1", "m2", "l2", "g", "payload_mass",
+                                                  "viscous1", "viscous2", "coulomb1", "coulomb2"};
+inline constexpr int kNumUncertain = 10;
+
 /// A fully resolved study.
 struct SimulationStudy {
   StudyKind kind = StudyKind::simulation;
@@ -79,6 +95,8 @@ struct SimulationStudy {
   ExperimentSpec experiment_spec;
   ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
   IdentificationSpec identification;
+  RobustnessSpec robustness;
+  std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
   std::filesystem::path output_dir;
   bool plots = true;
 };

@@ -2,6 +2,7 @@
 // Counter-based random numbers: every draw is a pure function of (seed, stream, index), so any
 // sample can be replayed alone and results do not depend on thread or rank counts. The transforms
 // are our own (not std:: distributions, which differ between standard libraries).
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 
@@ -25,7 +26,8 @@ class CounterRng {
   constexpr std::uint64_t bits(std::uint64_t k) const { return mix64(key_ ^ mix64(k)); }
   /// The k-th uniform draw in the open interval (0, 1).
   double uniform(std::uint64_t k) const {
-    return (static_cast<double>(bits(k) >> 11) + 0.5) * 0x1.0p-53;
+    // (m + 0.5) 2^-53 rounds to 1.0 for the largest m; clamp to the largest double below 1.
+    return std::min((static_cast<double>(bits(k) >> 11) + 0.5) * 0x1.0p-53, 1.0 - 0x1.0p-53);
   }
   /// A standard normal draw from the uniform pair (2k, 2k+1) by Box-Muller (cosine branch).
   double normal(std::uint64_t k) const {

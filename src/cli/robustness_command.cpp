@@ -1,0 +1,123 @@
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <mutex>
+
+#include "cli/command_line.hpp"
+#include "cli/commands.hpp"
+#include "cli/study_file.hpp"
+#include "core/error.hpp"
+#include "report/output_dir.hpp"
+#include "report/plots.hpp"
+#include "report/robustness_report.hpp"
+#include "report/simulation_report.hpp"
+#include "robust/campaign.hpp"
+#include "sim/simulate.hpp"
+
+namespace flgrip::cli {
+namespace {
+
+// Progress on stderr (samples done, rate, ETA), at most a few times per second; thread-safe.
+std::chrono::steady_clock::time_point g_start;
+void print_progress(std::size_t done, std::size_t total) {
+  static std::mutex mutex;
+  static std::chrono::steady_clock::time_point last;
+  const auto now = std::chrono::steady_clock::now();
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (done != total && now - last < std::chrono::milliseconds(250)) return;
+  last = now;
+  const double elapsed = std::chrono::duration<double>(now - g_start).count();
+  const double rate = done / std::max(elapsed, 1e-9);
+  std::fprintf(stderr, "\r  %zu / %zu samples, %.0f /s, ETA %.0f s   %s", done, total, rate,
+               (total - done) / std::max(rate, 1e-9), done == total ? "\n" : "");
+}
+
+}  // namespace
+
+int robustness_command(const std::vector<std::string>& args) {
+  const po::options_description keys = study_options(StudyKind::robustness);
+  po::options_description extra("Robustness options");
+  extra.add_options()("replay", po::value<long long>()->value_name("I"),
+                      "simulate sample I alone and write its full trajectory and report");
+  const StudyCommandLine cl = parse_study_command_line(args, keys, extra);
+  if (cl.help) {
+    print_study_help(
+        "flgrip robustness STUDY.ini [--replay I] [--out DIR] [--section.key value ...]",
+        "Monte-Carlo campaign over plant-parameter mismatch: each sample draws the [uncertainty] parameters of\n"
+        "the plant from the [robustness] design (keyed by seed and sample index, so any sample replays alone\n"
+        "and results do not depend on the thread count) and simulates the move while the controller keeps\n"
+        "its nominal [controller_model]. Failed samples are counted with their reason, never dropped.\n"
+        "Writes samples.csv, summary.json (statistics with intervals, exceedance of the specs), resolved.ini,\n"
+        "figures and report.md atomically. Exit codes: 0 ok, 2 bad input (nothing written), 1 I/O failure.",
+        keys, extra);
+    return kExitOk;
+  }
+  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::robustness);
+  if (cl.out_dir) study.output_dir = *cl.out_dir;
+
+  std::vector<robust::UncertainParameter> uncertain;
+  for (int i = 0; i < kNumUncertain; ++i) {
+    const std::string& text = study.uncertainty[i];
+    if (text.empty() || text == "fixed") continue;
+    const std::string key = std::string("uncertainty.") + kUncertainNames[i];
+    uncertain.push_back({kUncertainNames[i],
+                         robust::parse_distribution(text, robust::plant_parameter(study.scenario.plant, kUncertainNames[i]), key),
+                         text});
+  }
+  robust::CampaignOptions options;
+  options.samples = static_cast<std::size_t>(study.robustness.samples);
+  options.design = robust::parse_design(study.robustness.design, "robustness");
+  options.seed = study.robustness.seed;
+  options.threads = study.robustness.threads;
+  options.validate("robustness");
+
+  if (cl.overrides.count("replay")) {
+    const long long index = cl.overrides["replay"].as<long long>();
+    if (index < 0 || static_cast<std::size_t>(index) >= options.samples)
+      throw InputError("command line: --replay = " + std::to_string(index) + ": must be a sample index in [0, " +
+                       std::to_string(options.samples - 1) + "]");
+    const robust::Design design(options.design, options.samples, static_cast<int>(uncertain.size()), options.seed);
+    const sim::Scenario sc = robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index));
+    if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
+    report::OutputDir out(study.output_dir);
+    sim::TrajectoryLog log;
+    const sim::SimSummary s = sim::simulate(sc, study.sim, &log);
+    const report::SimulationRun run{study.name + " sample " + std::to_string(index), study.file, sc, study.sim, s, log};
+    out.write("trajectory.csv", report::trajectory_csv(log));
+    out.write("resolved.ini", resolved_ini(study));
+    report::PlotSet plots;
+    if (study.plots) plots = report::make_simulation_plots(out, run);
+    out.write("summary.json", report::summary_json(run, plots));
+    out.write("report.md", report::report_markdown(run, plots));
+    out.commit();
+    std::printf("sample %lld: %s, max |e| %.6g %.6g rad\nreport: %s\n", index, std::string(sim::to_string(s.status)).c_str(),
+                s.metrics.max_abs_error[0], s.metrics.max_abs_error[1], (out.final_dir() / "report.md").string().c_str());
+    return s.ok() ? kExitOk : kExitNumerical;
+  }
+
+  report::OutputDir out(study.output_dir);
+  const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
+  g_start = std::chrono::steady_clock::now();
+  const robust::Campaign campaign = robust::run_campaign(study.scenario, study.sim, uncertain, options,
+                                                         ::isatty(STDERR_FILENO) ? print_progress : nullptr);
+  const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal,
+                                  study.robustness.final_error_limit, study.robustness.torque_limit};
+  out.write("samples.csv", report::samples_csv(run));
+  out.write("summary.json", report::robustness_summary_json(run));
+  out.write("resolved.ini", resolved_ini(study));
+  report::PlotSet plots;
+  if (study.plots) plots = report::make_robustness_plots(out, run);
+  else plots.message = "output.plots = false";
+  out.write("report.md", report::robustness_markdown(run, plots));
+  out.commit();
+  std::printf("study %s: %zu samples, %zu failed, %.3g s on %d threads (%.0f samples/s)\n", study.name.c_str(),
+              campaign.samples.size(), campaign.failures, campaign.time_s, campaign.threads_used,
+              campaign.samples.size() / std::max(campaign.time_s, 1e-9));
+  if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
+  std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());
+  return kExitOk;
+}
+
+}  // namespace flgrip::cli

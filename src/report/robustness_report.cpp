@@ -1,0 +1,260 @@
+#include "report/robustness_report.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "core/error.hpp"
+#include "core/version.hpp"
+#include "report/plots.hpp"
+#include "robust/statistics.hpp"
+
+namespace flgrip::report {
+namespace {
+
+using nlohmann::json;
+
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json interval(const robust::Interval& i) { return json::array({number(i.low), number(i.high)}); }
+
+std::string fmt(double v, const char* f = "%.4g") {
+  if (!std::isfinite(v)) return "n/a";
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// The per-sample metrics reported, per joint, with the unit they are shown in.
+struct MetricColumn {
+  std::string name;  // e.g. "max_abs_error1"
+  std::function<double(const sim::Metrics&)> get;
+  double display_scale;
+  const char* display_unit;
+};
+
+const std::vector<MetricColumn>& metric_columns() {
+  static const std::vector<MetricColumn> columns = [] {
+    std::vector<MetricColumn> c;
+    for (int j = 0; j < 2; ++j) {
+      const std::string n = std::to_string(j + 1);
+      c.push_back({"max_abs_error" + n, [j](const sim::Metrics& m) { return m.max_abs_error[j]; }, 1e3, "mrad"});
+      c.push_back({"rms_error" + n, [j](const sim::Metrics& m) { return m.rms_error[j]; }, 1e3, "mrad"});
+      c.push_back({"final_error" + n, [j](const sim::Metrics& m) { return m.final_error[j]; }, 1e3, "mrad"});
+      c.push_back({"peak_abs_torque" + n, [j](const sim::Metrics& m) { return m.peak_abs_torque[j]; }, 1e3, "mN m"});
+      c.push_back({"saturated_fraction" + n, [j](const sim::Metrics& m) { return m.saturated_fraction[j]; }, 100.0, "%"});
+    }
+    return c;
+  }();
+  return columns;
+}
+
+std::vector<double> successful_values(const robust::Campaign& c, const MetricColumn& column) {
+  std::vector<double> v;
+  v.reserve(c.samples.size());
+  for (const robust::SampleResult& s : c.samples)
+    if (s.status == sim::Status::success) v.push_back(column.get(s.metrics));
+  return v;
+}
+
+std::vector<double> worse_joint(const robust::Campaign& c, const std::string& metric) {
+  std::vector<double> v;
+  const MetricColumn *a = nullptr, *b = nullptr;
+  for (const MetricColumn& m : metric_columns()) {
+    if (m.name == metric + "1") a = &m;
+    if (m.name == metric + "2") b = &m;
+  }
+  for (const robust::SampleResult& s : c.samples)
+    if (s.status == sim::Status::success) v.push_back(std::max(a->get(s.metrics), b->get(s.metrics)));
+  return v;
+}
+
+std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& u) {
+  if (u.empty()) return "no parameter uncertainty";
+  std::string out;
+  for (std::size_t i = 0; i < u.size(); ++i)
+    out.append(i ? ", " : "").append(u[i].name).append(" ").append(
+        u[i].description.empty() ? robust::to_string(u[i].distribution) : u[i].description);
+  return out;
+}
+
+}  // namespace
+
+std::string samples_csv(const RobustnessRun& run) {
+  std::string out = "index,status";
+  for (const robust::UncertainParameter& p : run.uncertain) out.append(",").append(p.name);
+  for (const MetricColumn& m : metric_columns()) out.append(",").append(m.name);
+  out += "\n";
+  for (std::size_t i = 0; i < run.campaign.samples.size(); ++i) {
+    const robust::SampleResult& s = run.campaign.samples[i];
+    out.append(std::to_string(i)).append(",").append(sim::to_string(s.status));
+    for (double v : s.parameters) out.append(",").append(format_number(v));
+    for (const MetricColumn& m : metric_columns())
+      out.append(",").append(s.status == sim::Status::success ? format_number(m.get(s.metrics)) : std::string());
+    out += "\n";
+  }
+  return out;
+}
+
+std::string robustness_summary_json(const RobustnessRun& run) {
+  const robust::Campaign& c = run.campaign;
+  json metrics = json::object();
+  for (const MetricColumn& m : metric_columns()) {
+    const std::vector<double> v = successful_values(c, m);
+    const robust::SummaryStatistics s = robust::summarize(v);
+    // argmax indexes the successful samples: map it back to the sample index.
+    std::size_t worst = 0, k = 0;
+    for (std::size_t i = 0; i < c.samples.size(); ++i)
+      if (c.samples[i].status == sim::Status::success && k++ == s.argmax) worst = i;
+    metrics[m.name] = {{"n", s.n},
+                       {"mean", number(s.mean)},
+                       {"mean_ci95", interval(s.mean_ci95)},
+                       {"std", number(s.std)},
+                       {"min", number(s.min)},
+                       {"max", number(s.max)},
+                       {"worst_sample", worst},
+                       {"p50", number(s.p50)},
+                       {"p50_ci95", interval(s.p50_ci95)},
+                       {"p95", number(s.p95)},
+                       {"p95_ci95", interval(s.p95_ci95)},
+                       {"p99", number(s.p99)},
+                       {"p99_ci95", interval(s.p99_ci95)},
+                       {"cvar95", number(s.cvar95)}};
+  }
+  json specs = json::array();
+  for (int j = 0; j < 2; ++j) {
+    const std::string n = std::to_string(j + 1);
+    for (const auto& [metric, limit] : {std::pair<std::string, double>{"final_error" + n, run.final_error_limit[j]},
+                                        std::pair<std::string, double>{"peak_abs_torque" + n, run.torque_limit[j]}}) {
+      if (!std::isfinite(limit)) continue;
+      for (const MetricColumn& m : metric_columns())
+        if (m.name == metric) {
+          const robust::Exceedance e = robust::exceedance(successful_values(c, m), limit);
+          specs.push_back({{"metric", metric},
+                           {"limit", limit},
+                           {"count", e.count},
+                           {"n", e.n},
+                           {"probability", number(e.probability)},
+                           {"wilson_ci95", interval(e.ci95)}});
+        }
+    }
+  }
+  json uncertain = json::array();
+  for (const robust::UncertainParameter& p : run.uncertain)
+    uncertain.push_back({{"name", p.name}, {"distribution", robust::to_string(p.distribution)}});
+  json reasons = json::object();
+  for (const auto& [reason, count] : c.failure_reasons)
+    reasons[reason] = {{"count", count},
+                       {"first_sample", c.first_failure_index.at(reason)},
+                       {"first_message", c.first_failure_message.at(reason)}};
+  const json j = {
+      {"flgrip_version", std::string(version())},
+      {"study", run.study_name},
+      {"study_file", run.study_file},
+      {"design", std::string(robust::to_string(run.options.design))},
+      {"seed", run.options.seed},
+      {"samples", c.samples.size()},
+      {"failures", c.failures},
+      {"failure_reasons", reasons},
+      {"threads", c.threads_used},
+      {"time_s", c.time_s},
+      {"uncertain", uncertain},
+      {"units", {{"angle", "rad"}, {"torque", "N m"}, {"saturated_fraction", "fraction"}}},
+      {"nominal", {{"max_abs_error", json::array({run.nominal.metrics.max_abs_error[0], run.nominal.metrics.max_abs_error[1]})},
+                   {"final_error", json::array({run.nominal.metrics.final_error[0], run.nominal.metrics.final_error[1]})}}},
+      {"metrics", metrics},
+      {"specs", specs},
+  };
+  return j.dump(2) + "\n";
+}
+
+std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) {
+  const robust::Campaign& c = run.campaign;
+  std::ostringstream md;
+  md << "# Robustness report: " << run.study_name << "\n\n"
+     << "Study file `" << run.study_file << "`, flgrip " << version() << "; " << c.samples.size() << " samples ("
+     << robust::to_string(run.options.design) << " design, seed " << run.options.seed << "), " << c.failures
+     << " failed, " << fmt(c.time_s, "%.3g") << " s on " << c.threads_used << " threads ("
+     << fmt(c.samples.size() / std::max(c.time_s, 1e-9), "%.0f") << " samples/s). The controller keeps its nominal "
+     << "model; `resolved.ini` repeats the run; `samples.csv` has one row per sample.\n\n";
+  // Headline.
+  const robust::SummaryStatistics fin = robust::summarize(worse_joint(c, "final_error"));
+  const robust::SummaryStatistics max = robust::summarize(worse_joint(c, "max_abs_error"));
+  md << "**Headline.** With " << describe_uncertainty(run.uncertain) << ", 95 % of moves end within "
+     << fmt(fin.p95 * 1e3, "%.3g") << " mrad of the goal (P95 of the final error on the worse joint; 95 % interval ["
+     << fmt(fin.p95_ci95.low * 1e3, "%.3g") << ", " << fmt(fin.p95_ci95.high * 1e3, "%.3g")
+     << "] mrad), and the largest tracking error during the move stays below " << fmt(max.p95 * 1e3, "%.3g")
+     << " mrad in 95 % of them (nominal: " << fmt(run.nominal.metrics.max_abs_error.maxCoeff() * 1e3, "%.3g")
+     << " mrad).";
+  for (int j = 0; j < 2; ++j) {
+    std::vector<double> v;
+    for (const robust::SampleResult& s : c.samples)
+      if (s.status == sim::Status::success) v.push_back(s.metrics.final_error[j]);
+    const robust::Exceedance e = robust::exceedance(v, run.final_error_limit[j]);
+    md << " Joint " << j + 1 << " misses its final-error spec of " << fmt(run.final_error_limit[j] * 1e3, "%.3g")
+       << " mrad in " << fmt(100.0 * e.probability, "%.3g") << " % of moves (Wilson 95 % [" << fmt(100.0 * e.ci95.low, "%.3g")
+       << ", " << fmt(100.0 * e.ci95.high, "%.3g") << "] %).";
+  }
+  md << "\n\n";
+  if (c.failures > 0) {
+    md << "**Failed samples** (counted, not dropped):";
+    for (const auto& [reason, count] : c.failure_reasons)
+      md << " " << count << " " << reason << " (first: sample " << c.first_failure_index.at(reason) << ", "
+         << c.first_failure_message.at(reason) << ");";
+    md << "\n\n";
+  }
+  md << "| metric | mean [95 % CI] | std | P50 | P95 [95 % CI] | P99 | CVaR95 | worst | unit |\n"
+     << "|---|---|---|---|---|---|---|---|---|\n";
+  for (const MetricColumn& m : metric_columns()) {
+    const robust::SummaryStatistics s = robust::summarize(successful_values(c, m));
+    const double k = m.display_scale;
+    md << "| " << m.name << " | " << fmt(s.mean * k) << " [" << fmt(s.mean_ci95.low * k) << ", "
+       << fmt(s.mean_ci95.high * k) << "] | " << fmt(s.std * k) << " | " << fmt(s.p50 * k) << " | " << fmt(s.p95 * k)
+       << " [" << fmt(s.p95_ci95.low * k) << ", " << fmt(s.p95_ci95.high * k) << "] | " << fmt(s.p99 * k) << " | "
+       << fmt(s.cvar95 * k) << " | " << fmt(s.max * k) << " | " << m.display_unit << " |\n";
+  }
+  md << "\nIntervals: Student t for the mean, distribution-free order statistics for the percentiles, Wilson for "
+        "the exceedance probabilities. CVaR95 is the mean of the worst 5 %.\n\n";
+  if (!plots.made) md << "Figures: not made (" << plots.message << ").\n\n";
+  else
+    for (const PlotSet::Figure& f : plots.figures) md << "## " << f.title << "\n\n![" << f.title << "](" << f.stem << ".png)\n\n";
+  return md.str();
+}
+
+PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
+  PlotSet set;
+  std::ostringstream gp;
+  gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
+        "set datafile separator ','\nset datafile missing ''\nset key autotitle columnhead top left\nset grid\n";
+  const std::size_t params = run.uncertain.size();
+  const auto column_of = [&](const std::string& metric) {
+    std::size_t k = 0;
+    for (const MetricColumn& m : metric_columns()) {
+      if (m.name == metric) return 3 + params + k;
+      ++k;
+    }
+    return std::size_t{0};
+  };
+  const double n = static_cast<double>(std::max<std::size_t>(1, run.campaign.samples.size() - run.campaign.failures));
+  const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
+    set.figures.push_back({stem, title});
+    for (const char* term : {"png", "svg"})
+      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11'\n"
+                                        : "set terminal svg size 900,540 font 'sans,11' dynamic\n")
+         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+  };
+  for (const char* metric : {"max_abs_error", "final_error"}) {
+    const std::string name = metric;
+    const std::size_t c1 = column_of(name + "1"), c2 = column_of(name + "2");
+    figure(name + "_ecdf", "Empirical distribution of " + name + " over the samples",
+           "set xlabel '" + name + " [mrad]'\nset ylabel 'fraction of samples'\nset logscale x\n"
+           "plot 'samples.csv' using (column(" + std::to_string(c1) + ")*1000):(1.0/" + format_number(n) +
+               ") smooth cumulative lw 2 title 'joint 1', 'samples.csv' using (column(" + std::to_string(c2) +
+               ")*1000):(1.0/" + format_number(n) + ") smooth cumulative lw 2 title 'joint 2'\nunset logscale x");
+  }
+  run_gnuplot_script(dir, gp.str(), set);
+  return set;
+}
+
+}  // namespace flgrip::report

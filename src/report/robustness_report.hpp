@@ -1,0 +1,33 @@
+#pragma once
+// Files of a `flgrip robustness` run: samples.csv, summary.json, report.md and figures.
+#include <string>
+#include <vector>
+
+#include "report/output_dir.hpp"
+#include "report/simulation_report.hpp"
+#include "robust/campaign.hpp"
+
+namespace flgrip::report {
+
+/// Everything a robustness report shows; references stay owned by the caller.
+struct RobustnessRun {
+  std::string study_name, study_file;
+  const std::vector<robust::UncertainParameter>& uncertain;
+  const robust::CampaignOptions& options;
+  const robust::Campaign& campaign;
+  const sim::SimSummary& nominal;  ///< the nominal (no mismatch) run
+  Vec2 final_error_limit;          ///< [rad]
+  Vec2 torque_limit;               ///< [N m], inf = no spec
+};
+
+/// samples.csv: index, status, the drawn parameters, then every metric per joint (SI units).
+std::string samples_csv(const RobustnessRun& run);
+/// summary.json: per metric the statistics with their intervals, exceedance of the specs with
+/// Wilson intervals, design, seed, N, failures with reasons.
+std::string robustness_summary_json(const RobustnessRun& run);
+/// report.md: a headline a manager can read, the statistics, failures, figures.
+std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots);
+/// Histograms and ECDFs of the error metrics, from samples.csv; never throws for gnuplot's sake.
+PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run);
+
+}  // namespace flgrip::report

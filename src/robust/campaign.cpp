@@ -1,0 +1,109 @@
+#include "robust/campaign.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <mutex>
+#include <thread>
+
+#include "core/error.hpp"
+#include "sim/simulate.hpp"
+
+namespace flgrip::robust {
+
+const std::vector<std::string>& uncertain_parameter_names() {
+  static const std::vector<std::string> names = {"m1", "l1", "m2", "l2", "g", "payload_mass",
+                                                 "viscous1", "viscous2", "coulomb1", "coulomb2"};
+  return names;
+}
+
+double& plant_parameter(model::Parameters& p, std::string_view name) {
+  if (name == "m1") return p.m1;
+  if (name == "l1") return p.l1;
+  if (name == "m2") return p.m2;
+  if (name == "l2") return p.l2;
+  if (name == "g") return p.g;
+  if (name == "payload_mass") return p.payload_mass;
+  if (name == "viscous1") return p.viscous[0];
+  if (name == "viscous2") return p.viscous[1];
+  if (name == "coulomb1") return p.coulomb[0];
+  if (name == "coulomb2") return p.coulomb[1];
+  FLGRIP_DEMAND(false && "unknown uncertain parameter");
+  return p.m1;
+}
+
+void CampaignOptions::validate(std::string_view where) const {
+  require(samples >= 1 && samples <= 100000000, where, "samples", static_cast<double>(samples),
+          "must be an integer in [1, 1e8]");
+  require(threads >= 0 && threads <= 1024, where, "threads", threads, "must be an integer in [0, 1024]");
+}
+
+sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<UncertainParameter>& uncertain,
+                              const Design& design, std::size_t index, std::vector<double>* drawn) {
+  sim::Scenario sc = nominal;
+  double u[16];
+  FLGRIP_DEMAND(uncertain.size() <= 16);
+  design.point(index, std::span<double>(u, uncertain.size()));
+  for (std::size_t d = 0; d < uncertain.size(); ++d) {
+    const double value = uncertain[d].distribution.quantile(u[d]);
+    plant_parameter(sc.plant, uncertain[d].name) = value;
+    if (drawn != nullptr) (*drawn)[d] = value;
+  }
+  return sc;
+}
+
+Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                      const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
+                      void (*progress)(std::size_t, std::size_t)) {
+  options.validate("robustness");
+  const auto start = std::chrono::steady_clock::now();
+  const std::size_t n = options.samples;
+  const Design design(options.design, n, static_cast<int>(uncertain.size()), options.seed);
+  Campaign c;
+  c.samples.resize(n);
+  for (SampleResult& s : c.samples) s.parameters.resize(uncertain.size());
+  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(n)));
+  c.threads_used = threads;
+
+  std::atomic<std::size_t> next{0}, done{0};
+  std::mutex failures_mutex;
+  const auto worker = [&] {
+    sim::Simulator simulator(sim_options);
+    for (std::size_t i = next.fetch_add(1); i < n; i = next.fetch_add(1)) {
+      SampleResult& row = c.samples[i];
+      const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters);
+      // A drawn parameter set the model rejects (e.g. a non-positive mass) is a failed sample.
+      sim::SimSummary summary;
+      try {
+        sc.plant.validate("plant");
+        summary = simulator.run(sc);
+      } catch (const InputError& e) {
+        summary.status = sim::Status::integrator_failure;
+        summary.message = std::string("invalid sample: ") + e.what();
+      }
+      row.status = summary.status;
+      row.metrics = summary.metrics;
+      if (!summary.ok()) {
+        const std::lock_guard<std::mutex> lock(failures_mutex);
+        const std::string key(sim::to_string(summary.status));
+        ++c.failure_reasons[key];
+        // The lowest index per status, whichever thread gets there first.
+        if (!c.first_failure_index.count(key) || i < c.first_failure_index[key]) {
+          c.first_failure_index[key] = i;
+          c.first_failure_message[key] = summary.message;
+        }
+      }
+      const std::size_t d = done.fetch_add(1) + 1;
+      if (progress != nullptr) progress(d, n);
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  for (const auto& [reason, count] : c.failure_reasons) c.failures += count;
+  c.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return c;
+}
+
+}  // namespace flgrip::robust

@@ -1,0 +1,67 @@
+#pragma once
+// Monte-Carlo campaigns over plant-parameter mismatch: sample i draws the uncertain plant
+// parameters from the design's point i (counter-based, so any sample replays alone and results do
+// not depend on the thread count), simulates the scenario with the controller keeping its nominal
+// model, and records the metrics or the failure. Memory: one fixed-size row per sample.
+#include <cstdint>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "robust/sampling.hpp"
+#include "sim/result.hpp"
+#include "sim/scenario.hpp"
+
+namespace flgrip::robust {
+
+/// Names of the plant parameters that can be uncertain, in a fixed order.
+const std::vector<std::string>& uncertain_parameter_names();
+/// The plant field of `name` (one of uncertain_parameter_names()); FLGRIP_DEMAND otherwise.
+double& plant_parameter(model::Parameters& p, std::string_view name);
+
+/// One uncertain plant parameter and its distribution (absolute values, SI units).
+struct UncertainParameter {
+  std::string name;
+  Distribution distribution;
+  std::string description;  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
+};
+
+struct CampaignOptions {
+  std::size_t samples = 1000;
+  DesignKind design = DesignKind::monte_carlo;
+  std::uint64_t seed = 1;
+  int threads = 0;  ///< 0 = std::thread::hardware_concurrency()
+  void validate(std::string_view where) const;
+};
+
+/// The outcome of one sample.
+struct SampleResult {
+  sim::Status status = sim::Status::success;
+  sim::Metrics metrics;
+  std::vector<double> parameters;  ///< the drawn values, in the order of the uncertain parameters
+};
+
+struct Campaign {
+  std::vector<SampleResult> samples;  ///< index i = sample i
+  std::size_t failures = 0;
+  std::map<std::string, std::size_t> failure_reasons;  ///< status -> count
+  std::map<std::string, std::string> first_failure_message;  ///< status -> message of its first sample
+  std::map<std::string, std::size_t> first_failure_index;    ///< status -> index of its first sample
+  double time_s = 0.0;
+  int threads_used = 1;
+};
+
+/// The scenario of sample `index`: `nominal` with the uncertain plant parameters drawn from the
+/// design's point `index` (the controller's model is left as it is).
+sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<UncertainParameter>& uncertain,
+                              const Design& design, std::size_t index, std::vector<double>* drawn = nullptr);
+
+/// Runs options.samples samples over threads (one Simulator each). Never throws for a failing
+/// sample: it is counted with its status and the campaign goes on. `progress` (may be null) is
+/// called from worker threads with the number of samples done; it must be thread-safe.
+Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                      const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
+                      void (*progress)(std::size_t done, std::size_t total) = nullptr);
+
+}  // namespace flgrip::robust

@@ -1,0 +1,149 @@
+// Monte-Carlo campaigns: zero spread reproduces the nominal run exactly, results do not depend on
+// the thread count, any sample replays alone, failures are counted, and the settled error of each
+// mismatched sample solves the static equilibrium Kp M^(q) e = G(q) - G^(q).
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+
+#include "model/dynamics.hpp"
+#include "robust/campaign.hpp"
+#include "sim/simulate.hpp"
+
+namespace flgrip::robust {
+namespace {
+
+constexpr double kTolEquilibrium = 1e-8;  // [rad]
+
+std::vector<UncertainParameter> mass_and_length_uncertainty(double fraction) {
+  const model::Parameters p;
+  std::vector<UncertainParameter> u;
+  for (const char* name : {"m1", "l1", "m2", "l2"}) {
+    model::Parameters copy = p;
+    const double nominal = plant_parameter(copy, name);
+    Distribution d;
+    d.kind = DistributionKind::uniform;
+    d.a = nominal * (1.0 - fraction);
+    d.b = nominal * (1.0 + fraction);
+    u.push_back({name, d});
+  }
+  return u;
+}
+
+TEST(Campaign, ZeroSpreadReproducesTheNominalRunExactly) {
+  const sim::Scenario nominal;
+  std::vector<UncertainParameter> u;
+  for (const char* name : {"m1", "l2"}) {
+    model::Parameters p;
+    Distribution d;  // fixed at the nominal value
+    d.a = plant_parameter(p, name);
+    u.push_back({name, d});
+  }
+  CampaignOptions o;
+  o.samples = 8;
+  const Campaign c = run_campaign(nominal, sim::SimOptions{}, u, o);
+  const sim::SimSummary reference = sim::simulate(nominal, sim::SimOptions{});
+  ASSERT_EQ(c.failures, 0u);
+  for (const SampleResult& s : c.samples) {
+    EXPECT_EQ(s.metrics.max_abs_error, reference.metrics.max_abs_error);
+    EXPECT_EQ(s.metrics.rms_error, reference.metrics.rms_error);
+    EXPECT_EQ(s.metrics.peak_abs_torque, reference.metrics.peak_abs_torque);
+  }
+}
+
+TEST(Campaign, ResultsAreIdenticalForAnyThreadCountAndDesign) {
+  for (const DesignKind design : {DesignKind::monte_carlo, DesignKind::latin_hypercube, DesignKind::sobol}) {
+    SCOPED_TRACE(std::string(to_string(design)));
+    CampaignOptions o;
+    o.samples = 40;
+    o.design = design;
+    o.seed = 11;
+    o.threads = 1;
+    const Campaign one = run_campaign(sim::Scenario{}, sim::SimOptions{}, mass_and_length_uncertainty(0.1), o);
+    o.threads = 2;
+    const Campaign two = run_campaign(sim::Scenario{}, sim::SimOptions{}, mass_and_length_uncertainty(0.1), o);
+    ASSERT_EQ(two.threads_used, 2);
+    for (std::size_t i = 0; i < o.samples; ++i) {
+      EXPECT_EQ(one.samples[i].parameters, two.samples[i].parameters);
+      EXPECT_EQ(one.samples[i].metrics.max_abs_error, two.samples[i].metrics.max_abs_error);
+      EXPECT_EQ(one.samples[i].metrics.final_error, two.samples[i].metrics.final_error);
+    }
+  }
+}
+
+TEST(Campaign, AnySampleReplaysAlone) {
+  CampaignOptions o;
+  o.samples = 30;
+  o.seed = 5;
+  const auto u = mass_and_length_uncertainty(0.2);
+  const Campaign c = run_campaign(sim::Scenario{}, sim::SimOptions{}, u, o);
+  const Design design(o.design, o.samples, static_cast<int>(u.size()), o.seed);
+  for (std::size_t i : {0u, 7u, 29u}) {
+    std::vector<double> drawn(u.size());
+    const sim::Scenario sc = sample_scenario(sim::Scenario{}, u, design, i, &drawn);
+    EXPECT_EQ(drawn, c.samples[i].parameters);
+    const sim::SimSummary s = sim::simulate(sc, sim::SimOptions{});
+    EXPECT_EQ(s.metrics.max_abs_error, c.samples[i].metrics.max_abs_error);
+    EXPECT_EQ(sc.controller.model, sim::Scenario{}.controller.model);  // the controller keeps its model
+  }
+}
+
+TEST(Campaign, FailedSamplesAreCountedWithTheirReasonNotThrown) {
+  sim::SimOptions so;
+  so.max_steps = 5;
+  CampaignOptions o;
+  o.samples = 6;
+  const Campaign c = run_campaign(sim::Scenario{}, so, mass_and_length_uncertainty(0.1), o);
+  EXPECT_EQ(c.failures, 6u);
+  EXPECT_EQ(c.failure_reasons.at("max_steps"), 6u);
+  EXPECT_EQ(c.first_failure_index.at("max_steps"), 0u);
+  EXPECT_NE(c.first_failure_message.at("max_steps").find("max_steps"), std::string::npos);
+}
+
+// FL-PD holding q_goal: the settled error solves Kp M^(q) e = G(q) - G^(q), q = q_goal - e
+// (Newton on this 2x2 system, independent of the simulator).
+Vec2 static_equilibrium(const model::Parameters& plant, const model::Parameters& hat, const Vec2& kp, const Vec2& q_goal) {
+  const model::Model P(plant), H(hat);
+  Vec2 e = Vec2::Zero();
+  const auto residual = [&](const Vec2& err) {
+    const model::Trig t = model::Trig::of(Vec2(q_goal - err));
+    return Vec2(H.mass_matrix(t) * kp.cwiseProduct(err) - (P.gravity_torque(t) - H.gravity_torque(t)));
+  };
+  for (int it = 0; it < 50; ++it) {
+    const Vec2 r = residual(e);
+    Mat2 J;
+    const double h = 1e-9;
+    for (int j = 0; j < 2; ++j) {
+      Vec2 d = Vec2::Zero();
+      d[j] = h;
+      J.col(j) = (residual(Vec2(e + d)) - residual(Vec2(e - d))) / (2 * h);
+    }
+    e -= J.lu().solve(r);
+  }
+  return e;
+}
+
+TEST(Campaign, SettledErrorOfEverySampleSolvesTheStaticEquilibrium) {
+  sim::Scenario nominal;
+  sim::SimOptions so;
+  so.t_end = nominal.reference.Tf() + 20.0;  // long after the move: settled
+  so.rtol = 1e-10;
+  so.atol = 1e-12;
+  CampaignOptions o;
+  o.samples = 12;
+  o.seed = 3;
+  const auto u = mass_and_length_uncertainty(0.1);
+  const Campaign c = run_campaign(nominal, so, u, o);
+  ASSERT_EQ(c.failures, 0u);
+  const Design design(o.design, o.samples, static_cast<int>(u.size()), o.seed);
+  const Vec2 q_goal(nominal.reference.joint(0).q_goal(), nominal.reference.joint(1).q_goal());
+  for (std::size_t i = 0; i < o.samples; ++i) {
+    const sim::Scenario sc = sample_scenario(nominal, u, design, i);
+    const Vec2 e = static_equilibrium(sc.plant, sc.controller.model, sc.controller.gains.kp, q_goal);
+    for (int j = 0; j < 2; ++j)
+      EXPECT_NEAR(c.samples[i].metrics.final_error[j], std::abs(e[j]), kTolEquilibrium) << "sample " << i << " joint " << j;
+  }
+}
+
+}  // namespace
+}  // namespace flgrip::robust
