@@ -28,7 +28,8 @@ add_library(flgrip_ident STATIC ident/dataset.cpp ident/differentiate.cpp ident/
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Threads::Threads NLopt::nlopt)
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.
-add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robust/campaign.cpp)
+add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robust/metrics.cpp robust/campaign.cpp
+  robust/sensitivity.cpp)
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp

@@ -471,6 +471,7 @@ TEST(FlgripRobustness, SummaryAgreesWithSamplesAndReplayReproducesARow) {
   const auto j = nlohmann::json::parse(read(out / "summary.json"));
   EXPECT_EQ(j["samples"], 200);
   EXPECT_EQ(j["failures"], 0);
+  EXPECT_TRUE(j["sensitivity"].is_null());  // not asked for
   // Recompute the mean and max of a metric from samples.csv: the summary must agree exactly.
   std::istringstream csv(read(out / "samples.csv"));
   std::string header, line;
@@ -529,4 +530,18 @@ TEST(FlgripRobustness, BadInputsExitTwoNamingTheProblem) {
   const CommandResult r = run_flgrip("robustness " + ok.string() + " --replay 200", dir.path());
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--replay = 200: must be a sample index in [0, 199]"), std::string::npos) << r.err;
+}
+
+TEST(FlgripRobustness, SensitivityIsReportedWhenAskedFor) {
+  const TempDir dir;
+  const fs::path file = dir.write("r.ini", kRobustnessStudy);
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("robustness " + file.string() + " --robustness.samples 20 --robustness.sensitivity true "
+                                     "--robustness.sensitivity_samples 20 --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["sensitivity"]["simulations"], 20 * (2 + 2));  // N (k + 2) with k = 2 parameters
+  EXPECT_TRUE(j["sensitivity"]["indices"]["final_error1"].contains("m1"));
+  EXPECT_TRUE(j["sensitivity"]["indices"]["final_error1"].contains("l2"));
+  EXPECT_NE(read(out / "report.md").find("## Sensitivity"), std::string::npos);
 }

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <mutex>
+#include <optional>
 
 #include "cli/command_line.hpp"
 #include "cli/commands.hpp"
@@ -14,6 +15,7 @@
 #include "report/robustness_report.hpp"
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
+#include "robust/sensitivity.hpp"
 #include "sim/simulate.hpp"
 
 namespace flgrip::cli {
@@ -102,8 +104,19 @@ int robustness_command(const std::vector<std::string>& args) {
   g_start = std::chrono::steady_clock::now();
   const robust::Campaign campaign = robust::run_campaign(study.scenario, study.sim, uncertain, options,
                                                          ::isatty(STDERR_FILENO) ? print_progress : nullptr);
+  std::optional<robust::SensitivityResult> sensitivity;
+  if (study.robustness.sensitivity && !uncertain.empty()) {
+    robust::SensitivityOptions so;
+    so.base_samples = static_cast<std::size_t>(study.robustness.sensitivity_samples);
+    so.seed = options.seed;
+    so.threads = options.threads;
+    if (::isatty(STDERR_FILENO))
+      std::fprintf(stderr, "  Sobol indices: %zu simulations...\n", so.base_samples * (uncertain.size() + 2));
+    sensitivity = robust::sobol_sensitivity(study.scenario, study.sim, uncertain, so);
+  }
   const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal,
-                                  study.robustness.final_error_limit, study.robustness.torque_limit};
+                                  study.robustness.final_error_limit, study.robustness.torque_limit,
+                                  sensitivity ? &*sensitivity : nullptr};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   out.write("resolved.ini", resolved_ini(study));

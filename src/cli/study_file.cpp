@@ -333,6 +333,8 @@ const std::vector<BoolKey>& bool_keys() {
       {"identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
        "harmonics) with NLopt instead of using the given coefficients",
        [](S& s) -> bool& { return s.identification.design; }},
+      {"robustness.sensitivity", "first-order and total Sobol indices of every metric (N (k + 2) more simulations)",
+       [](S& s) -> bool& { return s.robustness.sensitivity; }},
       {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
   };
   return keys;
@@ -375,6 +377,8 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> std::uint64_t& { return s.robustness.seed; }),
       integer_key("robustness.threads", "threads (0 = all cores)", 0, 1024,
                   [](S& s) -> int& { return s.robustness.threads; }),
+      integer_key("robustness.sensitivity_samples", "base samples N of the Sobol indices", 10, 10000000,
+                  [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
   };
   return keys;
 }

@@ -74,6 +74,8 @@ struct RobustnessSpec {
   int threads = 0;
   Vec2 final_error_limit = Vec2::Constant(1e-3);  ///< [rad]
   Vec2 torque_limit = Vec2::Constant(kInf);       ///< [N m]; inf = no torque spec
+  bool sensitivity = false;                       ///< Sobol indices (N (k + 2) more simulations)
+  long long sensitivity_samples = 1000;           ///< N of the Sobol scheme
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -2,13 +2,14 @@
 
 #include <cmath>
 #include <cstdio>
-#include <functional>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <sstream>
 
 #include "core/error.hpp"
 #include "core/version.hpp"
 #include "report/plots.hpp"
+#include "robust/metrics.hpp"
 #include "robust/statistics.hpp"
 
 namespace flgrip::report {
@@ -26,29 +27,8 @@ std::string fmt(double v, const char* f = "%.4g") {
   return b;
 }
 
-// The per-sample metrics reported, per joint, with the unit they are shown in.
-struct MetricColumn {
-  std::string name;  // e.g. "max_abs_error1"
-  std::function<double(const sim::Metrics&)> get;
-  double display_scale;
-  const char* display_unit;
-};
-
-const std::vector<MetricColumn>& metric_columns() {
-  static const std::vector<MetricColumn> columns = [] {
-    std::vector<MetricColumn> c;
-    for (int j = 0; j < 2; ++j) {
-      const std::string n = std::to_string(j + 1);
-      c.push_back({"max_abs_error" + n, [j](const sim::Metrics& m) { return m.max_abs_error[j]; }, 1e3, "mrad"});
-      c.push_back({"rms_error" + n, [j](const sim::Metrics& m) { return m.rms_error[j]; }, 1e3, "mrad"});
-      c.push_back({"final_error" + n, [j](const sim::Metrics& m) { return m.final_error[j]; }, 1e3, "mrad"});
-      c.push_back({"peak_abs_torque" + n, [j](const sim::Metrics& m) { return m.peak_abs_torque[j]; }, 1e3, "mN m"});
-      c.push_back({"saturated_fraction" + n, [j](const sim::Metrics& m) { return m.saturated_fraction[j]; }, 100.0, "%"});
-    }
-    return c;
-  }();
-  return columns;
-}
+using robust::MetricColumn;
+using robust::metric_columns;
 
 std::vector<double> successful_values(const robust::Campaign& c, const MetricColumn& column) {
   std::vector<double> v;
@@ -148,7 +128,29 @@ std::string robustness_summary_json(const RobustnessRun& run) {
     reasons[reason] = {{"count", count},
                        {"first_sample", c.first_failure_index.at(reason)},
                        {"first_message", c.first_failure_message.at(reason)}};
+  json sensitivity = nullptr;
+  if (run.sensitivity != nullptr) {
+    const robust::SensitivityResult& r = *run.sensitivity;
+    json per_metric = json::object();
+    for (const auto& [metric, idx] : r.metrics) {
+      json params = json::object();
+      for (std::size_t i = 0; i < r.parameters.size(); ++i)
+        params[r.parameters[i]] = {{"first", number(idx.first[i])},
+                                   {"first_ci95", interval(idx.first_ci95[i])},
+                                   {"total", number(idx.total[i])},
+                                   {"total_ci95", interval(idx.total_ci95[i])}};
+      per_metric[metric] = params;
+    }
+    sensitivity = {{"method", "Saltelli (first order), Jansen (total), bootstrap intervals"},
+                   {"base_samples", r.base_samples},
+                   {"simulations", r.simulations},
+                   {"rows_used", r.rows_used},
+                   {"failed_rows", r.failed_rows},
+                   {"time_s", r.time_s},
+                   {"indices", per_metric}};
+  }
   const json j = {
+      {"sensitivity", sensitivity},
       {"flgrip_version", std::string(version())},
       {"study", run.study_name},
       {"study_file", run.study_file},
@@ -196,6 +198,31 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
        << " mrad in " << fmt(100.0 * e.probability, "%.3g") << " % of moves (Wilson 95 % [" << fmt(100.0 * e.ci95.low, "%.3g")
        << ", " << fmt(100.0 * e.ci95.high, "%.3g") << "] %).";
   }
+  // Which parameter drives the final error of the worse joint.
+  if (run.sensitivity != nullptr && !run.sensitivity->parameters.empty()) {
+    std::vector<double> f1, f2;
+    for (const robust::SampleResult& s : c.samples)
+      if (s.status == sim::Status::success) {
+        f1.push_back(s.metrics.final_error[0]);
+        f2.push_back(s.metrics.final_error[1]);
+      }
+    const int joint = robust::summarize(f2).p95 > robust::summarize(f1).p95 ? 2 : 1;
+    for (const auto& [metric, idx] : run.sensitivity->metrics) {
+      if (metric != "final_error" + std::to_string(joint)) continue;
+      std::size_t best = 0;
+      for (std::size_t i = 1; i < idx.first.size(); ++i)
+        if (idx.first[i] > idx.first[best]) best = i;
+      static const std::map<std::string, std::string> what = {
+          {"m1", "mass of link 1"}, {"l1", "length of link 1"}, {"m2", "mass of link 2"}, {"l2", "length of link 2"},
+          {"g", "gravity"}, {"payload_mass", "payload"}, {"viscous1", "viscous friction of joint 1"},
+          {"viscous2", "viscous friction of joint 2"}, {"coulomb1", "Coulomb friction of joint 1"},
+          {"coulomb2", "Coulomb friction of joint 2"}};
+      const std::string& name = run.sensitivity->parameters[best];
+      md << " The " << (what.count(name) ? what.at(name) : name) << " (" << name << ") alone drives "
+         << fmt(100.0 * idx.first[best], "%.3g") << " % of the variance of joint " << joint
+         << "'s final error (first-order Sobol index).";
+    }
+  }
   md << "\n\n";
   if (c.failures > 0) {
     md << "**Failed samples** (counted, not dropped):";
@@ -213,6 +240,23 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
        << fmt(s.mean_ci95.high * k) << "] | " << fmt(s.std * k) << " | " << fmt(s.p50 * k) << " | " << fmt(s.p95 * k)
        << " [" << fmt(s.p95_ci95.low * k) << ", " << fmt(s.p95_ci95.high * k) << "] | " << fmt(s.p99 * k) << " | "
        << fmt(s.cvar95 * k) << " | " << fmt(s.max * k) << " | " << m.display_unit << " |\n";
+  }
+  if (run.sensitivity != nullptr) {
+    const robust::SensitivityResult& r = *run.sensitivity;
+    md << "\n## Sensitivity\n\nFirst-order / total Sobol indices (Saltelli / Jansen, " << r.base_samples << " base samples, "
+       << r.simulations << " simulations, " << fmt(r.time_s, "%.3g") << " s; " << r.failed_rows
+       << " rows with a failed simulation left out), 95 % bootstrap intervals:\n\n| metric |";
+    for (const std::string& p : r.parameters) md << " " << p << " |";
+    md << "\n|---|";
+    for (std::size_t i = 0; i < r.parameters.size(); ++i) md << "---|";
+    md << "\n";
+    for (const auto& [metric, idx] : r.metrics) {
+      if (metric.rfind("saturated", 0) == 0) continue;
+      md << "| " << metric << " |";
+      for (std::size_t i = 0; i < r.parameters.size(); ++i)
+        md << " " << fmt(idx.first[i], "%.2f") << " / " << fmt(idx.total[i], "%.2f") << " |";
+      md << "\n";
+    }
   }
   md << "\nIntervals: Student t for the mean, distribution-free order statistics for the percentiles, Wilson for "
         "the exceedance probabilities. CVaR95 is the mean of the worst 5 %.\n\n";

@@ -6,6 +6,7 @@
 #include "report/output_dir.hpp"
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
+#include "robust/sensitivity.hpp"
 
 namespace flgrip::report {
 
@@ -18,6 +19,7 @@ struct RobustnessRun {
   const sim::SimSummary& nominal;  ///< the nominal (no mismatch) run
   Vec2 final_error_limit;          ///< [rad]
   Vec2 torque_limit;               ///< [N m], inf = no spec
+  const robust::SensitivityResult* sensitivity = nullptr;  ///< when Sobol indices were computed
 };
 
 /// samples.csv: index, status, the drawn parameters, then every metric per joint (SI units).

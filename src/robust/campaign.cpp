@@ -3,9 +3,9 @@
 #include <atomic>
 #include <chrono>
 #include <mutex>
-#include <thread>
 
 #include "core/error.hpp"
+#include "robust/metrics.hpp"
 #include "sim/simulate.hpp"
 
 namespace flgrip::robust {
@@ -61,46 +61,35 @@ Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_o
   Campaign c;
   c.samples.resize(n);
   for (SampleResult& s : c.samples) s.parameters.resize(uncertain.size());
-  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min<int>(threads, static_cast<int>(n)));
-  c.threads_used = threads;
-
-  std::atomic<std::size_t> next{0}, done{0};
+  std::atomic<std::size_t> done{0};
   std::mutex failures_mutex;
-  const auto worker = [&] {
-    sim::Simulator simulator(sim_options);
-    for (std::size_t i = next.fetch_add(1); i < n; i = next.fetch_add(1)) {
-      SampleResult& row = c.samples[i];
-      const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters);
-      // A drawn parameter set the model rejects (e.g. a non-positive mass) is a failed sample.
-      sim::SimSummary summary;
-      try {
-        sc.plant.validate("plant");
-        summary = simulator.run(sc);
-      } catch (const InputError& e) {
-        summary.status = sim::Status::integrator_failure;
-        summary.message = std::string("invalid sample: ") + e.what();
-      }
-      row.status = summary.status;
-      row.metrics = summary.metrics;
-      if (!summary.ok()) {
-        const std::lock_guard<std::mutex> lock(failures_mutex);
-        const std::string key(sim::to_string(summary.status));
-        ++c.failure_reasons[key];
-        // The lowest index per status, whichever thread gets there first.
-        if (!c.first_failure_index.count(key) || i < c.first_failure_index[key]) {
-          c.first_failure_index[key] = i;
-          c.first_failure_message[key] = summary.message;
-        }
-      }
-      const std::size_t d = done.fetch_add(1) + 1;
-      if (progress != nullptr) progress(d, n);
+  c.threads_used = parallel_for(n, options.threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
+    SampleResult& row = c.samples[i];
+    const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters);
+    // A drawn parameter set the model rejects (e.g. a non-positive mass) is a failed sample.
+    sim::SimSummary summary;
+    try {
+      sc.plant.validate("plant");
+      summary = simulator.run(sc);
+    } catch (const InputError& e) {
+      summary.status = sim::Status::integrator_failure;
+      summary.message = std::string("invalid sample: ") + e.what();
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+    row.status = summary.status;
+    row.metrics = summary.metrics;
+    if (!summary.ok()) {
+      const std::lock_guard<std::mutex> lock(failures_mutex);
+      const std::string key(sim::to_string(summary.status));
+      ++c.failure_reasons[key];
+      // The lowest index per status, whichever thread gets there first.
+      if (!c.first_failure_index.count(key) || i < c.first_failure_index[key]) {
+        c.first_failure_index[key] = i;
+        c.first_failure_message[key] = summary.message;
+      }
+    }
+    const std::size_t d = done.fetch_add(1) + 1;
+    if (progress != nullptr) progress(d, n);
+  });
   for (const auto& [reason, count] : c.failure_reasons) c.failures += count;
   c.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return c;
