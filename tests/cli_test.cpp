@@ -526,6 +526,11 @@ TEST(FlgripRobustness, BadInputsExitTwoNamingTheProblem) {
     EXPECT_NE(r.err.find(file.string() + c.expected), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(out));
   }
+  const fs::path missing = dir.write("missing.ini", "[uncertainty]\nfrom_identification = none.json\n");
+  CommandResult m = run_flgrip("robustness " + missing.string() + " --out " + (dir.path() / "o").string(), dir.path());
+  EXPECT_EQ(m.code, 2);
+  EXPECT_NE(m.err.find((dir.path() / "none.json").string() + ": cannot open identification estimates"), std::string::npos)
+      << m.err;
   const fs::path ok = dir.write("ok.ini", kRobustnessStudy);
   const CommandResult r = run_flgrip("robustness " + ok.string() + " --replay 200", dir.path());
   EXPECT_EQ(r.code, 2);
@@ -544,4 +549,50 @@ TEST(FlgripRobustness, SensitivityIsReportedWhenAskedFor) {
   EXPECT_TRUE(j["sensitivity"]["indices"]["final_error1"].contains("m1"));
   EXPECT_TRUE(j["sensitivity"]["indices"]["final_error1"].contains("l2"));
   EXPECT_NE(read(out / "report.md").find("## Sensitivity"), std::string::npos);
+}
+
+TEST(FlgripRobustness, MismatchFromAnIdentificationFollowsItsMeanAndCovariance) {
+  const TempDir dir;
+  const fs::path id = dir.write("id.ini", kIdentifyStudy);
+  ASSERT_EQ(run_flgrip("identify " + id.string() + " --identification.repetitions 0 --out " + (dir.path() / "id").string(),
+                       dir.path()).code, 0);
+  const fs::path study = dir.write("r.ini", "[study]\ninclude = id/identified.ini\n[uncertainty]\n"
+                                            "from_identification = id/estimates.json\n[robustness]\nsamples = 3000\n"
+                                            "[sim]\nt_end = 1\n[output]\nplots = false\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("robustness " + study.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto est = nlohmann::json::parse(read(dir.path() / "id" / "estimates.json"));
+  // Empirical mean and the m2-l2 correlation of the drawn parameters against the estimates.
+  std::istringstream csv(read(out / "samples.csv"));
+  std::string header, line, field;
+  std::getline(csv, header);
+  std::vector<std::string> names;
+  for (std::istringstream h(header); std::getline(h, field, ',');) names.push_back(field);
+  const auto col = [&](const char* n) { return std::find(names.begin(), names.end(), n) - names.begin(); };
+  std::vector<double> m2, l2;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> f;
+    for (std::istringstream s(line); std::getline(s, field, ',');) f.push_back(field);
+    m2.push_back(std::stod(f[col("m2")]));
+    l2.push_back(std::stod(f[col("l2")]));
+  }
+  const double n = static_cast<double>(m2.size());
+  double mm = 0, ml = 0;
+  for (std::size_t i = 0; i < m2.size(); ++i) {
+    mm += m2[i] / n;
+    ml += l2[i] / n;
+  }
+  double smm = 0, sll = 0, sml = 0;
+  for (std::size_t i = 0; i < m2.size(); ++i) {
+    smm += (m2[i] - mm) * (m2[i] - mm) / (n - 1);
+    sll += (l2[i] - ml) * (l2[i] - ml) / (n - 1);
+    sml += (m2[i] - mm) * (l2[i] - ml) / (n - 1);
+  }
+  const auto& p = est["parameters"];
+  EXPECT_NEAR(mm, p["m2"]["value"].get<double>(), 4.0 * p["m2"]["std"].get<double>() / std::sqrt(n));
+  EXPECT_NEAR(ml, p["l2"]["value"].get<double>(), 4.0 * p["l2"]["std"].get<double>() / std::sqrt(n));
+  EXPECT_NEAR(std::sqrt(smm), p["m2"]["std"].get<double>(), 0.05 * p["m2"]["std"].get<double>());
+  const double rho = sml / std::sqrt(smm * sll), rho_est = est["correlation"][2][3].get<double>();
+  EXPECT_NEAR(rho, rho_est, 0.03);
 }

@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <mutex>
 #include <optional>
@@ -68,6 +69,24 @@ int robustness_command(const std::vector<std::string>& args) {
                          robust::parse_distribution(text, robust::plant_parameter(study.scenario.plant, kUncertainNames[i]), key),
                          text});
   }
+  std::optional<robust::CorrelatedParameters> correlated;
+  if (!study.uncertainty_from_identification.empty()) {
+    std::filesystem::path path = study.uncertainty_from_identification;
+    if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
+    correlated = report::read_identification_estimates(path.string());
+    // The nominal plant is the identification's estimate, around which the samples vary.
+    for (std::size_t d = 0; d < correlated->names.size(); ++d)
+      robust::plant_parameter(study.scenario.plant, correlated->names[d]) = correlated->mean[static_cast<Eigen::Index>(d)];
+    for (const std::string& name : correlated->names)
+      for (const robust::UncertainParameter& u : uncertain)
+        if (u.name == name)
+          throw InputError(study.file + ": uncertainty." + name + " = " + u.description + ": " + name +
+                           " already varies with the covariance of " + path.string());
+    if (study.robustness.sensitivity)
+      throw InputError(study.file + ": robustness.sensitivity = true: Sobol indices need independent parameters, "
+                       "not uncertainty.from_identification");
+  }
+  const robust::CorrelatedParameters* joint = correlated ? &*correlated : nullptr;
   robust::CampaignOptions options;
   options.samples = static_cast<std::size_t>(study.robustness.samples);
   options.design = robust::parse_design(study.robustness.design, "robustness");
@@ -80,8 +99,9 @@ int robustness_command(const std::vector<std::string>& args) {
     if (index < 0 || static_cast<std::size_t>(index) >= options.samples)
       throw InputError("command line: --replay = " + std::to_string(index) + ": must be a sample index in [0, " +
                        std::to_string(options.samples - 1) + "]");
-    const robust::Design design(options.design, options.samples, static_cast<int>(uncertain.size()), options.seed);
-    const sim::Scenario sc = robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index));
+    const robust::Design design(options.design, options.samples, robust::design_dimensions(uncertain, joint), options.seed);
+    const sim::Scenario sc =
+        robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index), nullptr, joint);
     if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
     report::OutputDir out(study.output_dir);
     sim::TrajectoryLog log;
@@ -103,7 +123,7 @@ int robustness_command(const std::vector<std::string>& args) {
   const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
   g_start = std::chrono::steady_clock::now();
   const robust::Campaign campaign = robust::run_campaign(study.scenario, study.sim, uncertain, options,
-                                                         ::isatty(STDERR_FILENO) ? print_progress : nullptr);
+                                                         ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
   std::optional<robust::SensitivityResult> sensitivity;
   if (study.robustness.sensitivity && !uncertain.empty()) {
     robust::SensitivityOptions so;
@@ -116,7 +136,7 @@ int robustness_command(const std::vector<std::string>& args) {
   }
   const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
-                                  sensitivity ? &*sensitivity : nullptr};
+                                  sensitivity ? &*sensitivity : nullptr, joint};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   out.write("resolved.ini", resolved_ini(study));

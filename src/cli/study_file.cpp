@@ -276,6 +276,10 @@ std::vector<TextKey> uncertainty_keys() {
                         ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
                         "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
                     {}, [i](S& s) -> std::string& { return s.uncertainty[i]; }});
+  keys.push_back({"uncertainty.from_identification",
+                  "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
+                  "with its covariance",
+                  {}, [](S& s) -> std::string& { return s.uncertainty_from_identification; }});
   return keys;
 }
 
@@ -660,7 +664,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     const Source plain(main.index, overrides, main.values);
     if (const po::variable_value* v = plain.find("study.include")) {
       std::filesystem::path path = v->as<std::string>();
-      if (path.is_relative()) path = std::filesystem::path(file).parent_path() / path;
+      if (path.is_relative()) path = (std::filesystem::path(file).parent_path() / path).lexically_normal();
       included = parse_study_file(path.string(), kind, desc);
       if (included->index.line_of.count("study.include"))
         throw InputError(path.string() + ":" + std::to_string(included->index.line_of.at("study.include")) +

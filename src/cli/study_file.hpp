@@ -99,6 +99,7 @@ struct SimulationStudy {
   IdentificationSpec identification;
   RobustnessSpec robustness;
   std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
+  std::string uncertainty_from_identification;         ///< estimates.json of an identify run
   std::filesystem::path output_dir;
   bool plots = true;
 };

@@ -1,6 +1,9 @@
 #include "report/robustness_report.hpp"
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <map>
@@ -10,6 +13,7 @@
 #include "core/version.hpp"
 #include "report/plots.hpp"
 #include "robust/metrics.hpp"
+#include "robust/sampling.hpp"
 #include "robust/statistics.hpp"
 
 namespace flgrip::report {
@@ -50,9 +54,15 @@ std::vector<double> worse_joint(const robust::Campaign& c, const std::string& me
   return v;
 }
 
-std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& u) {
-  if (u.empty()) return "no parameter uncertainty";
+std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& u,
+                                 const robust::CorrelatedParameters* correlated) {
   std::string out;
+  if (correlated != nullptr && !correlated->names.empty()) {
+    for (std::size_t i = 0; i < correlated->names.size(); ++i) out.append(i ? ", " : "").append(correlated->names[i]);
+    out.append(" jointly normal with the covariance of ").append(correlated->source);
+    if (!u.empty()) out.append(", and ");
+  }
+  if (u.empty() && out.empty()) return "no parameter uncertainty";
   for (std::size_t i = 0; i < u.size(); ++i)
     out.append(i ? ", " : "").append(u[i].name).append(" ").append(
         u[i].description.empty() ? robust::to_string(u[i].distribution) : u[i].description);
@@ -64,6 +74,8 @@ std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& 
 std::string samples_csv(const RobustnessRun& run) {
   std::string out = "index,status";
   for (const robust::UncertainParameter& p : run.uncertain) out.append(",").append(p.name);
+  if (run.correlated != nullptr)
+    for (const std::string& name : run.correlated->names) out.append(",").append(name);
   for (const MetricColumn& m : metric_columns()) out.append(",").append(m.name);
   out += "\n";
   for (std::size_t i = 0; i < run.campaign.samples.size(); ++i) {
@@ -183,7 +195,7 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
   // Headline.
   const robust::SummaryStatistics fin = robust::summarize(worse_joint(c, "final_error"));
   const robust::SummaryStatistics max = robust::summarize(worse_joint(c, "max_abs_error"));
-  md << "**Headline.** With " << describe_uncertainty(run.uncertain) << ", 95 % of moves end within "
+  md << "**Headline.** With " << describe_uncertainty(run.uncertain, run.correlated) << ", 95 % of moves end within "
      << fmt(fin.p95 * 1e3, "%.3g") << " mrad of the goal (P95 of the final error on the worse joint; 95 % interval ["
      << fmt(fin.p95_ci95.low * 1e3, "%.3g") << ", " << fmt(fin.p95_ci95.high * 1e3, "%.3g")
      << "] mrad), and the largest tracking error during the move stays below " << fmt(max.p95 * 1e3, "%.3g")
@@ -299,6 +311,48 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
   }
   run_gnuplot_script(dir, gp.str(), set);
   return set;
+}
+
+robust::CorrelatedParameters read_identification_estimates(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot open identification estimates: " + std::strerror(errno));
+  json j;
+  try {
+    in >> j;
+  } catch (const json::exception& e) {
+    throw InputError(path + ": not valid JSON: " + e.what());
+  }
+  robust::CorrelatedParameters c;
+  c.source = path;
+  try {
+    const json& names = j.at("names");
+    const json& cov = j.at("covariance");
+    const std::size_t n = names.size();
+    if (n == 0) throw InputError(path + ": names: must list at least one parameter");
+    c.mean.resize(static_cast<Eigen::Index>(n));
+    c.covariance.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+    if (cov.size() != n) throw InputError(path + ": covariance: must be " + std::to_string(n) + " x " + std::to_string(n));
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::string name = names.at(i).get<std::string>();
+      bool known = false;
+      for (const std::string& k : robust::uncertain_parameter_names()) known = known || k == name;
+      if (!known) throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": not a plant parameter");
+      c.names.push_back(name);
+      const json& value = j.at("parameters").at(name).at("value");
+      if (!value.is_number()) throw InputError(path + ": parameters." + name + ".value: must be a number");
+      c.mean[static_cast<Eigen::Index>(i)] = value.get<double>();
+      if (cov.at(i).size() != n) throw InputError(path + ": covariance[" + std::to_string(i) + "]: must have " + std::to_string(n) + " entries");
+      for (std::size_t k = 0; k < n; ++k) {
+        if (!cov.at(i).at(k).is_number())
+          throw InputError(path + ": covariance[" + std::to_string(i) + "][" + std::to_string(k) + "]: must be a number");
+        c.covariance(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = cov.at(i).at(k).get<double>();
+      }
+    }
+  } catch (const json::exception& e) {
+    throw InputError(path + ": missing or malformed field: " + e.what());
+  }
+  robust::MultivariateNormal(c.mean, c.covariance, path + ": covariance");  // SPD check, names the file
+  return c;
 }
 
 }  // namespace flgrip::report

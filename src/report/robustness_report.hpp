@@ -20,7 +20,13 @@ struct RobustnessRun {
   Vec2 final_error_limit;          ///< [rad]
   Vec2 torque_limit;               ///< [N m], inf = no spec
   const robust::SensitivityResult* sensitivity = nullptr;  ///< when Sobol indices were computed
+  const robust::CorrelatedParameters* correlated = nullptr;  ///< jointly normal parameters, if any
 };
+
+/// Reads the estimates and covariance of an `flgrip identify` run (estimates.json) as correlated
+/// parameters. Throws InputError naming the file and the field unless it has names, values and a
+/// covariance of matching sizes, finite numbers and names flgrip knows.
+robust::CorrelatedParameters read_identification_estimates(const std::string& path);
 
 /// samples.csv: index, status, the drawn parameters, then every metric per joint (SI units).
 std::string samples_csv(const RobustnessRun& run);

@@ -37,35 +37,52 @@ void CampaignOptions::validate(std::string_view where) const {
   require(threads >= 0 && threads <= 1024, where, "threads", threads, "must be an integer in [0, 1024]");
 }
 
+int design_dimensions(const std::vector<UncertainParameter>& uncertain, const CorrelatedParameters* correlated) {
+  return static_cast<int>(uncertain.size() + (correlated != nullptr ? correlated->names.size() : 0));
+}
+
 sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<UncertainParameter>& uncertain,
-                              const Design& design, std::size_t index, std::vector<double>* drawn) {
+                              const Design& design, std::size_t index, std::vector<double>* drawn,
+                              const CorrelatedParameters* correlated) {
   sim::Scenario sc = nominal;
-  double u[16];
-  FLGRIP_DEMAND(uncertain.size() <= 16);
-  design.point(index, std::span<double>(u, uncertain.size()));
-  for (std::size_t d = 0; d < uncertain.size(); ++d) {
+  double u[32];
+  const std::size_t k = uncertain.size(), dims = static_cast<std::size_t>(design_dimensions(uncertain, correlated));
+  FLGRIP_DEMAND(dims <= 32);
+  design.point(index, std::span<double>(u, dims));
+  for (std::size_t d = 0; d < k; ++d) {
     const double value = uncertain[d].distribution.quantile(u[d]);
     plant_parameter(sc.plant, uncertain[d].name) = value;
     if (drawn != nullptr) (*drawn)[d] = value;
+  }
+  if (correlated != nullptr && !correlated->names.empty()) {
+    const MultivariateNormal mvn(correlated->mean, correlated->covariance, "correlated parameters");
+    const Eigen::VectorXd x = mvn.sample(std::span<const double>(u + k, correlated->names.size()));
+    for (std::size_t d = 0; d < correlated->names.size(); ++d) {
+      plant_parameter(sc.plant, correlated->names[d]) = x[static_cast<Eigen::Index>(d)];
+      if (drawn != nullptr) (*drawn)[k + d] = x[static_cast<Eigen::Index>(d)];
+    }
   }
   return sc;
 }
 
 Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
                       const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
-                      void (*progress)(std::size_t, std::size_t)) {
+                      void (*progress)(std::size_t, std::size_t), const CorrelatedParameters* correlated) {
   options.validate("robustness");
   const auto start = std::chrono::steady_clock::now();
   const std::size_t n = options.samples;
-  const Design design(options.design, n, static_cast<int>(uncertain.size()), options.seed);
+  if (correlated != nullptr)  // validates the covariance once, before any thread starts
+    MultivariateNormal(correlated->mean, correlated->covariance, correlated->source);
+  const int dims = design_dimensions(uncertain, correlated);
+  const Design design(options.design, n, dims, options.seed);
   Campaign c;
   c.samples.resize(n);
-  for (SampleResult& s : c.samples) s.parameters.resize(uncertain.size());
+  for (SampleResult& s : c.samples) s.parameters.resize(static_cast<std::size_t>(dims));
   std::atomic<std::size_t> done{0};
   std::mutex failures_mutex;
   c.threads_used = parallel_for(n, options.threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
     SampleResult& row = c.samples[i];
-    const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters);
+    const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters, correlated);
     // A drawn parameter set the model rejects (e.g. a non-positive mass) is a failed sample.
     sim::SimSummary summary;
     try {

@@ -27,6 +27,15 @@ struct UncertainParameter {
   std::string description;  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
 };
 
+/// Parameters drawn jointly from a multivariate normal, e.g. an identification's estimates and
+/// their covariance (SI units; names from uncertain_parameter_names()).
+struct CorrelatedParameters {
+  std::vector<std::string> names;
+  Eigen::VectorXd mean;
+  Eigen::MatrixXd covariance;
+  std::string source;  ///< where they came from, for reports
+};
+
 struct CampaignOptions {
   std::size_t samples = 1000;
   DesignKind design = DesignKind::monte_carlo;
@@ -54,14 +63,20 @@ struct Campaign {
 
 /// The scenario of sample `index`: `nominal` with the uncertain plant parameters drawn from the
 /// design's point `index` (the controller's model is left as it is).
+/// With `correlated`, the design's coordinates after the independent ones drive the joint normal;
+/// `drawn` receives the independent values, then the correlated ones.
 sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<UncertainParameter>& uncertain,
-                              const Design& design, std::size_t index, std::vector<double>* drawn = nullptr);
+                              const Design& design, std::size_t index, std::vector<double>* drawn = nullptr,
+                              const CorrelatedParameters* correlated = nullptr);
+/// The design's dimension for these parameters.
+int design_dimensions(const std::vector<UncertainParameter>& uncertain, const CorrelatedParameters* correlated);
 
 /// Runs options.samples samples over threads (one Simulator each). Never throws for a failing
 /// sample: it is counted with its status and the campaign goes on. `progress` (may be null) is
 /// called from worker threads with the number of samples done; it must be thread-safe.
 Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
                       const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
-                      void (*progress)(std::size_t done, std::size_t total) = nullptr);
+                      void (*progress)(std::size_t done, std::size_t total) = nullptr,
+                      const CorrelatedParameters* correlated = nullptr);
 
 }  // namespace flgrip::robust
