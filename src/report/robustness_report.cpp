@@ -161,7 +161,15 @@ std::string robustness_summary_json(const RobustnessRun& run) {
                    {"time_s", r.time_s},
                    {"indices", per_metric}};
   }
+  json convergence = json::object();
+  for (const char* metric : {"final_error", "max_abs_error"}) {
+    json points = json::array();
+    for (const robust::ConvergencePoint& p : robust::convergence(worse_joint(c, metric)))
+      points.push_back({{"n", p.n}, {"mean", number(p.mean)}, {"half_width95", number(p.half_width95)}});
+    convergence[std::string(metric) + "_worse_joint"] = points;
+  }
   const json j = {
+      {"convergence", convergence},
       {"sensitivity", sensitivity},
       {"flgrip_version", std::string(version())},
       {"study", run.study_name},
@@ -302,12 +310,28 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
   };
   for (const char* metric : {"max_abs_error", "final_error"}) {
     const std::string name = metric;
+    std::string words = name;  // gnuplot's enhanced text would set "_e" as a subscript
+    for (char& ch : words)
+      if (ch == '_') ch = ' ';
     const std::size_t c1 = column_of(name + "1"), c2 = column_of(name + "2");
-    figure(name + "_ecdf", "Empirical distribution of " + name + " over the samples",
-           "set xlabel '" + name + " [mrad]'\nset ylabel 'fraction of samples'\nset logscale x\n"
+    figure(name + "_ecdf", "Empirical distribution of the " + words + " over the samples",
+           "set xlabel '" + words + " [mrad]'\nset ylabel 'fraction of samples'\nset logscale x\n"
            "plot 'samples.csv' using (column(" + std::to_string(c1) + ")*1000):(1.0/" + format_number(n) +
                ") smooth cumulative lw 2 title 'joint 1', 'samples.csv' using (column(" + std::to_string(c2) +
                ")*1000):(1.0/" + format_number(n) + ") smooth cumulative lw 2 title 'joint 2'\nunset logscale x");
+  }
+  {
+    std::ostringstream block;
+    block << "$conv << EOD\nn mean low high\n";  // a header: the script reads column heads
+    for (const robust::ConvergencePoint& p : robust::convergence(worse_joint(run.campaign, "final_error")))
+      block << p.n << " " << 1e3 * p.mean << " " << 1e3 * (p.mean - p.half_width95) << " " << 1e3 * (p.mean + p.half_width95)
+            << "\n";
+    block << "EOD\n";
+    gp << block.str();
+    figure("convergence", "Convergence of the mean final error (worse joint) with its 95 % interval",
+           "set datafile separator whitespace\nset logscale x\nset xlabel 'samples N'\nset ylabel 'mean final error [mrad]'\n"
+           "plot $conv using 1:3:4 with filledcurves lc rgb '#c6dbef' title '95 % interval', $conv using 1:2 with "
+           "linespoints lw 2 pt 7 title 'mean'\nunset logscale x\nset datafile separator ','");
   }
   run_gnuplot_script(dir, gp.str(), set);
   return set;
