@@ -596,3 +596,39 @@ TEST(FlgripRobustness, MismatchFromAnIdentificationFollowsItsMeanAndCovariance) 
   const double rho = sml / std::sqrt(smm * sll), rho_est = est["correlation"][2][3].get<double>();
   EXPECT_NEAR(rho, rho_est, 0.03);
 }
+
+TEST(FlgripRobustness, InterruptedCampaignResumesToIdenticalResults) {
+  const TempDir dir;
+  const fs::path file = dir.write("r.ini", std::string(kRobustnessStudy) + "[sim]\nintegrator = rkf78\n");
+  const std::string big = " --robustness.samples 2000";  // chunks of 256 samples
+  const fs::path fresh = dir.path() / "fresh", resumed = dir.path() / "resumed";
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --out " + fresh.string(), dir.path()).code, 0);
+  const fs::path checkpoint = dir.path() / ".resumed.checkpoint";
+
+  // Killed after 3 chunks: nothing under the output name, a checkpoint beside it.
+  const CommandResult killed =
+      run_flgrip("robustness " + file.string() + big + " --abort-after-chunks 3 --out " + resumed.string(), dir.path());
+  EXPECT_EQ(killed.code, 137);
+  EXPECT_FALSE(fs::exists(resumed));
+  ASSERT_TRUE(fs::exists(checkpoint));
+  // A torn last record (killed mid-write) is ignored.
+  fs::resize_file(checkpoint, fs::file_size(checkpoint) - 5);
+  const CommandResult again = run_flgrip("robustness " + file.string() + big + " --out " + resumed.string(), dir.path());
+  ASSERT_EQ(again.code, 0) << again.err;
+  EXPECT_NE(again.err.find("resuming after"), std::string::npos) << again.err;
+  EXPECT_EQ(read(resumed / "samples.csv"), read(fresh / "samples.csv"));
+  EXPECT_EQ(nlohmann::json::parse(read(resumed / "summary.json"))["metrics"],
+            nlohmann::json::parse(read(fresh / "summary.json"))["metrics"]);
+  EXPECT_FALSE(fs::exists(checkpoint));  // removed once the results are committed
+
+  // A checkpoint of another configuration is not used.
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --abort-after-chunks 2 --out " + resumed.string(), dir.path()).code,
+            137);
+  const fs::path other = dir.path() / "other";
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --robustness.seed 10 --out " + other.string(), dir.path()).code, 0);
+  const CommandResult changed =
+      run_flgrip("robustness " + file.string() + big + " --robustness.seed 10 --out " + resumed.string(), dir.path());
+  ASSERT_EQ(changed.code, 0);
+  EXPECT_EQ(changed.err.find("resuming"), std::string::npos) << changed.err;
+  EXPECT_EQ(read(resumed / "samples.csv"), read(other / "samples.csv"));
+}

@@ -4,13 +4,16 @@
 #include <chrono>
 #include <filesystem>
 #include <cstdio>
+#include <cstdlib>
 #include <mutex>
+#include <sstream>
 #include <optional>
 
 #include "cli/command_line.hpp"
 #include "cli/commands.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "report/checkpoint.hpp"
 #include "report/output_dir.hpp"
 #include "report/plots.hpp"
 #include "report/robustness_report.hpp"
@@ -44,7 +47,12 @@ int robustness_command(const std::vector<std::string>& args) {
   po::options_description extra("Robustness options");
   extra.add_options()("replay", po::value<long long>()->value_name("I"),
                       "simulate sample I alone and write its full trajectory and report");
-  const StudyCommandLine cl = parse_study_command_line(args, keys, extra);
+  // Hidden, for fault tests: exit abruptly (as if killed) after this many checkpointed chunks.
+  po::options_description hidden("");
+  hidden.add_options()("abort-after-chunks", po::value<int>(), "");
+  po::options_description accepted;
+  accepted.add(extra).add(hidden);
+  const StudyCommandLine cl = parse_study_command_line(args, keys, accepted);
   if (cl.help) {
     print_study_help(
         "flgrip robustness STUDY.ini [--replay I] [--out DIR] [--section.key value ...]",
@@ -122,8 +130,36 @@ int robustness_command(const std::vector<std::string>& args) {
   report::OutputDir out(study.output_dir);
   const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
   g_start = std::chrono::steady_clock::now();
-  const robust::Campaign campaign = robust::run_campaign(study.scenario, study.sim, uncertain, options,
-                                                         ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
+
+  // The campaign runs in chunks, each appended to a checkpoint next to the output directory; a
+  // restart of the same configuration resumes after the last complete chunk.
+  std::string identity = resolved_ini(study);
+  if (joint != nullptr) {
+    std::ostringstream extra_identity;
+    extra_identity.precision(17);
+    extra_identity << joint->mean.transpose() << "\n" << joint->covariance << "\n";
+    identity += extra_identity.str();
+  }
+  const std::filesystem::path checkpoint_path =
+      out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".checkpoint");
+  report::CampaignCheckpoint checkpoint(checkpoint_path, report::hash_text(identity), options.samples,
+                                        robust::design_dimensions(uncertain, joint));
+  robust::Campaign campaign;
+  campaign.samples.resize(options.samples);
+  const std::size_t resumed = checkpoint.load(campaign);
+  if (resumed > 0) std::fprintf(stderr, "flgrip robustness: resuming after %zu completed samples\n", resumed);
+  const std::size_t chunk = std::max<std::size_t>(256, options.samples / 50);
+  const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
+  int chunks = 0;
+  for (std::size_t first = resumed; first < options.samples; first += chunk) {
+    const std::size_t count = std::min(chunk, options.samples - first);
+    robust::run_campaign_range(campaign, first, count, study.scenario, study.sim, uncertain, options,
+                               ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
+    checkpoint.append(campaign, first, count);
+    if (++chunks == abort_after) std::_Exit(137);
+  }
+  robust::recount_failures(campaign, study.scenario, study.sim, uncertain, options, joint);
+  campaign.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
   std::optional<robust::SensitivityResult> sensitivity;
   if (study.robustness.sensitivity && !uncertain.empty()) {
     robust::SensitivityOptions so;
@@ -145,6 +181,7 @@ int robustness_command(const std::vector<std::string>& args) {
   else plots.message = "output.plots = false";
   out.write("report.md", report::robustness_markdown(run, plots));
   out.commit();
+  checkpoint.remove();
   std::printf("study %s: %zu samples, %zu failed, %.3g s on %d threads (%.0f samples/s)\n", study.name.c_str(),
               campaign.samples.size(), campaign.failures, campaign.time_s, campaign.threads_used,
               campaign.samples.size() / std::max(campaign.time_s, 1e-9));

@@ -65,39 +65,48 @@ sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<Un
   return sc;
 }
 
-Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
-                      const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
-                      void (*progress)(std::size_t, std::size_t), const CorrelatedParameters* correlated) {
-  options.validate("robustness");
-  const auto start = std::chrono::steady_clock::now();
+namespace {
+// One sample, its failure (if any) recorded under the lock.
+sim::SimSummary run_sample(SampleResult& row, std::size_t i, sim::Simulator& simulator, const sim::Scenario& nominal,
+                           const std::vector<UncertainParameter>& uncertain, const Design& design,
+                           const CorrelatedParameters* correlated) {
+  const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters, correlated);
+  // A drawn parameter set the model rejects (e.g. a non-positive mass) is a failed sample.
+  sim::SimSummary summary;
+  try {
+    sc.plant.validate("plant");
+    summary = simulator.run(sc);
+  } catch (const InputError& e) {
+    summary.status = sim::Status::integrator_failure;
+    summary.message = std::string("invalid sample: ") + e.what();
+  }
+  row.status = summary.status;
+  row.metrics = summary.metrics;
+  return summary;
+}
+}  // namespace
+
+void run_campaign_range(Campaign& c, std::size_t first, std::size_t count, const sim::Scenario& nominal,
+                        const sim::SimOptions& sim_options, const std::vector<UncertainParameter>& uncertain,
+                        const CampaignOptions& options, void (*progress)(std::size_t, std::size_t),
+                        const CorrelatedParameters* correlated) {
   const std::size_t n = options.samples;
+  FLGRIP_DEMAND(c.samples.size() == n && first + count <= n);
   if (correlated != nullptr)  // validates the covariance once, before any thread starts
     MultivariateNormal(correlated->mean, correlated->covariance, correlated->source);
   const int dims = design_dimensions(uncertain, correlated);
   const Design design(options.design, n, dims, options.seed);
-  Campaign c;
-  c.samples.resize(n);
-  for (SampleResult& s : c.samples) s.parameters.resize(static_cast<std::size_t>(dims));
-  std::atomic<std::size_t> done{0};
+  for (std::size_t i = first; i < first + count; ++i) c.samples[i].parameters.resize(static_cast<std::size_t>(dims));
+  std::atomic<std::size_t> done{first};
   std::mutex failures_mutex;
-  c.threads_used = parallel_for(n, options.threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
-    SampleResult& row = c.samples[i];
-    const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, &row.parameters, correlated);
-    // A drawn parameter set the model rejects (e.g. a non-positive mass) is a failed sample.
-    sim::SimSummary summary;
-    try {
-      sc.plant.validate("plant");
-      summary = simulator.run(sc);
-    } catch (const InputError& e) {
-      summary.status = sim::Status::integrator_failure;
-      summary.message = std::string("invalid sample: ") + e.what();
-    }
-    row.status = summary.status;
-    row.metrics = summary.metrics;
+  c.threads_used = parallel_for(count, options.threads, sim_options, [&](std::size_t j, sim::Simulator& simulator) {
+    const std::size_t i = first + j;
+    const sim::SimSummary summary = run_sample(c.samples[i], i, simulator, nominal, uncertain, design, correlated);
     if (!summary.ok()) {
       const std::lock_guard<std::mutex> lock(failures_mutex);
       const std::string key(sim::to_string(summary.status));
       ++c.failure_reasons[key];
+      ++c.failures;
       // The lowest index per status, whichever thread gets there first.
       if (!c.first_failure_index.count(key) || i < c.first_failure_index[key]) {
         c.first_failure_index[key] = i;
@@ -107,7 +116,37 @@ Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_o
     const std::size_t d = done.fetch_add(1) + 1;
     if (progress != nullptr) progress(d, n);
   });
-  for (const auto& [reason, count] : c.failure_reasons) c.failures += count;
+}
+
+void recount_failures(Campaign& c, const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                      const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
+                      const CorrelatedParameters* correlated) {
+  c.failures = 0;
+  c.failure_reasons.clear();
+  c.first_failure_index.clear();
+  c.first_failure_message.clear();
+  for (std::size_t i = 0; i < c.samples.size(); ++i) {
+    if (c.samples[i].status == sim::Status::success) continue;
+    const std::string key(sim::to_string(c.samples[i].status));
+    ++c.failures;
+    if (c.failure_reasons[key]++ == 0) c.first_failure_index[key] = i;
+  }
+  const Design design(options.design, options.samples, design_dimensions(uncertain, correlated), options.seed);
+  sim::Simulator simulator(sim_options);
+  for (const auto& [key, index] : c.first_failure_index) {
+    SampleResult again = c.samples[index];
+    c.first_failure_message[key] = run_sample(again, index, simulator, nominal, uncertain, design, correlated).message;
+  }
+}
+
+Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                      const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
+                      void (*progress)(std::size_t, std::size_t), const CorrelatedParameters* correlated) {
+  options.validate("robustness");
+  const auto start = std::chrono::steady_clock::now();
+  Campaign c;
+  c.samples.resize(options.samples);
+  run_campaign_range(c, 0, options.samples, nominal, sim_options, uncertain, options, progress, correlated);
   c.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return c;
 }

@@ -74,6 +74,20 @@ int design_dimensions(const std::vector<UncertainParameter>& uncertain, const Co
 /// Runs options.samples samples over threads (one Simulator each). Never throws for a failing
 /// sample: it is counted with its status and the campaign goes on. `progress` (may be null) is
 /// called from worker threads with the number of samples done; it must be thread-safe.
+/// Runs samples [first, first + count) of a campaign of options.samples into `campaign` (whose
+/// samples must already be sized options.samples): the building block of checkpointed runs.
+/// Failures of the range are added to the campaign's counts.
+void run_campaign_range(Campaign& campaign, std::size_t first, std::size_t count, const sim::Scenario& nominal,
+                        const sim::SimOptions& sim_options, const std::vector<UncertainParameter>& uncertain,
+                        const CampaignOptions& options, void (*progress)(std::size_t done, std::size_t total) = nullptr,
+                        const CorrelatedParameters* correlated = nullptr);
+
+/// Recounts failures from the samples' statuses and fills the first failing sample's message of
+/// each status by simulating it again (samples are deterministic), e.g. after a resumed run.
+void recount_failures(Campaign& campaign, const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                      const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
+                      const CorrelatedParameters* correlated = nullptr);
+
 Campaign run_campaign(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
                       const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
                       void (*progress)(std::size_t done, std::size_t total) = nullptr,
