@@ -25,6 +25,7 @@ find_package(nlohmann_json 3 REQUIRED CONFIG)
 find_package(Ceres REQUIRED CONFIG)
 find_package(NLopt REQUIRED CONFIG)
 find_package(Threads REQUIRED)
+find_package(MPI REQUIRED COMPONENTS CXX)
 
 add_subdirectory(src)
 

@@ -632,3 +632,21 @@ TEST(FlgripRobustness, InterruptedCampaignResumesToIdenticalResults) {
   EXPECT_EQ(changed.err.find("resuming"), std::string::npos) << changed.err;
   EXPECT_EQ(read(resumed / "samples.csv"), read(other / "samples.csv"));
 }
+
+TEST(FlgripRobustness, TwoMpiRanksWriteTheSameResultsAsThreads) {
+  const TempDir dir;
+  const fs::path file = dir.write("r.ini", std::string(kRobustnessStudy) + "[sim]\nintegrator = rkf78\n");
+  const fs::path threads = dir.path() / "threads", ranks = dir.path() / "ranks";
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + " --robustness.samples 600 --out " + threads.string(), dir.path()).code, 0);
+  // mpirun (openmpi-bin, installed by the setup) refuses root without these; threads need no binding.
+  const std::string mpirun = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 mpirun --oversubscribe --bind-to none -np 2 ";
+  const std::string cmd = mpirun + FLGRIP_EXE + std::string(" robustness ") + file.string() +
+                          " --robustness.samples 600 --robustness.threads 1 --out " + ranks.string() + " > " +
+                          (dir.path() / "mpi.txt").string() + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read(dir.path() / "mpi.txt");
+  EXPECT_NE(read(dir.path() / "mpi.txt").find("on 2 rank(s)"), std::string::npos) << read(dir.path() / "mpi.txt");
+  EXPECT_EQ(read(ranks / "samples.csv"), read(threads / "samples.csv"));
+  EXPECT_EQ(nlohmann::json::parse(read(ranks / "summary.json"))["metrics"],
+            nlohmann::json::parse(read(threads / "summary.json"))["metrics"]);
+}

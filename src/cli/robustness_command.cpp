@@ -19,6 +19,7 @@
 #include "report/robustness_report.hpp"
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
+#include "robust/distributed.hpp"
 #include "robust/sensitivity.hpp"
 #include "sim/simulate.hpp"
 
@@ -127,6 +128,9 @@ int robustness_command(const std::vector<std::string>& args) {
     return s.ok() ? kExitOk : kExitNumerical;
   }
 
+  // Every rank validates and stages alike (so no rank waits in a collective for one that failed);
+  // rank 0 alone writes, checkpoints and commits.
+  const robust::Ranks& ranks = robust::Ranks::world();
   report::OutputDir out(study.output_dir);
   const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
   g_start = std::chrono::steady_clock::now();
@@ -142,26 +146,33 @@ int robustness_command(const std::vector<std::string>& args) {
   }
   const std::filesystem::path checkpoint_path =
       out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".checkpoint");
-  report::CampaignCheckpoint checkpoint(checkpoint_path, report::hash_text(identity), options.samples,
-                                        robust::design_dimensions(uncertain, joint));
+  std::optional<report::CampaignCheckpoint> checkpoint;
   robust::Campaign campaign;
   campaign.samples.resize(options.samples);
-  const std::size_t resumed = checkpoint.load(campaign);
-  if (resumed > 0) std::fprintf(stderr, "flgrip robustness: resuming after %zu completed samples\n", resumed);
+  std::size_t resumed = 0;
+  if (ranks.is_root()) {
+    checkpoint.emplace(checkpoint_path, report::hash_text(identity), options.samples,
+                       robust::design_dimensions(uncertain, joint));
+    resumed = checkpoint->load(campaign);
+    if (resumed > 0) std::fprintf(stderr, "flgrip robustness: resuming after %zu completed samples\n", resumed);
+  }
+  resumed = ranks.broadcast(resumed);
   const std::size_t chunk = std::max<std::size_t>(256, options.samples / 50);
   const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
   int chunks = 0;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {
     const std::size_t count = std::min(chunk, options.samples - first);
-    robust::run_campaign_range(campaign, first, count, study.scenario, study.sim, uncertain, options,
-                               ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
-    checkpoint.append(campaign, first, count);
+    ranks.run_range(campaign, first, count, study.scenario, study.sim, uncertain, options,
+                    ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
+    if (checkpoint) checkpoint->append(campaign, first, count);
     if (++chunks == abort_after) std::_Exit(137);
   }
+  if (!ranks.is_root()) return kExitOk;  // rank 0 has every row and writes the results
+  campaign.ranks = ranks.size();
   robust::recount_failures(campaign, study.scenario, study.sim, uncertain, options, joint);
   campaign.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
   std::optional<robust::SensitivityResult> sensitivity;
-  if (study.robustness.sensitivity && !uncertain.empty()) {
+  if (study.robustness.sensitivity && !uncertain.empty()) {  // on rank 0 only (the others returned)
     robust::SensitivityOptions so;
     so.base_samples = static_cast<std::size_t>(study.robustness.sensitivity_samples);
     so.seed = options.seed;
@@ -181,9 +192,10 @@ int robustness_command(const std::vector<std::string>& args) {
   else plots.message = "output.plots = false";
   out.write("report.md", report::robustness_markdown(run, plots));
   out.commit();
-  checkpoint.remove();
-  std::printf("study %s: %zu samples, %zu failed, %.3g s on %d threads (%.0f samples/s)\n", study.name.c_str(),
-              campaign.samples.size(), campaign.failures, campaign.time_s, campaign.threads_used,
+  checkpoint->remove();
+  std::printf("study %s: %zu samples, %zu failed, %.3g s on %d rank(s) x %d threads (%.0f samples/s)\n",
+              study.name.c_str(), campaign.samples.size(), campaign.failures, campaign.time_s, campaign.ranks,
+              campaign.threads_used,
               campaign.samples.size() / std::max(campaign.time_s, 1e-9));
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
   std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());

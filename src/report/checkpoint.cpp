@@ -13,33 +13,10 @@ namespace flgrip::report {
 namespace {
 
 constexpr char kMagic[8] = {'F', 'L', 'G', 'C', 'K', 'P', 'T', '1'};
-constexpr int kMetricDoubles = 2 * (4 + trajectory::kNumPhases + 2);
-
 struct Header {
   char magic[8];
   std::uint64_t key, samples, dimensions;
 };
-
-// Metrics as a flat list of doubles (explicit, so the file does not depend on struct layout).
-void flatten(const sim::Metrics& m, double* out) {
-  const Vec2* fields[] = {&m.max_abs_error, &m.rms_error, &m.error_at_tf, &m.final_error,
-                          &m.max_abs_error_phase[0], &m.max_abs_error_phase[1], &m.max_abs_error_phase[2],
-                          &m.max_abs_error_phase[3], &m.peak_abs_torque, &m.saturated_fraction};
-  for (const Vec2* f : fields) {
-    *out++ = (*f)[0];
-    *out++ = (*f)[1];
-  }
-}
-
-void unflatten(const double* in, sim::Metrics& m) {
-  Vec2* fields[] = {&m.max_abs_error, &m.rms_error, &m.error_at_tf, &m.final_error,
-                    &m.max_abs_error_phase[0], &m.max_abs_error_phase[1], &m.max_abs_error_phase[2],
-                    &m.max_abs_error_phase[3], &m.peak_abs_torque, &m.saturated_fraction};
-  for (Vec2* f : fields) {
-    (*f)[0] = *in++;
-    (*f)[1] = *in++;
-  }
-}
 
 }  // namespace
 
@@ -52,7 +29,7 @@ std::uint64_t hash_text(const std::string& text) {
 CampaignCheckpoint::CampaignCheckpoint(std::filesystem::path path, std::uint64_t key, std::size_t samples,
                                        int dimensions)
     : path_(std::move(path)), samples_(samples), dimensions_(dimensions),
-      record_bytes_(sizeof(double) * (1 + kMetricDoubles + static_cast<std::size_t>(dimensions))) {
+      record_bytes_(sizeof(double) * robust::sample_record_doubles(dimensions)) {
   Header expected{};
   std::memcpy(expected.magic, kMagic, sizeof kMagic);
   expected.key = key;
@@ -84,10 +61,7 @@ std::size_t CampaignCheckpoint::load(robust::Campaign& c) {
   std::vector<double> buffer(record_bytes_ / sizeof(double));
   for (std::size_t i = 0; i < records; ++i) {
     if (std::fread(buffer.data(), record_bytes_, 1, file_) != 1) return i;
-    robust::SampleResult& s = c.samples[i];
-    s.status = static_cast<sim::Status>(static_cast<int>(buffer[0]));
-    unflatten(buffer.data() + 1, s.metrics);
-    s.parameters.assign(buffer.begin() + 1 + kMetricDoubles, buffer.end());
+    robust::unpack_sample(buffer.data(), dimensions_, c.samples[i]);
   }
   // Drop a torn last record so that appends continue at a record boundary.
   if (::ftruncate(::fileno(file_), static_cast<off_t>(sizeof(Header) + records * record_bytes_)) != 0)
@@ -99,10 +73,7 @@ std::size_t CampaignCheckpoint::load(robust::Campaign& c) {
 void CampaignCheckpoint::append(const robust::Campaign& c, std::size_t first, std::size_t count) {
   std::vector<double> buffer(record_bytes_ / sizeof(double));
   for (std::size_t i = first; i < first + count; ++i) {
-    const robust::SampleResult& s = c.samples[i];
-    buffer[0] = static_cast<double>(static_cast<int>(s.status));
-    flatten(s.metrics, buffer.data() + 1);
-    std::copy(s.parameters.begin(), s.parameters.end(), buffer.begin() + 1 + kMetricDoubles);
+    robust::pack_sample(c.samples[i], dimensions_, buffer.data());
     if (std::fwrite(buffer.data(), record_bytes_, 1, file_) != 1)
       throw std::runtime_error("cannot write checkpoint " + path_.string());
   }

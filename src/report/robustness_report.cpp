@@ -180,6 +180,7 @@ std::string robustness_summary_json(const RobustnessRun& run) {
       {"failures", c.failures},
       {"failure_reasons", reasons},
       {"threads", c.threads_used},
+      {"ranks", c.ranks},
       {"time_s", c.time_s},
       {"uncertain", uncertain},
       {"units", {{"angle", "rad"}, {"torque", "N m"}, {"saturated_fraction", "fraction"}}},
@@ -197,7 +198,7 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
   md << "# Robustness report: " << run.study_name << "\n\n"
      << "Study file `" << run.study_file << "`, flgrip " << version() << "; " << c.samples.size() << " samples ("
      << robust::to_string(run.options.design) << " design, seed " << run.options.seed << "), " << c.failures
-     << " failed, " << fmt(c.time_s, "%.3g") << " s on " << c.threads_used << " threads ("
+     << " failed, " << fmt(c.time_s, "%.3g") << " s on " << c.ranks << " rank(s) x " << c.threads_used << " threads ("
      << fmt(c.samples.size() / std::max(c.time_s, 1e-9), "%.0f") << " samples/s). The controller keeps its nominal "
      << "model; `resolved.ini` repeats the run; `samples.csv` has one row per sample.\n\n";
   // Headline.

@@ -1,5 +1,7 @@
 #include "robust/campaign.hpp"
 
+#include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -63,6 +65,41 @@ sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<Un
     }
   }
   return sc;
+}
+
+namespace {
+constexpr int kMetricDoubles = 2 * (4 + trajectory::kNumPhases + 2);
+
+// The metrics' fields in record order (explicit, so records do not depend on struct layout).
+template <class M>
+auto metric_fields(M& m) {
+  return std::array{&m.max_abs_error, &m.rms_error, &m.error_at_tf, &m.final_error,
+                    &m.max_abs_error_phase[0], &m.max_abs_error_phase[1], &m.max_abs_error_phase[2],
+                    &m.max_abs_error_phase[3], &m.peak_abs_torque, &m.saturated_fraction};
+}
+}  // namespace
+
+std::size_t sample_record_doubles(int dimensions) {
+  return 1 + kMetricDoubles + static_cast<std::size_t>(dimensions);
+}
+
+void pack_sample(const SampleResult& s, int dimensions, double* out) {
+  FLGRIP_DEMAND(static_cast<int>(s.parameters.size()) == dimensions);
+  *out++ = static_cast<double>(static_cast<int>(s.status));
+  for (const Vec2* f : metric_fields(s.metrics)) {
+    *out++ = (*f)[0];
+    *out++ = (*f)[1];
+  }
+  std::copy(s.parameters.begin(), s.parameters.end(), out);
+}
+
+void unpack_sample(const double* in, int dimensions, SampleResult& s) {
+  s.status = static_cast<sim::Status>(static_cast<int>(*in++));
+  for (Vec2* f : metric_fields(s.metrics)) {
+    (*f)[0] = *in++;
+    (*f)[1] = *in++;
+  }
+  s.parameters.assign(in, in + dimensions);
 }
 
 namespace {

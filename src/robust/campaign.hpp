@@ -58,8 +58,15 @@ struct Campaign {
   std::map<std::string, std::string> first_failure_message;  ///< status -> message of its first sample
   std::map<std::string, std::size_t> first_failure_index;    ///< status -> index of its first sample
   double time_s = 0.0;
-  int threads_used = 1;
+  int threads_used = 1;  ///< per rank
+  int ranks = 1;         ///< MPI ranks that ran it
 };
+
+/// Doubles in the flat record of one sample with `dimensions` parameters (status, the metrics, the
+/// parameters): the format of checkpoints and of messages between MPI ranks.
+std::size_t sample_record_doubles(int dimensions);
+void pack_sample(const SampleResult& sample, int dimensions, double* record);
+void unpack_sample(const double* record, int dimensions, SampleResult& sample);
 
 /// The scenario of sample `index`: `nominal` with the uncertain plant parameters drawn from the
 /// design's point `index` (the controller's model is left as it is).
