@@ -472,6 +472,18 @@ TEST(FlgripRobustness, SummaryAgreesWithSamplesAndReplayReproducesARow) {
   EXPECT_EQ(j["samples"], 200);
   EXPECT_EQ(j["failures"], 0);
   EXPECT_TRUE(j["sensitivity"].is_null());  // not asked for
+  // Sweeps are on by default: 2 parameters x 11 points, and 2^2 corners whose worst final error
+  // is the maximum of corners.csv's column.
+  EXPECT_TRUE(fs::exists(out / "oat.csv"));
+  EXPECT_EQ(j["worst_corner"]["final_error1"]["corner"].get<int>() >= 0, true);
+  int corner_rows = 0;
+  {
+    std::istringstream corners(read(out / "corners.csv"));
+    std::string l;
+    std::getline(corners, l);
+    while (std::getline(corners, l)) ++corner_rows;
+  }
+  EXPECT_EQ(corner_rows, 4);
   // Recompute the mean and max of a metric from samples.csv: the summary must agree exactly.
   std::istringstream csv(read(out / "samples.csv"));
   std::string header, line;

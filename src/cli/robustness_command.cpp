@@ -21,6 +21,7 @@
 #include "robust/campaign.hpp"
 #include "robust/distributed.hpp"
 #include "robust/sensitivity.hpp"
+#include "robust/sweeps.hpp"
 #include "sim/simulate.hpp"
 
 namespace flgrip::cli {
@@ -181,11 +182,19 @@ int robustness_command(const std::vector<std::string>& args) {
       std::fprintf(stderr, "  Sobol indices: %zu simulations...\n", so.base_samples * (uncertain.size() + 2));
     sensitivity = robust::sobol_sensitivity(study.scenario, study.sim, uncertain, so);
   }
-  const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal,
+  std::vector<robust::SweepPoint> sweep, box_corners;
+  if (study.robustness.sweeps && !uncertain.empty()) {
+    sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads);
+    if (uncertain.size() <= 12) box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads);
+  }
+  const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, study.scenario.plant,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
-                                  sensitivity ? &*sensitivity : nullptr, joint};
+                                  sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
+                                  box_corners.empty() ? nullptr : &box_corners};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
+  if (!sweep.empty()) out.write("oat.csv", report::sweep_csv(run, sweep, false));
+  if (!box_corners.empty()) out.write("corners.csv", report::sweep_csv(run, box_corners, true));
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;
   if (study.plots) plots = report::make_robustness_plots(out, run);

@@ -339,6 +339,8 @@ const std::vector<BoolKey>& bool_keys() {
        [](S& s) -> bool& { return s.identification.design; }},
       {"robustness.sensitivity", "first-order and total Sobol indices of every metric (N (k + 2) more simulations)",
        [](S& s) -> bool& { return s.robustness.sensitivity; }},
+      {"robustness.sweeps", "one-at-a-time sweeps and the worst-case corner search (2^k corners, k <= 12)",
+       [](S& s) -> bool& { return s.robustness.sweeps; }},
       {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
   };
   return keys;
@@ -383,6 +385,8 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> int& { return s.robustness.threads; }),
       integer_key("robustness.sensitivity_samples", "base samples N of the Sobol indices", 10, 10000000,
                   [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
+      integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
+                  [](S& s) -> int& { return s.robustness.sweep_points; }),
   };
   return keys;
 }

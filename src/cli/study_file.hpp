@@ -76,6 +76,8 @@ struct RobustnessSpec {
   Vec2 torque_limit = Vec2::Constant(kInf);       ///< [N m]; inf = no torque spec
   bool sensitivity = false;                       ///< Sobol indices (N (k + 2) more simulations)
   long long sensitivity_samples = 1000;           ///< N of the Sobol scheme
+  bool sweeps = true;                             ///< one-at-a-time sweeps and worst-case corners
+  int sweep_points = 11;
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -89,6 +89,25 @@ std::string samples_csv(const RobustnessRun& run) {
   return out;
 }
 
+std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepPoint>& points, bool corners) {
+  std::string out = corners ? "corner" : "parameter,u";
+  for (const robust::UncertainParameter& p : run.uncertain) out.append(",").append(p.name);
+  out.append(",status");
+  for (const MetricColumn& m : metric_columns()) out.append(",").append(m.name);
+  out += "\n";
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const robust::SweepPoint& p = points[i];
+    if (corners) out.append(std::to_string(i));
+    else out.append(run.uncertain[p.parameter].name).append(",").append(format_number(p.u));
+    for (double v : p.values) out.append(",").append(format_number(v));
+    out.append(",").append(sim::to_string(p.status));
+    for (const MetricColumn& m : metric_columns())
+      out.append(",").append(p.status == sim::Status::success ? format_number(m.get(p.metrics)) : std::string());
+    out += "\n";
+  }
+  return out;
+}
+
 std::string robustness_summary_json(const RobustnessRun& run) {
   const robust::Campaign& c = run.campaign;
   json metrics = json::object();
@@ -168,7 +187,24 @@ std::string robustness_summary_json(const RobustnessRun& run) {
       points.push_back({{"n", p.n}, {"mean", number(p.mean)}, {"half_width95", number(p.half_width95)}});
     convergence[std::string(metric) + "_worse_joint"] = points;
   }
+  json worst_corner = nullptr;
+  if (run.corners != nullptr) {
+    worst_corner = json::object();
+    for (const MetricColumn& m : metric_columns()) {
+      std::size_t best = 0;
+      double worst = -1.0;
+      for (std::size_t i = 0; i < run.corners->size(); ++i)
+        if ((*run.corners)[i].status == sim::Status::success && m.get((*run.corners)[i].metrics) > worst) {
+          worst = m.get((*run.corners)[i].metrics);
+          best = i;
+        }
+      json values = json::object();
+      for (std::size_t d = 0; d < run.uncertain.size(); ++d) values[run.uncertain[d].name] = (*run.corners)[best].values[d];
+      worst_corner[m.name] = {{"value", number(worst)}, {"corner", best}, {"parameters", values}};
+    }
+  }
   const json j = {
+      {"worst_corner", worst_corner},
       {"convergence", convergence},
       {"sensitivity", sensitivity},
       {"flgrip_version", std::string(version())},
@@ -262,6 +298,26 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
        << " [" << fmt(s.p95_ci95.low * k) << ", " << fmt(s.p95_ci95.high * k) << "] | " << fmt(s.p99 * k) << " | "
        << fmt(s.cvar95 * k) << " | " << fmt(s.max * k) << " | " << m.display_unit << " |\n";
   }
+  if (run.corners != nullptr && !run.corners->empty()) {
+    md << "\n## Worst case\n\nOver the " << run.corners->size() << " corners of the box (each parameter at the 0.5 % or "
+       << "99.5 % quantile of its distribution):\n\n| metric | worst corner | value | P99 of the campaign | unit |\n"
+       << "|---|---|---|---|---|\n";
+    for (const MetricColumn& m : metric_columns()) {
+      if (m.name.rfind("saturated", 0) == 0) continue;
+      std::size_t best = 0;
+      double worst = -1.0;
+      for (std::size_t i = 0; i < run.corners->size(); ++i)
+        if ((*run.corners)[i].status == sim::Status::success && m.get((*run.corners)[i].metrics) > worst) {
+          worst = m.get((*run.corners)[i].metrics);
+          best = i;
+        }
+      std::string corner;
+      for (std::size_t d = 0; d < run.uncertain.size(); ++d)
+        corner.append(d ? ", " : "").append(run.uncertain[d].name).append((best >> d) & 1U ? " high" : " low");
+      md << "| " << m.name << " | " << corner << " | " << fmt(worst * m.display_scale) << " | "
+         << fmt(robust::summarize(successful_values(c, m)).p99 * m.display_scale) << " | " << m.display_unit << " |\n";
+    }
+  }
   if (run.sensitivity != nullptr) {
     const robust::SensitivityResult& r = *run.sensitivity;
     md << "\n## Sensitivity\n\nFirst-order / total Sobol indices (Saltelli / Jansen, " << r.base_samples << " base samples, "
@@ -320,6 +376,27 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
            "plot 'samples.csv' using (column(" + std::to_string(c1) + ")*1000):(1.0/" + format_number(n) +
                ") smooth cumulative lw 2 title 'joint 1', 'samples.csv' using (column(" + std::to_string(c2) +
                ")*1000):(1.0/" + format_number(n) + ") smooth cumulative lw 2 title 'joint 2'\nunset logscale x");
+  }
+  if (run.sweep != nullptr && !run.sweep->empty()) {
+    // Final error of the worse joint against the relative change of each swept parameter.
+    std::ostringstream block;
+    std::string plot;
+    for (std::size_t d = 0; d < run.uncertain.size(); ++d) {
+      block << "$oat" << d << " << EOD\nchange error\n";
+      model::Parameters base = run.nominal_plant;
+      const double nominal = robust::plant_parameter(base, run.uncertain[d].name);
+      for (const robust::SweepPoint& p : *run.sweep)
+        if (p.parameter == d && p.status == sim::Status::success)
+          block << (nominal != 0.0 ? 100.0 * (p.values[d] / nominal - 1.0) : p.values[d]) << " "
+                << 1e3 * p.metrics.final_error.maxCoeff() << "\n";
+      block << "EOD\n";
+      plot += std::string(d ? ", " : "") + "$oat" + std::to_string(d) + " using 1:2 with linespoints lw 2 title '" +
+              run.uncertain[d].name + "'";
+    }
+    gp << block.str();
+    figure("one_at_a_time", "Final error (worse joint) when one parameter changes, the others nominal",
+           "set datafile separator whitespace\nset xlabel 'change of the parameter [%] (absolute for a zero nominal)'\n"
+           "set ylabel 'final error [mrad]'\nplot " + plot + "\nset datafile separator ','");
   }
   {
     std::ostringstream block;

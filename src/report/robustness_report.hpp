@@ -7,6 +7,7 @@
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
 #include "robust/sensitivity.hpp"
+#include "robust/sweeps.hpp"
 
 namespace flgrip::report {
 
@@ -17,11 +18,17 @@ struct RobustnessRun {
   const robust::CampaignOptions& options;
   const robust::Campaign& campaign;
   const sim::SimSummary& nominal;  ///< the nominal (no mismatch) run
+  model::Parameters nominal_plant; ///< the plant the uncertainty is relative to
   Vec2 final_error_limit;          ///< [rad]
   Vec2 torque_limit;               ///< [N m], inf = no spec
   const robust::SensitivityResult* sensitivity = nullptr;  ///< when Sobol indices were computed
   const robust::CorrelatedParameters* correlated = nullptr;  ///< jointly normal parameters, if any
+  const std::vector<robust::SweepPoint>* sweep = nullptr;      ///< one-at-a-time sweeps, if run
+  const std::vector<robust::SweepPoint>* corners = nullptr;    ///< worst-case corners, if run
 };
+
+/// oat.csv / corners.csv: parameter, quantile level, every parameter's value, status, metrics.
+std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepPoint>& points, bool corners);
 
 /// Reads the estimates and covariance of an `flgrip identify` run (estimates.json) as correlated
 /// parameters. Throws InputError naming the file and the field unless it has names, values and a

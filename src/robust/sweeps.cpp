@@ -1,0 +1,66 @@
+#include "robust/sweeps.hpp"
+
+#include "core/error.hpp"
+#include "robust/metrics.hpp"
+
+namespace flgrip::robust {
+namespace {
+
+constexpr double kLow = 0.005, kHigh = 0.995;
+
+void simulate_points(std::vector<SweepPoint>& points, const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                     const std::vector<UncertainParameter>& uncertain, int threads) {
+  parallel_for(points.size(), threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
+    SweepPoint& p = points[i];
+    sim::Scenario sc = nominal;
+    for (std::size_t d = 0; d < uncertain.size(); ++d) plant_parameter(sc.plant, uncertain[d].name) = p.values[d];
+    try {
+      sc.plant.validate("plant");
+      const sim::SimSummary s = simulator.run(sc);
+      p.status = s.status;
+      p.metrics = s.metrics;
+    } catch (const InputError&) {
+      p.status = sim::Status::integrator_failure;
+    }
+  });
+}
+
+}  // namespace
+
+std::vector<SweepPoint> one_at_a_time(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                                      const std::vector<UncertainParameter>& uncertain, int points, int threads) {
+  FLGRIP_DEMAND(points >= 2);
+  std::vector<double> base;
+  for (const UncertainParameter& p : uncertain) {
+    model::Parameters plant = nominal.plant;
+    base.push_back(plant_parameter(plant, p.name));
+  }
+  std::vector<SweepPoint> out;
+  for (std::size_t d = 0; d < uncertain.size(); ++d)
+    for (int k = 0; k < points; ++k) {
+      SweepPoint p;
+      p.parameter = d;
+      p.u = kLow + (kHigh - kLow) * k / (points - 1);
+      p.values = base;
+      p.values[d] = uncertain[d].distribution.quantile(p.u);
+      out.push_back(std::move(p));
+    }
+  simulate_points(out, nominal, sim_options, uncertain, threads);
+  return out;
+}
+
+std::vector<SweepPoint> corners(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
+                                const std::vector<UncertainParameter>& uncertain, int threads) {
+  FLGRIP_DEMAND(uncertain.size() <= 12);
+  const std::size_t count = std::size_t{1} << uncertain.size();
+  std::vector<SweepPoint> out(count);
+  for (std::size_t c = 0; c < count; ++c) {
+    out[c].values.resize(uncertain.size());
+    for (std::size_t d = 0; d < uncertain.size(); ++d)
+      out[c].values[d] = uncertain[d].distribution.quantile((c >> d) & 1U ? kHigh : kLow);
+  }
+  simulate_points(out, nominal, sim_options, uncertain, threads);
+  return out;
+}
+
+}  // namespace flgrip::robust
