@@ -29,7 +29,7 @@ target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Thread
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.
 add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robust/metrics.cpp robust/campaign.cpp
-  robust/sensitivity.cpp robust/sweeps.cpp robust/distributed.cpp)
+  robust/sensitivity.cpp robust/sweeps.cpp robust/envelopes.cpp robust/distributed.cpp)
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers MPI::MPI_CXX)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp

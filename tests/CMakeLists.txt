@@ -17,7 +17,7 @@ foreach(name IN ITEMS ident_data_test ident_estimator_test ident_experiment_test
 endforeach()
 
 foreach(name IN ITEMS robust_statistics_test robust_sampling_test robust_campaign_test robust_sensitivity_test
-                     robust_sweeps_test)
+                     robust_sweeps_test robust_envelopes_test)
   flgrip_add_test(${name} flgrip_robust)
 endforeach()
 

@@ -20,6 +20,7 @@
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
 #include "robust/distributed.hpp"
+#include "robust/envelopes.hpp"
 #include "robust/sensitivity.hpp"
 #include "robust/sweeps.hpp"
 #include "sim/simulate.hpp"
@@ -187,13 +188,19 @@ int robustness_command(const std::vector<std::string>& args) {
     sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads);
     if (uncertain.size() <= 12) box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads);
   }
+  std::optional<robust::Envelopes> envelopes;
+  if (study.robustness.envelope_samples > 0)
+    envelopes = robust::time_envelopes(study.scenario, study.sim, uncertain, options,
+                                       std::min<std::size_t>(options.samples, static_cast<std::size_t>(study.robustness.envelope_samples)),
+                                       201, joint);
   const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, study.scenario.plant,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
                                   sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
-                                  box_corners.empty() ? nullptr : &box_corners};
+                                  box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   if (!sweep.empty()) out.write("oat.csv", report::sweep_csv(run, sweep, false));
+  if (envelopes) out.write("envelopes.csv", report::envelopes_csv(*envelopes));
   if (!box_corners.empty()) out.write("corners.csv", report::sweep_csv(run, box_corners, true));
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;

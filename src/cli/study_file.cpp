@@ -387,6 +387,8 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
       integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
                   [](S& s) -> int& { return s.robustness.sweep_points; }),
+      integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
+                  100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
   };
   return keys;
 }

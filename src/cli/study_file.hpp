@@ -78,6 +78,7 @@ struct RobustnessSpec {
   long long sensitivity_samples = 1000;           ///< N of the Sobol scheme
   bool sweeps = true;                             ///< one-at-a-time sweeps and worst-case corners
   int sweep_points = 11;
+  long long envelope_samples = 1000;              ///< samples behind the e(t) bands; 0 = none
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -108,6 +108,17 @@ std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepP
   return out;
 }
 
+std::string envelopes_csv(const robust::Envelopes& env) {
+  std::string out = "t,e1_p05,e1_p50,e1_p95,e2_p05,e2_p50,e2_p95\n";
+  for (std::size_t k = 0; k < env.t.size(); ++k) {
+    out.append(format_number(env.t[k]));
+    for (int j = 0; j < 2; ++j)
+      for (const std::vector<Vec2>* band : {&env.p05, &env.p50, &env.p95}) out.append(",").append(format_number((*band)[k][j]));
+    out += "\n";
+  }
+  return out;
+}
+
 std::string robustness_summary_json(const RobustnessRun& run) {
   const robust::Campaign& c = run.campaign;
   json metrics = json::object();
@@ -376,6 +387,18 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
            "plot 'samples.csv' using (column(" + std::to_string(c1) + ")*1000):(1.0/" + format_number(n) +
                ") smooth cumulative lw 2 title 'joint 1', 'samples.csv' using (column(" + std::to_string(c2) +
                ")*1000):(1.0/" + format_number(n) + ") smooth cumulative lw 2 title 'joint 2'\nunset logscale x");
+  }
+  if (run.envelopes != nullptr) {
+    for (int j = 1; j <= 2; ++j) {
+      const std::string n = std::to_string(j), lo = std::to_string(3 * j - 1), mid = std::to_string(3 * j),
+                        hi = std::to_string(3 * j + 1);
+      figure("envelope_joint" + n,
+             "Tracking error of joint " + n + " over the ensemble: median and 5-95 % band (" +
+                 std::to_string(run.envelopes->samples_used) + " samples)",
+             "set xlabel 't [s]'\nset ylabel 'e [mrad]'\nplot 'envelopes.csv' using 1:(column(" + lo + ")*1000):(column(" +
+                 hi + ")*1000) with filledcurves lc rgb '#c6dbef' title '5-95 %', 'envelopes.csv' using 1:(column(" + mid +
+                 ")*1000) with lines lw 2 lc rgb '#08519c' title 'median'");
+    }
   }
   if (run.sweep != nullptr && !run.sweep->empty()) {
     // Final error of the worse joint against the relative change of each swept parameter.

@@ -6,6 +6,7 @@
 #include "report/output_dir.hpp"
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
+#include "robust/envelopes.hpp"
 #include "robust/sensitivity.hpp"
 #include "robust/sweeps.hpp"
 
@@ -25,7 +26,11 @@ struct RobustnessRun {
   const robust::CorrelatedParameters* correlated = nullptr;  ///< jointly normal parameters, if any
   const std::vector<robust::SweepPoint>* sweep = nullptr;      ///< one-at-a-time sweeps, if run
   const std::vector<robust::SweepPoint>* corners = nullptr;    ///< worst-case corners, if run
+  const robust::Envelopes* envelopes = nullptr;                ///< e(t) bands, if computed
 };
+
+/// envelopes.csv: t, then P5, P50, P95 of e1 and of e2 [rad].
+std::string envelopes_csv(const robust::Envelopes& envelopes);
 
 /// oat.csv / corners.csv: parameter, quantile level, every parameter's value, status, metrics.
 std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepPoint>& points, bool corners);
