@@ -662,3 +662,25 @@ TEST(FlgripRobustness, TwoMpiRanksWriteTheSameResultsAsThreads) {
   EXPECT_EQ(nlohmann::json::parse(read(ranks / "summary.json"))["metrics"],
             nlohmann::json::parse(read(threads / "summary.json"))["metrics"]);
 }
+
+TEST(FlgripRobustness, InterruptStopsWithAPartialResultThatResumes) {
+  const TempDir dir;
+  const fs::path file = dir.write("r.ini", std::string(kRobustnessStudy) + "[sim]\nintegrator = rkf78\n");
+  const std::string big = " --robustness.samples 2000";  // chunks of 256 samples
+  const fs::path fresh = dir.path() / "fresh", out = dir.path() / "out";
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --out " + fresh.string(), dir.path()).code, 0);
+  // SIGINT after 2 chunks (raised by the program itself, through the same handler as Ctrl-C).
+  const CommandResult stopped =
+      run_flgrip("robustness " + file.string() + big + " --interrupt-after-chunks 2 --out " + out.string(), dir.path());
+  EXPECT_EQ(stopped.code, 130);
+  const auto partial = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(partial["partial"].get<bool>());
+  EXPECT_EQ(partial["samples"], 512);
+  EXPECT_EQ(partial["samples_planned"], 2000);
+  EXPECT_NE(read(out / "report.md").find("Partial result"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir.path() / ".out.checkpoint"));
+  // The same command resumes and ends with the uninterrupted result.
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --out " + out.string(), dir.path()).code, 0);
+  EXPECT_FALSE(nlohmann::json::parse(read(out / "summary.json"))["partial"].get<bool>());
+  EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
+}

@@ -11,6 +11,7 @@ inline constexpr int kExitOk = 0;
 inline constexpr int kExitIo = 1;
 inline constexpr int kExitBadInput = 2;
 inline constexpr int kExitNumerical = 3;
+inline constexpr int kExitInterrupted = 130;  ///< SIGINT: a partial result was written
 
 int simulate_command(const std::vector<std::string>& args);
 int verify_command(const std::vector<std::string>& args);

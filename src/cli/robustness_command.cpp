@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <csignal>
 #include <filesystem>
 #include <cstdio>
 #include <cstdlib>
@@ -28,6 +29,10 @@
 namespace flgrip::cli {
 namespace {
 
+// Set by SIGINT: the campaign stops after the running chunk and writes a partial result.
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void on_interrupt(int) { g_interrupted = 1; }
+
 // Progress on stderr (samples done, rate, ETA), at most a few times per second; thread-safe.
 std::chrono::steady_clock::time_point g_start;
 void print_progress(std::size_t done, std::size_t total) {
@@ -52,7 +57,7 @@ int robustness_command(const std::vector<std::string>& args) {
                       "simulate sample I alone and write its full trajectory and report");
   // Hidden, for fault tests: exit abruptly (as if killed) after this many checkpointed chunks.
   po::options_description hidden("");
-  hidden.add_options()("abort-after-chunks", po::value<int>(), "");
+  hidden.add_options()("abort-after-chunks", po::value<int>(), "")("interrupt-after-chunks", po::value<int>(), "");
   po::options_description accepted;
   accepted.add(extra).add(hidden);
   const StudyCommandLine cl = parse_study_command_line(args, keys, accepted);
@@ -161,20 +166,36 @@ int robustness_command(const std::vector<std::string>& args) {
   resumed = ranks.broadcast(resumed);
   const std::size_t chunk = std::max<std::size_t>(256, options.samples / 50);
   const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
+  const int interrupt_after =
+      cl.overrides.count("interrupt-after-chunks") ? cl.overrides["interrupt-after-chunks"].as<int>() : -1;
+  g_interrupted = 0;
+  std::signal(SIGINT, on_interrupt);
   int chunks = 0;
+  std::size_t completed = resumed;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {
     const std::size_t count = std::min(chunk, options.samples - first);
     ranks.run_range(campaign, first, count, study.scenario, study.sim, uncertain, options,
                     ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
     if (checkpoint) checkpoint->append(campaign, first, count);
+    completed = first + count;
     if (++chunks == abort_after) std::_Exit(137);
+    if (chunks == interrupt_after) std::raise(SIGINT);
+    // Every rank stops after the same chunk: rank 0 decides.
+    if (ranks.broadcast(static_cast<std::size_t>(g_interrupted)) != 0) break;
   }
+  std::signal(SIGINT, SIG_DFL);
+  const bool partial = completed < options.samples;
   if (!ranks.is_root()) return kExitOk;  // rank 0 has every row and writes the results
+  if (partial) {
+    std::fprintf(stderr, "\nflgrip robustness: interrupted after %zu of %zu samples; the same command resumes\n",
+                 completed, options.samples);
+    campaign.samples.resize(completed);
+  }
   campaign.ranks = ranks.size();
   robust::recount_failures(campaign, study.scenario, study.sim, uncertain, options, joint);
   campaign.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
   std::optional<robust::SensitivityResult> sensitivity;
-  if (study.robustness.sensitivity && !uncertain.empty()) {  // on rank 0 only (the others returned)
+  if (!partial && study.robustness.sensitivity && !uncertain.empty()) {  // on rank 0 only (the others returned)
     robust::SensitivityOptions so;
     so.base_samples = static_cast<std::size_t>(study.robustness.sensitivity_samples);
     so.seed = options.seed;
@@ -184,19 +205,20 @@ int robustness_command(const std::vector<std::string>& args) {
     sensitivity = robust::sobol_sensitivity(study.scenario, study.sim, uncertain, so);
   }
   std::vector<robust::SweepPoint> sweep, box_corners;
-  if (study.robustness.sweeps && !uncertain.empty()) {
+  if (!partial && study.robustness.sweeps && !uncertain.empty()) {
     sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads);
     if (uncertain.size() <= 12) box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads);
   }
   std::optional<robust::Envelopes> envelopes;
-  if (study.robustness.envelope_samples > 0)
+  if (!partial && study.robustness.envelope_samples > 0)
     envelopes = robust::time_envelopes(study.scenario, study.sim, uncertain, options,
                                        std::min<std::size_t>(options.samples, static_cast<std::size_t>(study.robustness.envelope_samples)),
                                        201, joint);
   const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, study.scenario.plant,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
                                   sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
-                                  box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr};
+                                  box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr,
+                                  partial ? options.samples : 0};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   if (!sweep.empty()) out.write("oat.csv", report::sweep_csv(run, sweep, false));
@@ -208,14 +230,14 @@ int robustness_command(const std::vector<std::string>& args) {
   else plots.message = "output.plots = false";
   out.write("report.md", report::robustness_markdown(run, plots));
   out.commit();
-  checkpoint->remove();
+  if (!partial) checkpoint->remove();  // a partial result keeps it: the same command resumes
   std::printf("study %s: %zu samples, %zu failed, %.3g s on %d rank(s) x %d threads (%.0f samples/s)\n",
               study.name.c_str(), campaign.samples.size(), campaign.failures, campaign.time_s, campaign.ranks,
               campaign.threads_used,
               campaign.samples.size() / std::max(campaign.time_s, 1e-9));
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
-  std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());
-  return kExitOk;
+  std::printf("report: %s%s\n", (out.final_dir() / "report.md").string().c_str(), partial ? " (partial)" : "");
+  return partial ? kExitInterrupted : kExitOk;
 }
 
 }  // namespace flgrip::cli

@@ -215,6 +215,8 @@ std::string robustness_summary_json(const RobustnessRun& run) {
     }
   }
   const json j = {
+      {"partial", run.planned_samples > 0},
+      {"samples_planned", run.planned_samples > 0 ? run.planned_samples : c.samples.size()},
       {"worst_corner", worst_corner},
       {"convergence", convergence},
       {"sensitivity", sensitivity},
@@ -248,6 +250,9 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
      << " failed, " << fmt(c.time_s, "%.3g") << " s on " << c.ranks << " rank(s) x " << c.threads_used << " threads ("
      << fmt(c.samples.size() / std::max(c.time_s, 1e-9), "%.0f") << " samples/s). The controller keeps its nominal "
      << "model; `resolved.ini` repeats the run; `samples.csv` has one row per sample.\n\n";
+  if (run.planned_samples > 0)
+    md << "**Partial result: the campaign was interrupted after " << c.samples.size() << " of " << run.planned_samples
+       << " samples. Run the same command again to resume it from its checkpoint.**\n\n";
   // Headline.
   const robust::SummaryStatistics fin = robust::summarize(worse_joint(c, "final_error"));
   const robust::SummaryStatistics max = robust::summarize(worse_joint(c, "max_abs_error"));

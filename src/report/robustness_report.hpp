@@ -27,6 +27,7 @@ struct RobustnessRun {
   const std::vector<robust::SweepPoint>* sweep = nullptr;      ///< one-at-a-time sweeps, if run
   const std::vector<robust::SweepPoint>* corners = nullptr;    ///< worst-case corners, if run
   const robust::Envelopes* envelopes = nullptr;                ///< e(t) bands, if computed
+  std::size_t planned_samples = 0;  ///< > 0: interrupted, campaign holds only the completed samples
 };
 
 /// envelopes.csv: t, then P5, P50, P95 of e1 and of e2 [rad].
