@@ -26,6 +26,14 @@ find_package(Ceres REQUIRED CONFIG)
 find_package(NLopt REQUIRED CONFIG)
 find_package(Threads REQUIRED)
 find_package(MPI REQUIRED COMPONENTS CXX)
+# cmark-gfm (CommonMark with GitHub tables) renders the HTML reports; Debian ships no CMake config.
+find_path(CMARK_GFM_INCLUDE_DIR cmark-gfm.h PATH_SUFFIXES cmark-gfm REQUIRED)
+find_path(CMARK_GFM_EXTENSIONS_INCLUDE_DIR cmark-gfm-core-extensions.h REQUIRED)
+find_library(CMARK_GFM_LIBRARY cmark-gfm REQUIRED)
+find_library(CMARK_GFM_EXTENSIONS_LIBRARY cmark-gfm-extensions REQUIRED)
+add_library(cmark_gfm INTERFACE)
+target_include_directories(cmark_gfm SYSTEM INTERFACE ${CMARK_GFM_INCLUDE_DIR} ${CMARK_GFM_EXTENSIONS_INCLUDE_DIR})
+target_link_libraries(cmark_gfm INTERFACE ${CMARK_GFM_EXTENSIONS_LIBRARY} ${CMARK_GFM_LIBRARY})
 
 add_subdirectory(src)
 

@@ -13,7 +13,7 @@ case "$mode" in run|test|build) ;; *) echo "usage: $0 [run|test|build]" >&2; exi
 
 packages=(build-essential cmake ninja-build libeigen3-dev libsundials-dev libceres-dev libnlopt-cxx-dev
           libboost-program-options-dev libopenmpi-dev openmpi-bin nlohmann-json3-dev libgtest-dev
-          libbenchmark-dev)
+          libbenchmark-dev libcmark-gfm-dev libcmark-gfm-extensions-dev)
 # gnuplot-nox conflicts with gnuplot-qt: any installed gnuplot will do.
 command -v gnuplot >/dev/null 2>&1 || packages+=(gnuplot-nox)
 

@@ -33,8 +33,9 @@ add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robus
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers MPI::MPI_CXX)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
-  report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp)
-target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust PRIVATE nlohmann_json::nlohmann_json)
+  report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp
+  report/html.cpp)
+target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust PRIVATE nlohmann_json::nlohmann_json cmark_gfm)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
   cli/verify_command.cpp cli/identify_command.cpp cli/robustness_command.cpp cli/main.cpp)

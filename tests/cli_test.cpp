@@ -287,7 +287,12 @@ TEST(FlgripExecutable, SimulateWritesOutputsThatAgreeWithTheLibrary) {
   const CommandResult r = run_flgrip("simulate " + file.string() + " --out " + out.string(), dir.path());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("report: " + (out / "report.md").string()), std::string::npos) << r.out;
-  for (const char* f : {"trajectory.csv", "summary.json", "resolved.ini", "report.md"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  for (const char* f : {"trajectory.csv", "summary.json", "resolved.ini", "report.md", "report.html"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  // The HTML report renders the Markdown (its table becomes an HTML table).
+  const std::string html = read(out / "report.html");
+  EXPECT_NE(html.find("<table>"), std::string::npos);
+  EXPECT_NE(html.find("Simulation report: short"), std::string::npos);
 
   const auto study = load_simulation_study(file.string(), {});
   const auto summary = flgrip::sim::simulate(study.scenario, study.sim);
@@ -683,4 +688,19 @@ TEST(FlgripRobustness, InterruptStopsWithAPartialResultThatResumes) {
   ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --out " + out.string(), dir.path()).code, 0);
   EXPECT_FALSE(nlohmann::json::parse(read(out / "summary.json"))["partial"].get<bool>());
   EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
+}
+
+TEST(FlgripExecutable, HtmlReportEmbedsEveryFigure) {
+  const TempDir dir;
+  const fs::path file = dir.write("p.ini", "[study]\nname = p\n[sim]\nt_end = 2\noutput_dt = 0.01\n");
+  const fs::path out = dir.path() / "out";
+  ASSERT_EQ(run_flgrip("simulate " + file.string() + " --out " + out.string(), dir.path()).code, 0);
+  const std::string md = read(out / "report.md"), html = read(out / "report.html");
+  std::size_t figures = 0, embedded = 0;
+  for (std::size_t p = md.find("](" ); p != std::string::npos; p = md.find("](", p + 2)) ++figures;
+  for (std::size_t p = html.find("src=\"data:image/png;base64,"); p != std::string::npos;
+       p = html.find("src=\"data:image/png;base64,", p + 1))
+    ++embedded;
+  EXPECT_GT(figures, 5u);
+  EXPECT_EQ(embedded, figures);  // opens offline: no figure is linked
 }

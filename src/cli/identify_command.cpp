@@ -14,6 +14,7 @@
 #include "ident/nonlinear_ls.hpp"
 #include "ident/repetition.hpp"
 #include "report/identification_report.hpp"
+#include "report/html.hpp"
 #include "report/output_dir.hpp"
 
 namespace flgrip::cli {
@@ -171,7 +172,9 @@ int identify_command(const std::vector<std::string>& args) {
   report::PlotSet plots;
   if (study.plots) plots = report::make_identification_plots(out, run);
   else plots.message = "output.plots = false";
-  out.write("report.md", report::identification_markdown(run, plots));
+  const std::string markdown = report::identification_markdown(run, plots);
+  out.write("report.md", markdown);
+  out.write("report.html", report::html_report(markdown, "flgrip identification: " + study.name, out));
   out.commit();
 
   std::printf("study %s: identification %s (%s, %zu samples)\n", study.name.c_str(),

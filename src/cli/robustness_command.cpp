@@ -15,6 +15,7 @@
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
 #include "report/checkpoint.hpp"
+#include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/plots.hpp"
 #include "report/robustness_report.hpp"
@@ -228,7 +229,9 @@ int robustness_command(const std::vector<std::string>& args) {
   report::PlotSet plots;
   if (study.plots) plots = report::make_robustness_plots(out, run);
   else plots.message = "output.plots = false";
-  out.write("report.md", report::robustness_markdown(run, plots));
+  const std::string markdown = report::robustness_markdown(run, plots);
+  out.write("report.md", markdown);
+  out.write("report.html", report::html_report(markdown, "flgrip robustness: " + study.name, out));
   out.commit();
   if (!partial) checkpoint->remove();  // a partial result keeps it: the same command resumes
   std::printf("study %s: %zu samples, %zu failed, %.3g s on %d rank(s) x %d threads (%.0f samples/s)\n",

@@ -5,6 +5,7 @@
 #include "cli/commands.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/plots.hpp"
 #include "report/simulation_report.hpp"
@@ -40,7 +41,9 @@ int simulate_command(const std::vector<std::string>& args) {
   if (study.plots) plots = report::make_simulation_plots(out, run);
   else plots.message = "output.plots = false";
   out.write("summary.json", report::summary_json(run, plots));
-  out.write("report.md", report::report_markdown(run, plots));
+  const std::string markdown = report::report_markdown(run, plots);
+  out.write("report.md", markdown);
+  out.write("report.html", report::html_report(markdown, "flgrip simulation: " + study.name, out));
   out.commit();
 
   const sim::Metrics& m = summary.metrics;

@@ -1,0 +1,14 @@
+#pragma once
+// Single-file HTML reports: the Markdown report rendered by cmark-gfm (CommonMark with GitHub
+// tables), with every PNG figure embedded as a data URI so the file opens offline anywhere.
+#include <string>
+
+#include "report/output_dir.hpp"
+
+namespace flgrip::report {
+
+/// report.html for `markdown`, embedding the PNG files it references from `dir` (a figure that
+/// cannot be read keeps its file link). `title` goes into <title>.
+std::string html_report(const std::string& markdown, const std::string& title, const OutputDir& dir);
+
+}  // namespace flgrip::report
