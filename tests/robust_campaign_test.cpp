@@ -147,3 +147,40 @@ TEST(Campaign, SettledErrorOfEverySampleSolvesTheStaticEquilibrium) {
 
 }  // namespace
 }  // namespace flgrip::robust
+
+namespace flgrip::robust {
+namespace {
+
+TEST(Campaign, DigitalControllerParametersAreUncertainAndEachSampleHasItsOwnNoise) {
+  sim::Scenario nominal;
+  nominal.controller.digital.sample_period = 1e-3;
+  nominal.controller.digital.noise_std = deg_to_rad(0.01);
+  std::vector<UncertainParameter> u(2);
+  u[0].name = "sample_period";
+  u[0].distribution.kind = DistributionKind::uniform;
+  u[0].distribution.a = 0.5e-3;
+  u[0].distribution.b = 2e-3;
+  u[1].name = "noise_std_deg";
+  u[1].distribution.a = 0.01;  // fixed: the same noise level, but a noise seed per sample
+  CampaignOptions o;
+  o.samples = 6;
+  sim::SimOptions so;
+  so.t_end = 2.0;
+  const Campaign c = run_campaign(nominal, so, u, o);
+  ASSERT_EQ(c.failures, 0u);
+  const Design design(o.design, o.samples, 2, o.seed);
+  for (std::size_t i = 0; i < o.samples; ++i) {
+    const sim::Scenario sc = sample_scenario(nominal, u, design, i);
+    EXPECT_EQ(sc.controller.digital.sample_period, c.samples[i].parameters[0]);
+    EXPECT_DOUBLE_EQ(sc.controller.digital.noise_std, deg_to_rad(0.01));
+    EXPECT_EQ(scenario_parameter(sc, "noise_std_deg"), c.samples[i].parameters[1]);
+    if (i > 0) {  // a different noise realisation per sample
+      EXPECT_NE(sc.controller.digital.noise_seed, sample_scenario(nominal, u, design, i - 1).controller.digital.noise_seed);
+      EXPECT_NE(c.samples[i].metrics.rms_error, c.samples[i - 1].metrics.rms_error);
+    }
+    EXPECT_EQ(sim::simulate(sc, so).metrics.max_abs_error, c.samples[i].metrics.max_abs_error);  // replay
+  }
+}
+
+}  // namespace
+}  // namespace flgrip::robust

@@ -83,7 +83,7 @@ int robustness_command(const std::vector<std::string>& args) {
     if (text.empty() || text == "fixed") continue;
     const std::string key = std::string("uncertainty.") + kUncertainNames[i];
     uncertain.push_back({kUncertainNames[i],
-                         robust::parse_distribution(text, robust::plant_parameter(study.scenario.plant, kUncertainNames[i]), key),
+                         robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]), key),
                          text});
   }
   std::optional<robust::CorrelatedParameters> correlated;
@@ -215,7 +215,9 @@ int robustness_command(const std::vector<std::string>& args) {
     envelopes = robust::time_envelopes(study.scenario, study.sim, uncertain, options,
                                        std::min<std::size_t>(options.samples, static_cast<std::size_t>(study.robustness.envelope_samples)),
                                        201, joint);
-  const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, study.scenario.plant,
+  std::vector<double> nominal_values;
+  for (const robust::UncertainParameter& u : uncertain) nominal_values.push_back(robust::scenario_parameter(study.scenario, u.name));
+  const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, nominal_values,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
                                   sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
                                   box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr,

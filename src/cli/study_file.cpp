@@ -272,7 +272,7 @@ std::vector<TextKey> uncertainty_keys() {
   std::vector<TextKey> keys;
   for (int i = 0; i < kNumUncertain; ++i)
     keys.push_back({std::string("uncertainty.") + kUncertainNames[i],
-                    std::string("distribution of the plant's ") + kUncertainNames[i] +
+                    std::string("distribution of the ") + (i < 10 ? "plant's " : "digital controller's ") + kUncertainNames[i] +
                         ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
                         "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
                     {}, [i](S& s) -> std::string& { return s.uncertainty[i]; }});
@@ -763,20 +763,6 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
         fail(src, key, format_number(src.find(key)->as<double>()),
              "harmonic " + key.substr(key.rfind('_') + 1) + " exceeds trajectory.harmonics = " +
                  std::to_string(s.trajectory.harmonics));
-  // [uncertainty]: each distribution must parse, relative to the plant's nominal value.
-  if (kind == StudyKind::robustness)
-    for (int i = 0; i < kNumUncertain; ++i) {
-      const std::string key = std::string("uncertainty.") + kUncertainNames[i];
-      if (s.uncertainty[i].empty()) continue;
-      try {
-        robust::Distribution d = robust::parse_distribution(
-            s.uncertainty[i], robust::plant_parameter(s.scenario.plant, kUncertainNames[i]), key);
-        d.validate(key);
-      } catch (const InputError& e) {
-        const std::string message = e.what();
-        throw InputError(src.where(key) + ": " + message);
-      }
-    }
   try {
     build_scenario(s);
     s.scenario.validate();
@@ -785,6 +771,21 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   } catch (const InputError& e) {
     relocate(src, e);
   }
+  // [uncertainty]: each distribution must parse, relative to its nominal value (after the
+  // scenario is built, so that angles are in the units scenario_parameter expects).
+  if (kind == StudyKind::robustness)
+    for (int i = 0; i < kNumUncertain; ++i) {
+      const std::string key = std::string("uncertainty.") + kUncertainNames[i];
+      if (s.uncertainty[i].empty()) continue;
+      try {
+        robust::Distribution d = robust::parse_distribution(
+            s.uncertainty[i], robust::scenario_parameter(s.scenario, kUncertainNames[i]), key);
+        d.validate(key);
+      } catch (const InputError& e) {
+        const std::string message = e.what();
+        throw InputError(src.where(key) + ": " + message);
+      }
+    }
   return s;
 }
 

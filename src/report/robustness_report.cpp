@@ -411,8 +411,7 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
     std::string plot;
     for (std::size_t d = 0; d < run.uncertain.size(); ++d) {
       block << "$oat" << d << " << EOD\nchange error\n";
-      model::Parameters base = run.nominal_plant;
-      const double nominal = robust::plant_parameter(base, run.uncertain[d].name);
+      const double nominal = run.nominal_values[d];
       for (const robust::SweepPoint& p : *run.sweep)
         if (p.parameter == d && p.status == sim::Status::success)
           block << (nominal != 0.0 ? 100.0 * (p.values[d] / nominal - 1.0) : p.values[d]) << " "

@@ -19,7 +19,7 @@ struct RobustnessRun {
   const robust::CampaignOptions& options;
   const robust::Campaign& campaign;
   const sim::SimSummary& nominal;  ///< the nominal (no mismatch) run
-  model::Parameters nominal_plant; ///< the plant the uncertainty is relative to
+  std::vector<double> nominal_values;  ///< nominal value of each uncertain parameter (study units)
   Vec2 final_error_limit;          ///< [rad]
   Vec2 torque_limit;               ///< [N m], inf = no spec
   const robust::SensitivityResult* sensitivity = nullptr;  ///< when Sobol indices were computed

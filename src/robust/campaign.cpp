@@ -7,14 +7,15 @@
 #include <mutex>
 
 #include "core/error.hpp"
+#include "core/random.hpp"
 #include "robust/metrics.hpp"
 #include "sim/simulate.hpp"
 
 namespace flgrip::robust {
 
 const std::vector<std::string>& uncertain_parameter_names() {
-  static const std::vector<std::string> names = {"m1", "l1", "m2", "l2", "g", "payload_mass",
-                                                 "viscous1", "viscous2", "coulomb1", "coulomb2"};
+  static const std::vector<std::string> names = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
+                                                 "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg"};
   return names;
 }
 
@@ -31,6 +32,19 @@ double& plant_parameter(model::Parameters& p, std::string_view name) {
   if (name == "coulomb2") return p.coulomb[1];
   FLGRIP_DEMAND(false && "unknown uncertain parameter");
   return p.m1;
+}
+
+double scenario_parameter(const sim::Scenario& sc, std::string_view name) {
+  if (name == "sample_period") return sc.controller.digital.sample_period;
+  if (name == "noise_std_deg") return rad_to_deg(sc.controller.digital.noise_std);
+  model::Parameters p = sc.plant;
+  return plant_parameter(p, name);
+}
+
+void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value) {
+  if (name == "sample_period") sc.controller.digital.sample_period = value;
+  else if (name == "noise_std_deg") sc.controller.digital.noise_std = deg_to_rad(value);
+  else plant_parameter(sc.plant, name) = value;
 }
 
 void CampaignOptions::validate(std::string_view where) const {
@@ -53,9 +67,11 @@ sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<Un
   design.point(index, std::span<double>(u, dims));
   for (std::size_t d = 0; d < k; ++d) {
     const double value = uncertain[d].distribution.quantile(u[d]);
-    plant_parameter(sc.plant, uncertain[d].name) = value;
+    set_scenario_parameter(sc, uncertain[d].name, value);
     if (drawn != nullptr) (*drawn)[d] = value;
   }
+  // Each sample measures with its own noise realisation, keyed by (design seed, index).
+  sc.controller.digital.noise_seed = mix64(design.seed() ^ mix64(index + 0x5bd1e995ULL));
   if (correlated != nullptr && !correlated->names.empty()) {
     const MultivariateNormal mvn(correlated->mean, correlated->covariance, "correlated parameters");
     const Eigen::VectorXd x = mvn.sample(std::span<const double>(u + k, correlated->names.size()));

@@ -15,10 +15,16 @@
 
 namespace flgrip::robust {
 
-/// Names of the plant parameters that can be uncertain, in a fixed order.
+/// Names of the parameters that can be uncertain, in a fixed order: the plant's (m1, l1, m2, l2, g,
+/// payload_mass, viscous1/2, coulomb1/2) and the digital controller's sample_period [s] and
+/// noise_std_deg [deg] (measurement noise; each sample draws its own noise seed).
 const std::vector<std::string>& uncertain_parameter_names();
-/// The plant field of `name` (one of uncertain_parameter_names()); FLGRIP_DEMAND otherwise.
+/// The plant field of `name` (a plant parameter name); FLGRIP_DEMAND otherwise.
 double& plant_parameter(model::Parameters& p, std::string_view name);
+/// The value of uncertain parameter `name` in `sc`, in study units (noise_std_deg in degrees).
+double scenario_parameter(const sim::Scenario& sc, std::string_view name);
+/// Sets uncertain parameter `name` of `sc` from a value in study units.
+void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value);
 
 /// One uncertain plant parameter and its distribution (absolute values, SI units).
 struct UncertainParameter {

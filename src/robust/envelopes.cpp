@@ -22,6 +22,7 @@ Envelopes time_envelopes(const sim::Scenario& nominal, const sim::SimOptions& si
     sim::SimSummary s;
     try {
       sc.plant.validate("plant");
+      sc.controller.validate("controller");
       s = simulator.run(sc, &log);
     } catch (const InputError&) {
       s.status = sim::Status::integrator_failure;

@@ -35,10 +35,11 @@ SensitivityResult sobol_sensitivity(const sim::Scenario& nominal, const sim::Sim
     sim::Scenario sc = nominal;
     for (std::size_t c = 0; c < k; ++c) {
       const bool from_b = v == 1 || v == 2 + c;
-      plant_parameter(sc.plant, uncertain[c].name) = uncertain[c].distribution.quantile(u[from_b ? k + c : c]);
+      set_scenario_parameter(sc, uncertain[c].name, uncertain[c].distribution.quantile(u[from_b ? k + c : c]));
     }
     try {
       sc.plant.validate("plant");
+      sc.controller.validate("controller");
       const sim::SimSummary s = simulator.run(sc);
       metrics[job] = s.metrics;
       ok[job] = s.ok();

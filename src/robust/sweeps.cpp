@@ -13,9 +13,10 @@ void simulate_points(std::vector<SweepPoint>& points, const sim::Scenario& nomin
   parallel_for(points.size(), threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
     SweepPoint& p = points[i];
     sim::Scenario sc = nominal;
-    for (std::size_t d = 0; d < uncertain.size(); ++d) plant_parameter(sc.plant, uncertain[d].name) = p.values[d];
+    for (std::size_t d = 0; d < uncertain.size(); ++d) set_scenario_parameter(sc, uncertain[d].name, p.values[d]);
     try {
       sc.plant.validate("plant");
+      sc.controller.validate("controller");
       const sim::SimSummary s = simulator.run(sc);
       p.status = s.status;
       p.metrics = s.metrics;
@@ -31,10 +32,7 @@ std::vector<SweepPoint> one_at_a_time(const sim::Scenario& nominal, const sim::S
                                       const std::vector<UncertainParameter>& uncertain, int points, int threads) {
   FLGRIP_DEMAND(points >= 2);
   std::vector<double> base;
-  for (const UncertainParameter& p : uncertain) {
-    model::Parameters plant = nominal.plant;
-    base.push_back(plant_parameter(plant, p.name));
-  }
+  for (const UncertainParameter& p : uncertain) base.push_back(scenario_parameter(nominal, p.name));
   std::vector<SweepPoint> out;
   for (std::size_t d = 0; d < uncertain.size(); ++d)
     for (int k = 0; k < points; ++k) {
