@@ -180,6 +180,13 @@ TEST(Campaign, DigitalControllerParametersAreUncertainAndEachSampleHasItsOwnNois
     }
     EXPECT_EQ(sim::simulate(sc, so).metrics.max_abs_error, c.samples[i].metrics.max_abs_error);  // replay
   }
+  // The delay: a draw >= 0.5 is one sample.
+  sim::Scenario sc = nominal;
+  set_scenario_parameter(sc, "delay_samples", 0.49);
+  EXPECT_EQ(sc.controller.digital.delay_samples, 0);
+  set_scenario_parameter(sc, "delay_samples", 0.5);
+  EXPECT_EQ(sc.controller.digital.delay_samples, 1);
+  EXPECT_EQ(scenario_parameter(sc, "delay_samples"), 1.0);
 }
 
 }  // namespace

@@ -83,8 +83,9 @@ struct RobustnessSpec {
 
 /// The plant parameters a [uncertainty] section may name, in order.
 inline constexpr const char* kUncertainNames[] = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
-                                                  "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg"};
-inline constexpr int kNumUncertain = 12;
+                                                  "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
+                                                  "delay_samples"};
+inline constexpr int kNumUncertain = 13;
 
 /// A fully resolved study.
 struct SimulationStudy {

@@ -405,6 +405,26 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
                  ")*1000) with lines lw 2 lc rgb '#08519c' title 'median'");
     }
   }
+  if (run.sensitivity != nullptr && !run.sensitivity->parameters.empty()) {
+    // First-order and total indices of the final errors, as grouped bars.
+    std::ostringstream block;
+    block << "$sobol << EOD\nparameter S1_joint1 T_joint1 S1_joint2 T_joint2\n";
+    const robust::SobolIndices *f1 = nullptr, *f2 = nullptr;
+    for (const auto& [metric, idx] : run.sensitivity->metrics) {
+      if (metric == "final_error1") f1 = &idx;
+      if (metric == "final_error2") f2 = &idx;
+    }
+    for (std::size_t i = 0; f1 != nullptr && f2 != nullptr && i < run.sensitivity->parameters.size(); ++i)
+      block << run.sensitivity->parameters[i] << " " << f1->first[i] << " " << f1->total[i] << " " << f2->first[i] << " "
+            << f2->total[i] << "\n";
+    block << "EOD\n";
+    gp << block.str();
+    figure("sobol_indices", "Sobol indices of the final error: first order and total",
+           "set datafile separator whitespace\nset style data histograms\nset style histogram clustered gap 1\n"
+           "set style fill solid 0.8 border -1\nset yrange [0:1.05]\nset xlabel ''\nset ylabel 'index'\n"
+           "plot $sobol using 2:xtic(1) title 'first order, joint 1', '' using 3 title 'total, joint 1', '' using 4 "
+           "title 'first order, joint 2', '' using 5 title 'total, joint 2'\nunset yrange\nset datafile separator ','");
+  }
   if (run.sweep != nullptr && !run.sweep->empty()) {
     // Final error of the worse joint against the relative change of each swept parameter.
     std::ostringstream block;

@@ -15,7 +15,8 @@ namespace flgrip::robust {
 
 const std::vector<std::string>& uncertain_parameter_names() {
   static const std::vector<std::string> names = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
-                                                 "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg"};
+                                                 "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
+                                                 "delay_samples"};
   return names;
 }
 
@@ -37,6 +38,7 @@ double& plant_parameter(model::Parameters& p, std::string_view name) {
 double scenario_parameter(const sim::Scenario& sc, std::string_view name) {
   if (name == "sample_period") return sc.controller.digital.sample_period;
   if (name == "noise_std_deg") return rad_to_deg(sc.controller.digital.noise_std);
+  if (name == "delay_samples") return sc.controller.digital.delay_samples;
   model::Parameters p = sc.plant;
   return plant_parameter(p, name);
 }
@@ -44,6 +46,7 @@ double scenario_parameter(const sim::Scenario& sc, std::string_view name) {
 void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value) {
   if (name == "sample_period") sc.controller.digital.sample_period = value;
   else if (name == "noise_std_deg") sc.controller.digital.noise_std = deg_to_rad(value);
+  else if (name == "delay_samples") sc.controller.digital.delay_samples = value >= 0.5 ? 1 : 0;  // a draw >= 0.5: one sample
   else plant_parameter(sc.plant, name) = value;
 }
 

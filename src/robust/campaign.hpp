@@ -17,7 +17,8 @@ namespace flgrip::robust {
 
 /// Names of the parameters that can be uncertain, in a fixed order: the plant's (m1, l1, m2, l2, g,
 /// payload_mass, viscous1/2, coulomb1/2) and the digital controller's sample_period [s] and
-/// noise_std_deg [deg] (measurement noise; each sample draws its own noise seed).
+/// noise_std_deg [deg] (measurement noise; each sample draws its own noise seed), and
+/// delay_samples (a draw >= 0.5 means a one-sample delay, so "uniform 0 1" is a fair coin).
 const std::vector<std::string>& uncertain_parameter_names();
 /// The plant field of `name` (a plant parameter name); FLGRIP_DEMAND otherwise.
 double& plant_parameter(model::Parameters& p, std::string_view name);
