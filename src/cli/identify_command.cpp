@@ -172,9 +172,7 @@ int identify_command(const std::vector<std::string>& args) {
   report::PlotSet plots;
   if (study.plots) plots = report::make_identification_plots(out, run);
   else plots.message = "output.plots = false";
-  const std::string markdown = report::identification_markdown(run, plots);
-  out.write("report.md", markdown);
-  out.write("report.html", report::html_report(markdown, "flgrip identification: " + study.name, out));
+  report::write_reports(out, report::identification_markdown(run, plots), "flgrip identification: " + study.name);
   out.commit();
 
   std::printf("study %s: identification %s (%s, %zu samples)\n", study.name.c_str(),

@@ -129,7 +129,7 @@ int robustness_command(const std::vector<std::string>& args) {
     report::PlotSet plots;
     if (study.plots) plots = report::make_simulation_plots(out, run);
     out.write("summary.json", report::summary_json(run, plots));
-    out.write("report.md", report::report_markdown(run, plots));
+    report::write_reports(out, report::report_markdown(run, plots), "flgrip robustness replay: " + run.study_name);
     out.commit();
     std::printf("sample %lld: %s, max |e| %.6g %.6g rad\nreport: %s\n", index, std::string(sim::to_string(s.status)).c_str(),
                 s.metrics.max_abs_error[0], s.metrics.max_abs_error[1], (out.final_dir() / "report.md").string().c_str());
@@ -231,9 +231,7 @@ int robustness_command(const std::vector<std::string>& args) {
   report::PlotSet plots;
   if (study.plots) plots = report::make_robustness_plots(out, run);
   else plots.message = "output.plots = false";
-  const std::string markdown = report::robustness_markdown(run, plots);
-  out.write("report.md", markdown);
-  out.write("report.html", report::html_report(markdown, "flgrip robustness: " + study.name, out));
+  report::write_reports(out, report::robustness_markdown(run, plots), "flgrip robustness: " + study.name);
   out.commit();
   if (!partial) checkpoint->remove();  // a partial result keeps it: the same command resumes
   std::printf("study %s: %zu samples, %zu failed, %.3g s on %d rank(s) x %d threads (%.0f samples/s)\n",

@@ -41,9 +41,7 @@ int simulate_command(const std::vector<std::string>& args) {
   if (study.plots) plots = report::make_simulation_plots(out, run);
   else plots.message = "output.plots = false";
   out.write("summary.json", report::summary_json(run, plots));
-  const std::string markdown = report::report_markdown(run, plots);
-  out.write("report.md", markdown);
-  out.write("report.html", report::html_report(markdown, "flgrip simulation: " + study.name, out));
+  report::write_reports(out, report::report_markdown(run, plots), "flgrip simulation: " + study.name);
   out.commit();
 
   const sim::Metrics& m = summary.metrics;

@@ -80,4 +80,9 @@ std::string html_report(const std::string& markdown, const std::string& title, c
          body + "</body>\n</html>\n";
 }
 
+void write_reports(const OutputDir& dir, const std::string& markdown, const std::string& title) {
+  dir.write("report.md", markdown);
+  dir.write("report.html", html_report(markdown, title, dir));
+}
+
 }  // namespace flgrip::report

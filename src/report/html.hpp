@@ -11,4 +11,7 @@ namespace flgrip::report {
 /// cannot be read keeps its file link). `title` goes into <title>.
 std::string html_report(const std::string& markdown, const std::string& title, const OutputDir& dir);
 
+/// Writes `markdown` as report.md and its rendering as report.html into `dir`.
+void write_reports(const OutputDir& dir, const std::string& markdown, const std::string& title);
+
 }  // namespace flgrip::report

@@ -54,6 +54,18 @@ std::vector<double> worse_joint(const robust::Campaign& c, const std::string& me
   return v;
 }
 
+// The successful point with the largest value of metric `m`, and that value (-1 if none succeeded).
+std::pair<std::size_t, double> worst_point(const std::vector<robust::SweepPoint>& points, const MetricColumn& m) {
+  std::size_t best = 0;
+  double worst = -1.0;
+  for (std::size_t i = 0; i < points.size(); ++i)
+    if (points[i].status == sim::Status::success && m.get(points[i].metrics) > worst) {
+      worst = m.get(points[i].metrics);
+      best = i;
+    }
+  return {best, worst};
+}
+
 std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& u,
                                  const robust::CorrelatedParameters* correlated) {
   std::string out;
@@ -202,13 +214,7 @@ std::string robustness_summary_json(const RobustnessRun& run) {
   if (run.corners != nullptr) {
     worst_corner = json::object();
     for (const MetricColumn& m : metric_columns()) {
-      std::size_t best = 0;
-      double worst = -1.0;
-      for (std::size_t i = 0; i < run.corners->size(); ++i)
-        if ((*run.corners)[i].status == sim::Status::success && m.get((*run.corners)[i].metrics) > worst) {
-          worst = m.get((*run.corners)[i].metrics);
-          best = i;
-        }
+      const auto [best, worst] = worst_point(*run.corners, m);
       json values = json::object();
       for (std::size_t d = 0; d < run.uncertain.size(); ++d) values[run.uncertain[d].name] = (*run.corners)[best].values[d];
       worst_corner[m.name] = {{"value", number(worst)}, {"corner", best}, {"parameters", values}};
@@ -320,13 +326,7 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
        << "|---|---|---|---|---|\n";
     for (const MetricColumn& m : metric_columns()) {
       if (m.name.rfind("saturated", 0) == 0) continue;
-      std::size_t best = 0;
-      double worst = -1.0;
-      for (std::size_t i = 0; i < run.corners->size(); ++i)
-        if ((*run.corners)[i].status == sim::Status::success && m.get((*run.corners)[i].metrics) > worst) {
-          worst = m.get((*run.corners)[i].metrics);
-          best = i;
-        }
+      const auto [best, worst] = worst_point(*run.corners, m);
       std::string corner;
       for (std::size_t d = 0; d < run.uncertain.size(); ++d)
         corner.append(d ? ", " : "").append(run.uncertain[d].name).append((best >> d) & 1U ? " high" : " low");
