@@ -32,6 +32,10 @@ add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robus
   robust/sensitivity.cpp robust/sweeps.cpp robust/envelopes.cpp robust/distributed.cpp)
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers MPI::MPI_CXX)
 
+# Tuning: NLopt over simulations.
+add_library(flgrip_tune STATIC tune/tuning.cpp)
+target_link_libraries(flgrip_tune PUBLIC flgrip_sim PRIVATE NLopt::nlopt)
+
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp
   report/html.cpp)

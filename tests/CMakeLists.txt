@@ -21,6 +21,8 @@ foreach(name IN ITEMS robust_statistics_test robust_sampling_test robust_campaig
   flgrip_add_test(${name} flgrip_robust)
 endforeach()
 
+flgrip_add_test(tune_test flgrip_tune)
+
 # The study-file loader and the flgrip executable end to end (exit codes, messages, outputs).
 flgrip_add_test(cli_test flgrip_cli)
 target_link_libraries(cli_test PRIVATE nlohmann_json::nlohmann_json)

@@ -1,0 +1,66 @@
+#pragma once
+// Nominal tuning of the FL-PD gains and the acceleration time with NLopt: decision variables
+// among omega0_1, omega0_2, zeta1, zeta2 (paper eq. 29, Kp = omega0^2, Kd = 2 zeta omega0) and Ta
+// (Tf fixed, Ta <= Tf / 2), each within bounds; the objective is a tracking metric of one
+// simulation; the constraints keep the peak torques within their limits. Every evaluation is a
+// simulation, recorded in the history; the returned point is re-checked by an independent run.
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "sim/result.hpp"
+#include "sim/scenario.hpp"
+
+namespace flgrip::tune {
+
+/// One decision variable: "omega0_1", "omega0_2", "zeta1", "zeta2" or "ta", with bounds and start.
+struct Variable {
+  std::string name;
+  double lower, upper, start;
+};
+
+enum class Objective { rms_error, max_error, final_error };
+std::string_view to_string(Objective objective);
+Objective parse_objective(std::string_view text, std::string_view where);
+
+struct TuningOptions {
+  std::vector<Variable> variables;
+  Objective objective = Objective::rms_error;       ///< the sum over the two joints [rad]
+  Vec2 tau_max = Vec2::Constant(kInf);             ///< peak |tau_i| <= tau_max_i [N m]; inf = none
+  int max_evaluations = 300;
+  double xtol_rel = 1e-8;
+  /// Throws InputError naming `where` and the field: known names, finite bounds with lower < upper,
+  /// start inside them, ta <= Tf / 2 of `base`, positive limits.
+  void validate(std::string_view where, const sim::Scenario& base) const;
+};
+
+struct Evaluation {
+  std::vector<double> x;
+  double objective = 0.0;
+  Vec2 peak_torque = Vec2::Zero();
+  sim::Status status = sim::Status::success;
+};
+
+struct TuningResult {
+  std::vector<double> x;                 ///< the optimum, in TuningOptions::variables order
+  double objective = kInf;
+  bool feasible = false;                 ///< the re-check meets the torque limits
+  double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
+  std::vector<std::string> active;       ///< constraints within 1e-3 of their limit, bounds hit
+  std::string algorithm, stopping_reason;
+  int evaluations = 0;
+  double time_s = 0.0;
+  std::vector<Evaluation> history;       ///< every evaluation, in order
+  sim::SimSummary recheck;               ///< the independent simulation at the optimum
+};
+
+/// The scenario with the variables set to x (gains from omega0/zeta; the trapezoid rebuilt for Ta).
+sim::Scenario apply(const sim::Scenario& base, const std::vector<Variable>& variables, const std::vector<double>& x);
+
+/// Minimizes options.objective with NLopt's COBYLA (derivative-free, inequality constraints) on
+/// variables scaled to [0, 1]. Numerical outcomes (failed simulations, NLopt's roundoff-limited
+/// stop) are recorded, never thrown.
+TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options);
+
+}  // namespace flgrip::tune

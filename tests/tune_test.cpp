@@ -1,0 +1,85 @@
+// Nominal tuning: on the paper case (plant == model) the tracking error falls monotonically with
+// omega0 (the accelerating plateau is qdd_max / omega0^2), so the optimum is the upper bound; the
+// returned point is re-checked by an independent simulation; infeasible limits are reported.
+#include <gtest/gtest.h>
+
+#include "core/error.hpp"
+#include "sim/simulate.hpp"
+#include "tune/tuning.hpp"
+
+namespace flgrip::tune {
+namespace {
+
+constexpr double kTolOptimum = 1e-6;  // relative, on the optimal omega0
+
+TEST(Tuning, MonotoneObjectiveReachesItsUpperBoundOptimum) {
+  TuningOptions o;
+  o.variables = {{"omega0_1", 5.0, 20.0, 9.3731}, {"omega0_2", 5.0, 20.0, 9.3731}};
+  const TuningResult r = tune(sim::Scenario{}, sim::SimOptions{}, o);
+  ASSERT_TRUE(r.feasible) << r.stopping_reason;
+  EXPECT_NEAR(r.x[0], 20.0, kTolOptimum * 20.0);
+  EXPECT_NEAR(r.x[1], 20.0, kTolOptimum * 20.0);
+  EXPECT_EQ(r.active.size(), 2u);  // both variables at their upper bounds
+  // The objective is the re-check's sum of RMS errors, and it beats the paper's gains.
+  const sim::SimSummary at = sim::simulate(apply(sim::Scenario{}, o.variables, r.x), sim::SimOptions{});
+  EXPECT_EQ(r.objective, at.metrics.rms_error.sum());
+  EXPECT_LT(r.objective, sim::simulate(sim::Scenario{}, sim::SimOptions{}).metrics.rms_error.sum());
+  EXPECT_EQ(r.evaluations, static_cast<int>(r.history.size()));
+}
+
+TEST(Tuning, ApplySetsGainsByEquation29AndRebuildsTheTrapezoid) {
+  const std::vector<Variable> v = {{"omega0_1", 1, 30, 10}, {"zeta2", 0.1, 2, 1}, {"ta", 0.5, 3, 1}};
+  const sim::Scenario sc = apply(sim::Scenario{}, v, {12.0, 0.7, 1.5});
+  EXPECT_DOUBLE_EQ(sc.controller.gains.kp[0], 144.0);
+  EXPECT_DOUBLE_EQ(sc.controller.gains.kd[1], 2.0 * 0.7 * 9.3731);  // omega0_2 kept at the paper's
+  EXPECT_DOUBLE_EQ(sc.reference.Ta(), 1.5);
+  EXPECT_DOUBLE_EQ(sc.reference.Tf(), 6.0);
+}
+
+TEST(Tuning, UnreachableTorqueLimitIsReportedNotThrown) {
+  TuningOptions o;
+  o.variables = {{"omega0_1", 5.0, 20.0, 9.0}};
+  const double gravity_peak = sim::simulate(sim::Scenario{}, sim::SimOptions{}).metrics.peak_abs_torque[0];
+  o.tau_max = Vec2(0.9 * gravity_peak, kInf);  // below the gravity torque at the start: nowhere feasible
+  o.max_evaluations = 30;
+  const TuningResult r = tune(sim::Scenario{}, sim::SimOptions{}, o);
+  EXPECT_FALSE(r.feasible);
+  EXPECT_GT(r.max_violation, 0.05);
+  o.tau_max = Vec2(1.1 * gravity_peak, kInf);  // above it: feasible, and the limit is not active
+  const TuningResult ok = tune(sim::Scenario{}, sim::SimOptions{}, o);
+  EXPECT_TRUE(ok.feasible);
+  EXPECT_EQ(ok.max_violation, 0.0);
+}
+
+TEST(Tuning, RepeatedRunsAreIdentical) {
+  TuningOptions o;
+  o.variables = {{"omega0_1", 5.0, 20.0, 7.0}, {"ta", 0.5, 3.0, 2.0}};
+  const TuningResult a = tune(sim::Scenario{}, sim::SimOptions{}, o), b = tune(sim::Scenario{}, sim::SimOptions{}, o);
+  EXPECT_EQ(a.x, b.x);
+  EXPECT_EQ(a.evaluations, b.evaluations);
+}
+
+TEST(Tuning, InvalidOptionsNameTheField) {
+  const auto message = [](TuningOptions o) {
+    try {
+      o.validate("tuning", sim::Scenario{});
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  TuningOptions o;
+  EXPECT_NE(message(o).find("variables"), std::string::npos);
+  o.variables = {{"kp9", 1, 2, 1.5}};
+  EXPECT_NE(message(o).find("variable kp9"), std::string::npos);
+  o.variables = {{"ta", 0.5, 4.0, 1.0}};  // Tf / 2 = 3 s
+  EXPECT_NE(message(o).find("ta_upper = 4"), std::string::npos);
+  o.variables = {{"zeta1", 0.5, 2.0, 3.0}};
+  EXPECT_NE(message(o).find("zeta1_start = 3"), std::string::npos);
+  o.variables = {{"zeta1", 0.5, 2.0, 1.0}};
+  o.tau_max = Vec2(0.0, 1.0);
+  EXPECT_NE(message(o).find("tau_max1 = 0"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace flgrip::tune
