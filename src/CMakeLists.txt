@@ -1,5 +1,5 @@
 # One library per module; each lists the modules it may use (those to its left in
-# core -> model -> trajectory -> control -> sim -> report -> cli), so the build enforces the direction.
+# core -> model -> trajectory -> control -> sim -> ident, robust, tune -> report -> cli), so the build enforces the direction.
 
 add_library(flgrip_core STATIC core/error.cpp core/version.cpp)
 target_include_directories(flgrip_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -38,12 +38,12 @@ target_link_libraries(flgrip_tune PUBLIC flgrip_sim PRIVATE NLopt::nlopt)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp
-  report/html.cpp)
-target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust PRIVATE nlohmann_json::nlohmann_json cmark_gfm)
+  report/html.cpp report/tuning_report.cpp)
+target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust flgrip_tune PRIVATE nlohmann_json::nlohmann_json cmark_gfm)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
-  cli/verify_command.cpp cli/identify_command.cpp cli/robustness_command.cpp cli/main.cpp)
-target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident flgrip_robust Boost::program_options)
+  cli/verify_command.cpp cli/identify_command.cpp cli/robustness_command.cpp cli/tune_command.cpp cli/main.cpp)
+target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident flgrip_robust flgrip_tune Boost::program_options)
 
 add_executable(flgrip cli/flgrip.cpp)
 target_link_libraries(flgrip PRIVATE flgrip_cli)

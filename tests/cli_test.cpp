@@ -704,3 +704,45 @@ TEST(FlgripExecutable, HtmlReportEmbedsEveryFigure) {
   EXPECT_GT(figures, 5u);
   EXPECT_EQ(embedded, figures);  // opens offline: no figure is linked
 }
+
+TEST(FlgripTune, TunedIniReproducesTheReportedObjectiveInASimulation) {
+  const TempDir dir;
+  const fs::path file = dir.write("t.ini",
+                                  "[controller]\nsample_period = 0.001\ndelay_samples = 1\nencoder_resolution_deg = 0.087890625\n"
+                                  "[tuning]\nomega0_1 = 2 40\nzeta1 = 0.3 2\nta = 0.5 3\ntau_max1 = 0.006\nmax_evaluations = 40\n");
+  const fs::path out = dir.path() / "tuned";
+  const CommandResult r = run_flgrip("tune " + file.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  for (const char* f : {"tuned.ini", "history.csv", "summary.json", "resolved.ini", "report.md", "report.html"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(j["feasible"].get<bool>());
+  EXPECT_LE(j["tuned"]["peak_abs_torque"][0].get<double>(), 0.006);
+  EXPECT_LT(j["value"].get<double>(), j["study_gains"]["value"].get<double>());  // better than the study's gains
+  // Simulating the same digital study with tuned.ini included gives the reported objective exactly.
+  const fs::path sim = dir.write("s.ini", "[study]\ninclude = tuned/tuned.ini\n[controller]\nsample_period = 0.001\n"
+                                          "delay_samples = 1\nencoder_resolution_deg = 0.087890625\n[output]\nplots = false\n");
+  const fs::path sim_out = dir.path() / "sim";
+  ASSERT_EQ(run_flgrip("simulate " + sim.string() + " --out " + sim_out.string(), dir.path()).code, 0);
+  const auto s = nlohmann::json::parse(read(sim_out / "summary.json"));
+  EXPECT_EQ(s["metrics"]["rms_error"][0].get<double>() + s["metrics"]["rms_error"][1].get<double>(), j["value"].get<double>());
+  // history.csv has one row per evaluation.
+  std::istringstream h(read(out / "history.csv"));
+  std::string line;
+  int rows = -1;
+  while (std::getline(h, line)) ++rows;
+  EXPECT_EQ(rows, j["evaluations"].get<int>());
+}
+
+TEST(FlgripTune, BadTuningKeysExitTwo) {
+  const TempDir dir;
+  const fs::path a = dir.write("a.ini", "[tuning]\nomega0_1 = 5\n");
+  CommandResult r = run_flgrip("tune " + a.string() + " --out " + (dir.path() / "o").string(), dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("tuning.omega0_1 = 5: must be two numbers, LOWER UPPER"), std::string::npos) << r.err;
+  const fs::path b = dir.write("b.ini", "[tuning]\nta = 1 4\n");
+  r = run_flgrip("tune " + b.string() + " --out " + (dir.path() / "o").string(), dir.path());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("ta_upper = 4: must be <= tf / 2 = 3 s"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir.path() / "o"));
+}

@@ -17,6 +17,7 @@ int simulate_command(const std::vector<std::string>& args);
 int verify_command(const std::vector<std::string>& args);
 int identify_command(const std::vector<std::string>& args);
 int robustness_command(const std::vector<std::string>& args);
+int tune_command(const std::vector<std::string>& args);
 
 /// Dispatches `flgrip <subcommand> ...`; argv[0] excluded.
 int run_main(const std::vector<std::string>& args);

@@ -80,7 +80,10 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
                                                           "output"};
   static const std::vector<std::string> robustness = {"study", "plant", "controller_model", "controller",
                                                       "trajectory", "sim", "uncertainty", "robustness", "output"};
+  static const std::vector<std::string> tuning = {"study", "plant", "controller_model", "controller", "trajectory",
+                                                  "sim", "tuning", "output"};
   switch (kind) {
+    case StudyKind::tuning: return tuning;
     case StudyKind::simulation: return simulation;
     case StudyKind::identification: return identification;
     case StudyKind::robustness: return robustness;
@@ -260,6 +263,8 @@ const std::vector<NumberKey>& number_keys() {
           Rule::positive, Group::always, [i](S& s) -> double& { return s.robustness.final_error_limit[i]; });
       add("robustness.torque_limit" + n, "N m", "spec on the peak |tau| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
+      add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
     }
     return k;
   }();
@@ -267,6 +272,18 @@ const std::vector<NumberKey>& number_keys() {
 }
 
 std::vector<TextKey> base_text_keys();
+
+std::vector<TextKey> tuning_keys() {
+  std::vector<TextKey> keys = {{"tuning.objective", "what the tuning minimizes (sum over the joints)",
+                                {"rms_error", "max_error", "final_error"},
+                                [](S& s) -> std::string& { return s.tuning.objective; }}};
+  for (int i = 0; i < 5; ++i)
+    keys.push_back({std::string("tuning.") + kTuningVariables[i],
+                    std::string("tune ") + kTuningVariables[i] + " within LOWER UPPER (" +
+                        (i < 2 ? "rad/s" : i < 4 ? "-" : "s") + "); empty = keep the study's value",
+                    {}, [i](S& s) -> std::string& { return s.tuning.bounds[i]; }});
+  return keys;
+}
 
 std::vector<TextKey> uncertainty_keys() {
   std::vector<TextKey> keys;
@@ -287,6 +304,7 @@ const std::vector<TextKey>& text_keys() {
   static const std::vector<TextKey> keys = [] {
     std::vector<TextKey> k = base_text_keys();
     for (TextKey& u : uncertainty_keys()) k.push_back(std::move(u));
+    for (TextKey& t : tuning_keys()) k.push_back(std::move(t));
     return k;
   }();
   return keys;
@@ -387,6 +405,8 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
       integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
                   [](S& s) -> int& { return s.robustness.sweep_points; }),
+      integer_key("tuning.max_evaluations", "simulations the optimizer may run", 1, 1000000,
+                  [](S& s) -> int& { return s.tuning.max_evaluations; }),
       integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
                   100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
   };
@@ -632,7 +652,10 @@ ParsedFile parse_study_file(const std::string& file, StudyKind kind, const po::o
   const FileIndex& idx = parsed.index;
   if (idx.key_lines == 0)
     throw InputError(file + ": no keys: a study file needs at least one [section] with key = value");
-  const char* command = kind == StudyKind::simulation ? "simulate" : kind == StudyKind::identification ? "identify" : "robustness";
+  const char* command = kind == StudyKind::simulation       ? "simulate"
+                        : kind == StudyKind::identification ? "identify"
+                        : kind == StudyKind::robustness     ? "robustness"
+                                                            : "tune";
   try {
     std::istringstream stream(text);
     po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), parsed.values);
@@ -795,7 +818,10 @@ std::string resolved_ini(const SimulationStudy& s_in) {
   control::DigitalOptions& d = s.scenario.controller.digital;
   d.encoder_resolution = rad_to_deg(d.encoder_resolution);
   d.noise_std = rad_to_deg(d.noise_std);
-  const char* command = s.kind == StudyKind::simulation ? "simulate" : s.kind == StudyKind::identification ? "identify" : "robustness";
+  const char* command = s.kind == StudyKind::simulation       ? "simulate"
+                        : s.kind == StudyKind::identification ? "identify"
+                        : s.kind == StudyKind::robustness     ? "robustness"
+                                                              : "tune";
   std::ostringstream out;
   out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
       << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";

@@ -17,7 +17,7 @@ namespace flgrip::cli {
 namespace po = boost::program_options;
 
 /// Which subcommand a study file is read for; it decides the accepted sections.
-enum class StudyKind { simulation, identification, robustness };
+enum class StudyKind { simulation, identification, robustness, tuning };
 
 /// Trajectory keys as the user gives them (degrees), before the reference is built.
 struct TrajectorySpec {
@@ -81,6 +81,15 @@ struct RobustnessSpec {
   long long envelope_samples = 1000;              ///< samples behind the e(t) bands; 0 = none
 };
 
+/// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
+inline constexpr const char* kTuningVariables[] = {"omega0_1", "omega0_2", "zeta1", "zeta2", "ta"};
+struct TuningSpec {
+  std::string objective = "rms_error";
+  std::array<std::string, 5> bounds;  ///< per kTuningVariables
+  Vec2 tau_max = Vec2::Constant(kInf);
+  int max_evaluations = 300;
+};
+
 /// The plant parameters a [uncertainty] section may name, in order.
 inline constexpr const char* kUncertainNames[] = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
                                                   "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
@@ -102,6 +111,7 @@ struct SimulationStudy {
   ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
   IdentificationSpec identification;
   RobustnessSpec robustness;
+  TuningSpec tuning;
   std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
   std::string uncertainty_from_identification;         ///< estimates.json of an identify run
   std::filesystem::path output_dir;

@@ -187,7 +187,7 @@ TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options,
     if (!std::isfinite(options.tau_max[j])) continue;
     const double ratio = r.recheck.metrics.peak_abs_torque[j] / options.tau_max[j];
     r.max_violation = std::max(r.max_violation, ratio - 1.0);
-    if (ratio > 1.0 - 1e-3) r.active.push_back("tau_max" + std::to_string(j + 1));
+    if (ratio > 1.0 - 1e-2) r.active.push_back("tau_max" + std::to_string(j + 1) + " (within 1 % of its limit)");
   }
   r.feasible = r.recheck.ok() && r.max_violation <= 0.0;
   for (std::size_t i = 0; i < n; ++i) {

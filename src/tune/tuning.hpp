@@ -47,7 +47,7 @@ struct TuningResult {
   double objective = kInf;
   bool feasible = false;                 ///< the re-check meets the torque limits
   double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
-  std::vector<std::string> active;       ///< constraints within 1e-3 of their limit, bounds hit
+  std::vector<std::string> active;       ///< torque limits within 1 % of being reached, bounds hit
   std::string algorithm, stopping_reason;
   int evaluations = 0;
   double time_s = 0.0;

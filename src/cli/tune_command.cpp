@@ -1,0 +1,81 @@
+#include <cstdio>
+#include <cstdlib>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "cli/command_line.hpp"
+#include "cli/commands.hpp"
+#include "cli/study_file.hpp"
+#include "core/error.hpp"
+#include "report/html.hpp"
+#include "report/output_dir.hpp"
+#include "report/tuning_report.hpp"
+#include "sim/simulate.hpp"
+#include "tune/tuning.hpp"
+
+namespace flgrip::cli {
+namespace {
+
+// "LOWER UPPER" of a [tuning] variable; the start is the study's own value, clamped into the bounds.
+tune::Variable parse_variable(const std::string& name, const std::string& text, double current, const std::string& where) {
+  std::istringstream in(text);
+  double lower = 0, upper = 0;
+  std::string rest;
+  if (!(in >> lower >> upper) || (in >> rest))
+    throw InputError(where + ": tuning." + name + " = " + text + ": must be two numbers, LOWER UPPER");
+  return {name, lower, upper, std::clamp(current, lower, upper)};
+}
+
+}  // namespace
+
+int tune_command(const std::vector<std::string>& args) {
+  const po::options_description keys = study_options(StudyKind::tuning);
+  const po::options_description extra("");
+  const StudyCommandLine cl = parse_study_command_line(args, keys, extra);
+  if (cl.help) {
+    print_study_help("flgrip tune STUDY.ini [--out DIR] [--section.key value ...]",
+                     "Tunes the FL-PD gains (omega0, zeta per joint; Kp = omega0^2, Kd = 2 zeta omega0) and the\n"
+                     "acceleration time Ta of the study's move with NLopt (COBYLA) so as to minimize [tuning] objective\n"
+                     "under the peak-torque limits; every evaluation is one simulation of the study. Writes tuned.ini\n"
+                     "(a [controller] and [trajectory] section to include), summary.json, history.csv, resolved.ini and\n"
+                     "report.md/html atomically. Exit codes: 0 ok, 2 bad input, 3 no feasible point found.",
+                     keys, extra);
+    return kExitOk;
+  }
+  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
+  if (cl.out_dir) study.output_dir = *cl.out_dir;
+  tune::TuningOptions options;
+  options.objective = tune::parse_objective(study.tuning.objective, "tuning");
+  options.tau_max = study.tuning.tau_max;
+  options.max_evaluations = study.tuning.max_evaluations;
+  const control::Gains& g = study.scenario.controller.gains;
+  const double current[5] = {std::sqrt(g.kp[0]), std::sqrt(g.kp[1]), g.kd[0] / (2 * std::sqrt(g.kp[0])),
+                             g.kd[1] / (2 * std::sqrt(g.kp[1])), study.scenario.reference.is_trapezoid() ? study.scenario.reference.Ta() : 0.0};
+  for (int i = 0; i < 5; ++i)
+    if (!study.tuning.bounds[i].empty())
+      options.variables.push_back(parse_variable(kTuningVariables[i], study.tuning.bounds[i], current[i], study.file));
+  if (!study.scenario.reference.is_trapezoid())
+    throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
+  options.validate(study.file + ": tuning", study.scenario);
+  report::OutputDir out(study.output_dir);
+
+  const tune::TuningResult r = tune::tune(study.scenario, study.sim, options);
+  const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim);
+  const sim::Scenario tuned = tune::apply(study.scenario, options.variables, r.x);
+  const report::TuningRun run{study.name, options, r, tuned, study_gains};
+  out.write("tuned.ini", report::tuned_ini(run));
+  out.write("history.csv", report::tuning_history_csv(run));
+  out.write("summary.json", report::tuning_summary_json(run));
+  out.write("resolved.ini", resolved_ini(study));
+  report::write_reports(out, report::tuning_markdown(run), "flgrip tuning: " + study.name);
+  out.commit();
+  std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\nreport: %s\n", study.name.c_str(),
+              std::string(tune::to_string(options.objective)).c_str(), r.objective,
+              report::objective_value(options.objective, study_gains.metrics),
+              r.feasible ? "feasible" : "INFEASIBLE", r.evaluations, r.time_s,
+              (out.final_dir() / "report.md").string().c_str());
+  return r.feasible ? kExitOk : kExitNumerical;
+}
+
+}  // namespace flgrip::cli
