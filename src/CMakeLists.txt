@@ -34,7 +34,7 @@ target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads B
 
 # Tuning: NLopt over simulations.
 add_library(flgrip_tune STATIC tune/tuning.cpp)
-target_link_libraries(flgrip_tune PUBLIC flgrip_sim PRIVATE NLopt::nlopt)
+target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp

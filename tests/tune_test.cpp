@@ -83,3 +83,51 @@ TEST(Tuning, InvalidOptionsNameTheField) {
 
 }  // namespace
 }  // namespace flgrip::tune
+
+namespace flgrip::tune {
+namespace {
+
+RobustTuning mass_uncertainty(std::size_t samples) {
+  RobustTuning rt;
+  const model::Parameters p;
+  for (const char* name : {"m1", "m2"}) {
+    model::Parameters copy = p;
+    robust::Distribution d;
+    d.kind = robust::DistributionKind::uniform;
+    d.a = 0.9 * robust::plant_parameter(copy, name);
+    d.b = 1.1 * robust::plant_parameter(copy, name);
+    rt.uncertain.push_back({name, d, ""});
+  }
+  rt.samples = samples;
+  rt.seed = 17;
+  rt.verification_samples = 400;
+  return rt;
+}
+
+TEST(RobustTuning, ObjectiveIsTheEnsembleQuantileAndBeatsThePaperGainsOnAFreshEnsemble) {
+  TuningOptions o;
+  o.variables = {{"omega0_1", 5.0, 20.0, 9.3731}, {"omega0_2", 5.0, 20.0, 9.3731}};
+  o.max_evaluations = 60;
+  sim::SimOptions so;
+  so.integrator = sim::Integrator::rkf78;
+  const RobustTuning rt = mass_uncertainty(48);
+  const TuningResult r = tune_robust(sim::Scenario{}, so, o, rt);
+  ASSERT_TRUE(r.feasible) << r.stopping_reason;
+  // Identity: the reported objective is the P95 of the per-sample objective over the same ensemble.
+  robust::CampaignOptions co;
+  co.samples = rt.samples;
+  co.seed = rt.seed;
+  co.design = robust::DesignKind::latin_hypercube;
+  const robust::Campaign c = robust::run_campaign(apply(sim::Scenario{}, o.variables, r.x), so, rt.uncertain, co);
+  std::vector<double> v;
+  for (const auto& s : c.samples) v.push_back(s.metrics.rms_error.sum());
+  EXPECT_EQ(r.objective, robust::summarize(v).p95);
+  // On a fresh ensemble the robust gains beat the paper's, with a margin beyond the P95 intervals.
+  const RobustVerification tuned = verify_robust(sim::Scenario{}, so, o, rt, r.x);
+  const RobustVerification paper = verify_robust(sim::Scenario{}, so, o, rt, {9.3731, 9.3731});
+  EXPECT_EQ(tuned.failures, 0u);
+  EXPECT_LT(tuned.objective_quantile_ci95.high, paper.objective_quantile_ci95.low);
+}
+
+}  // namespace
+}  // namespace flgrip::tune

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <array>
 #include <nlopt.hpp>
 
 #include "core/error.hpp"
@@ -87,6 +88,7 @@ struct Context {
   const TuningOptions* options;
   sim::Simulator* simulator;
   std::vector<Evaluation>* history;
+  const RobustTuning* robust = nullptr;  // set: evaluate over the ensemble
   // The last evaluation's point and result, shared by the objective and constraint callbacks.
   std::vector<double> last_x;
   Evaluation last;
@@ -103,10 +105,36 @@ const Evaluation& evaluate(Context& c, const double* u) {
   if (x == c.last_x && !c.history->empty()) return c.last;
   Evaluation e;
   e.x = x;
-  const sim::SimSummary s = c.simulator->run(apply(*c.base, c.options->variables, x));
-  e.status = s.status;
-  e.peak_torque = s.metrics.peak_abs_torque;
-  e.objective = s.ok() ? objective_of(s.metrics, c.options->objective) : 1e6;  // a failed run is a bad point
+  if (c.robust == nullptr) {
+    const sim::SimSummary s = c.simulator->run(apply(*c.base, c.options->variables, x));
+    e.status = s.status;
+    e.peak_torque = s.metrics.peak_abs_torque;
+    e.objective = s.ok() ? objective_of(s.metrics, c.options->objective) : 1e6;  // a failed run is a bad point
+  } else {
+    // The same draws for every candidate (common random numbers): the design's seed is fixed.
+    robust::CampaignOptions co;
+    co.samples = c.robust->samples;
+    co.seed = c.robust->seed;
+    co.design = robust::DesignKind::latin_hypercube;
+    co.threads = c.robust->threads;
+    const robust::Campaign campaign =
+        robust::run_campaign(apply(*c.base, c.options->variables, x), c.simulator->options(), c.robust->uncertain, co);
+    std::vector<double> objective, peak1, peak2;
+    for (const robust::SampleResult& r : campaign.samples) {
+      // A failed sample counts as a bad one (it stays in the quantiles).
+      objective.push_back(r.status == sim::Status::success ? objective_of(r.metrics, c.options->objective) : 1e6);
+      peak1.push_back(r.status == sim::Status::success ? r.metrics.peak_abs_torque[0] : 1e6);
+      peak2.push_back(r.status == sim::Status::success ? r.metrics.peak_abs_torque[1] : 1e6);
+    }
+    const auto quantile = [](std::vector<double> v, double p) {
+      std::sort(v.begin(), v.end());
+      const std::size_t k = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(v.size() * p - 1e-9)));
+      return v[std::min(k, v.size()) - 1];
+    };
+    e.objective = quantile(objective, c.robust->quantile);
+    e.peak_torque = Vec2(quantile(peak1, 1.0 - c.robust->alpha), quantile(peak2, 1.0 - c.robust->alpha));
+    e.status = campaign.failures == 0 ? sim::Status::success : sim::Status::integrator_failure;
+  }
   c.history->push_back(e);
   c.last_x = x;
   c.last = e;
@@ -139,12 +167,14 @@ void torque_callback(unsigned m, double* result, unsigned n, const double* u, do
 
 }  // namespace
 
-TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options) {
+namespace {
+TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
+                      const RobustTuning* robust) {
   options.validate("tuning", base);
   const auto start_time = std::chrono::steady_clock::now();
   TuningResult r;
   sim::Simulator simulator(sim_options);
-  Context context{&base, &options, &simulator, &r.history, {}, {}};
+  Context context{&base, &options, &simulator, &r.history, robust, {}, {}};
   const std::size_t n = options.variables.size();
   nlopt::opt opt(nlopt::LN_COBYLA, static_cast<unsigned>(n));
   opt.set_lower_bounds(std::vector<double>(n, 0.0));
@@ -179,13 +209,26 @@ TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options,
   }
   r.x = best != nullptr ? best->x : unscale(options.variables, u.data());
   r.evaluations = static_cast<int>(r.history.size());
-  // The independent re-check: a fresh simulator at the returned point.
+  // The independent re-check: a fresh simulator at the returned point (robust: the ensemble again).
   r.recheck = sim::simulate(apply(base, options.variables, r.x), sim_options);
-  r.objective = r.recheck.ok() ? objective_of(r.recheck.metrics, options.objective) : kInf;
+  Vec2 peak = r.recheck.metrics.peak_abs_torque;
+  if (robust == nullptr) {
+    r.objective = r.recheck.ok() ? objective_of(r.recheck.metrics, options.objective) : kInf;
+  } else {
+    Context again{&base, &options, &simulator, nullptr, robust, {}, {}};
+    std::vector<Evaluation> scratch;
+    again.history = &scratch;
+    std::vector<double> u(n);
+    for (std::size_t i = 0; i < n; ++i)
+      u[i] = (r.x[i] - options.variables[i].lower) / (options.variables[i].upper - options.variables[i].lower);
+    const Evaluation& e = evaluate(again, u.data());
+    r.objective = e.objective;
+    peak = e.peak_torque;
+  }
   r.max_violation = 0.0;
   for (int j = 0; j < 2; ++j) {
     if (!std::isfinite(options.tau_max[j])) continue;
-    const double ratio = r.recheck.metrics.peak_abs_torque[j] / options.tau_max[j];
+    const double ratio = peak[j] / options.tau_max[j];
     r.max_violation = std::max(r.max_violation, ratio - 1.0);
     if (ratio > 1.0 - 1e-2) r.active.push_back("tau_max" + std::to_string(j + 1) + " (within 1 % of its limit)");
   }
@@ -198,6 +241,43 @@ TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options,
   }
   r.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
   return r;
+}
+}  // namespace
+
+TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options) {
+  return optimize(base, sim_options, options, nullptr);
+}
+
+TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
+                         const RobustTuning& robust) {
+  require(robust.samples >= 8, "tuning", "ensemble_samples", static_cast<double>(robust.samples), "must be >= 8");
+  require(robust.quantile > 0.0 && robust.quantile < 1.0, "tuning", "quantile", robust.quantile, "must be in (0, 1)");
+  require(robust.alpha > 0.0 && robust.alpha < 1.0, "tuning", "alpha", robust.alpha, "must be in (0, 1)");
+  return optimize(base, sim_options, options, &robust);
+}
+
+RobustVerification verify_robust(const sim::Scenario& base, const sim::SimOptions& sim_options,
+                                 const TuningOptions& options, const RobustTuning& robust, const std::vector<double>& x) {
+  robust::CampaignOptions co;
+  co.samples = robust.verification_samples;
+  co.seed = robust.seed + 1;  // a fresh ensemble, independent of the one tuned on
+  co.design = robust::DesignKind::monte_carlo;
+  co.threads = robust.threads;
+  const robust::Campaign c = robust::run_campaign(apply(base, options.variables, x), sim_options, robust.uncertain, co);
+  RobustVerification v;
+  v.samples = c.samples.size();
+  v.failures = c.failures;
+  std::vector<double> objective, peaks[2];
+  for (const robust::SampleResult& r : c.samples) {
+    if (r.status != sim::Status::success) continue;
+    objective.push_back(objective_of(r.metrics, options.objective));
+    for (int j = 0; j < 2; ++j) peaks[j].push_back(r.metrics.peak_abs_torque[j]);
+  }
+  const robust::SummaryStatistics s = robust::summarize(objective);
+  v.objective_quantile = robust.quantile == 0.95 ? s.p95 : robust.quantile == 0.99 ? s.p99 : s.p50;
+  v.objective_quantile_ci95 = robust.quantile == 0.95 ? s.p95_ci95 : robust.quantile == 0.99 ? s.p99_ci95 : s.p50_ci95;
+  for (int j = 0; j < 2; ++j) v.torque_exceedance[j] = robust::exceedance(peaks[j], options.tau_max[j]);
+  return v;
 }
 
 }  // namespace flgrip::tune

@@ -9,6 +9,8 @@
 #include <string_view>
 #include <vector>
 
+#include "robust/campaign.hpp"
+#include "robust/statistics.hpp"
 #include "sim/result.hpp"
 #include "sim/scenario.hpp"
 
@@ -55,8 +57,37 @@ struct TuningResult {
   sim::SimSummary recheck;               ///< the independent simulation at the optimum
 };
 
+/// Robust tuning over a mismatch ensemble: every candidate is simulated on the same `samples` draws
+/// of `uncertain` (common random numbers: design seed `seed`), the objective is the `quantile` of the
+/// per-sample objective (P95 by default), and the chance constraint P(peak |tau_j| > tau_max_j) <=
+/// alpha is imposed in its quantile form, the (1 - alpha) quantile of peak |tau_j| <= tau_max_j.
+struct RobustTuning {
+  std::vector<robust::UncertainParameter> uncertain;
+  std::size_t samples = 64;
+  std::uint64_t seed = 1;
+  double quantile = 0.95;
+  double alpha = 0.05;
+  int threads = 0;
+  std::size_t verification_samples = 1000;  ///< the fresh ensemble (another seed) of the check
+};
+
+/// The check of robustly tuned gains on a fresh, independent ensemble.
+struct RobustVerification {
+  std::size_t samples = 0, failures = 0;
+  double objective_quantile = kInf;          ///< the same quantile, on the fresh ensemble
+  robust::Interval objective_quantile_ci95;  ///< its distribution-free interval
+  std::array<robust::Exceedance, 2> torque_exceedance;  ///< P(peak |tau_j| > tau_max_j), Wilson
+};
+
 /// The scenario with the variables set to x (gains from omega0/zeta; the trapezoid rebuilt for Ta).
 sim::Scenario apply(const sim::Scenario& base, const std::vector<Variable>& variables, const std::vector<double>& x);
+
+/// Robust tuning (see RobustTuning); result.objective is the ensemble quantile at the optimum.
+TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
+                         const RobustTuning& robust);
+/// Evaluates gains x on a fresh ensemble of robust.verification_samples (seed robust.seed + 1).
+RobustVerification verify_robust(const sim::Scenario& base, const sim::SimOptions& sim_options,
+                                 const TuningOptions& options, const RobustTuning& robust, const std::vector<double>& x);
 
 /// Minimizes options.objective with NLopt's COBYLA (derivative-free, inequality constraints) on
 /// variables scaled to [0, 1]. Numerical outcomes (failed simulations, NLopt's roundoff-limited
