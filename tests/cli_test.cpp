@@ -746,3 +746,25 @@ TEST(FlgripTune, BadTuningKeysExitTwo) {
   EXPECT_NE(r.err.find("ta_upper = 4: must be <= tf / 2 = 3 s"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir.path() / "o"));
 }
+
+TEST(FlgripTune, RobustTuningVerifiesOnAFreshEnsemble) {
+  const TempDir dir;
+  const fs::path file = dir.write("t.ini", "[uncertainty]\nm1 = uniform 10%\nl2 = uniform 10%\n[sim]\nintegrator = rkf78\n"
+                                           "[tuning]\nrobust = true\nensemble_samples = 16\nverification_samples = 200\n"
+                                           "omega0_1 = 5 20\nomega0_2 = 5 20\nmax_evaluations = 30\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("tune " + file.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  ASSERT_TRUE(j.contains("robust"));
+  EXPECT_EQ(j["robust"]["ensemble_samples"], 16);
+  EXPECT_EQ(j["robust"]["fresh_ensemble"]["tuned"]["samples"], 200);
+  // The robust gains track better than the study's on the fresh ensemble.
+  EXPECT_LT(j["robust"]["fresh_ensemble"]["tuned"]["objective_quantile"].get<double>(),
+            j["robust"]["fresh_ensemble"]["study_gains"]["objective_quantile"].get<double>());
+  EXPECT_NE(read(out / "report.md").find("## Robust tuning"), std::string::npos);
+  const fs::path bad = dir.write("b.ini", "[tuning]\nrobust = true\nomega0_1 = 5 20\n");
+  const CommandResult b = run_flgrip("tune " + bad.string() + " --out " + (dir.path() / "o").string(), dir.path());
+  EXPECT_EQ(b.code, 2);
+  EXPECT_NE(b.err.find("needs an [uncertainty] section"), std::string::npos) << b.err;
+}

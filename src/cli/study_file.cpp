@@ -81,7 +81,7 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
   static const std::vector<std::string> robustness = {"study", "plant", "controller_model", "controller",
                                                       "trajectory", "sim", "uncertainty", "robustness", "output"};
   static const std::vector<std::string> tuning = {"study", "plant", "controller_model", "controller", "trajectory",
-                                                  "sim", "tuning", "output"};
+                                                  "sim", "uncertainty", "tuning", "output"};
   switch (kind) {
     case StudyKind::tuning: return tuning;
     case StudyKind::simulation: return simulation;
@@ -266,6 +266,10 @@ const std::vector<NumberKey>& number_keys() {
       add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
     }
+    add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.quantile; });
+    add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.alpha; });
     return k;
   }();
   return keys;
@@ -357,6 +361,8 @@ const std::vector<BoolKey>& bool_keys() {
        [](S& s) -> bool& { return s.identification.design; }},
       {"robustness.sensitivity", "first-order and total Sobol indices of every metric (N (k + 2) more simulations)",
        [](S& s) -> bool& { return s.robustness.sensitivity; }},
+      {"tuning.robust", "tune over the [uncertainty] ensemble (common random numbers) instead of the nominal plant",
+       [](S& s) -> bool& { return s.tuning.robust; }},
       {"robustness.sweeps", "one-at-a-time sweeps and the worst-case corner search (2^k corners, k <= 12)",
        [](S& s) -> bool& { return s.robustness.sweeps; }},
       {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
@@ -405,8 +411,12 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
       integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
                   [](S& s) -> int& { return s.robustness.sweep_points; }),
-      integer_key("tuning.max_evaluations", "simulations the optimizer may run", 1, 1000000,
+      integer_key("tuning.max_evaluations", "candidates the optimizer may evaluate", 1, 1000000,
                   [](S& s) -> int& { return s.tuning.max_evaluations; }),
+      integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
+                  [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
+      integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
+                  10000000, [](S& s) -> long long& { return s.tuning.verification_samples; }),
       integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
                   100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
   };
@@ -796,7 +806,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   }
   // [uncertainty]: each distribution must parse, relative to its nominal value (after the
   // scenario is built, so that angles are in the units scenario_parameter expects).
-  if (kind == StudyKind::robustness)
+  if (kind == StudyKind::robustness || kind == StudyKind::tuning)
     for (int i = 0; i < kNumUncertain; ++i) {
       const std::string key = std::string("uncertainty.") + kUncertainNames[i];
       if (s.uncertainty[i].empty()) continue;

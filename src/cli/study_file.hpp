@@ -88,6 +88,10 @@ struct TuningSpec {
   std::array<std::string, 5> bounds;  ///< per kTuningVariables
   Vec2 tau_max = Vec2::Constant(kInf);
   int max_evaluations = 300;
+  bool robust = false;                 ///< over the [uncertainty] ensemble
+  long long ensemble_samples = 64;
+  double quantile = 0.95, alpha = 0.05;
+  long long verification_samples = 1000;
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -2,6 +2,7 @@
 #include <cstdlib>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "cli/command_line.hpp"
@@ -11,6 +12,7 @@
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/tuning_report.hpp"
+#include "robust/sampling.hpp"
 #include "sim/simulate.hpp"
 #include "tune/tuning.hpp"
 
@@ -60,10 +62,41 @@ int tune_command(const std::vector<std::string>& args) {
   options.validate(study.file + ": tuning", study.scenario);
   report::OutputDir out(study.output_dir);
 
-  const tune::TuningResult r = tune::tune(study.scenario, study.sim, options);
+  // Robust: the [uncertainty] ensemble (common random numbers for every candidate).
+  std::optional<tune::RobustTuning> robust;
+  if (study.tuning.robust) {
+    robust.emplace();
+    for (int i = 0; i < kNumUncertain; ++i) {
+      const std::string& text = study.uncertainty[i];
+      if (text.empty() || text == "fixed") continue;
+      robust->uncertain.push_back({kUncertainNames[i],
+                                   robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
+                                                              std::string("uncertainty.") + kUncertainNames[i]),
+                                   text});
+    }
+    if (robust->uncertain.empty())
+      throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution");
+    robust->samples = static_cast<std::size_t>(study.tuning.ensemble_samples);
+    robust->quantile = study.tuning.quantile;
+    robust->alpha = study.tuning.alpha;
+    robust->seed = study.robustness.seed;
+    robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
+    require(robust->quantile < 1.0, study.file + ": tuning", "quantile", robust->quantile, "must be in (0, 1)");
+    require(robust->alpha < 1.0, study.file + ": tuning", "alpha", robust->alpha, "must be in (0, 1)");
+  }
+  const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
+                                      : tune::tune(study.scenario, study.sim, options);
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim);
   const sim::Scenario tuned = tune::apply(study.scenario, options.variables, r.x);
-  const report::TuningRun run{study.name, options, r, tuned, study_gains};
+  std::optional<tune::RobustVerification> verified, verified_study;
+  if (robust) {
+    verified = tune::verify_robust(study.scenario, study.sim, options, *robust, r.x);
+    std::vector<double> study_x;  // the study's own values of the variables
+    for (const tune::Variable& v : options.variables) study_x.push_back(v.start);
+    verified_study = tune::verify_robust(study.scenario, study.sim, options, *robust, study_x);
+  }
+  const report::TuningRun run{study.name, options, r, tuned, study_gains, robust ? &*robust : nullptr,
+                              verified ? &*verified : nullptr, verified_study ? &*verified_study : nullptr};
   out.write("tuned.ini", report::tuned_ini(run));
   out.write("history.csv", report::tuning_history_csv(run));
   out.write("summary.json", report::tuning_summary_json(run));

@@ -93,7 +93,26 @@ std::string tuning_summary_json(const TuningRun& run) {
        {{"value", run.study_gains.ok() ? limit(objective_value(run.options.objective, before)) : nlohmann::json(nullptr)},
         {"peak_abs_torque", {before.peak_abs_torque[0], before.peak_abs_torque[1]}}}},
   };
-  return j.dump(2) + "\n";
+  nlohmann::json out = j;
+  if (run.robust != nullptr && run.verified != nullptr && run.verified_study != nullptr) {
+    const auto check = [&](const tune::RobustVerification& v) {
+      nlohmann::json e = nlohmann::json::array();
+      for (int k = 0; k < 2; ++k)
+        e.push_back({{"probability", limit(v.torque_exceedance[k].probability)},
+                     {"wilson_ci95", {limit(v.torque_exceedance[k].ci95.low), limit(v.torque_exceedance[k].ci95.high)}}});
+      return nlohmann::json{{"samples", v.samples},
+                            {"failures", v.failures},
+                            {"objective_quantile", limit(v.objective_quantile)},
+                            {"objective_quantile_ci95", {limit(v.objective_quantile_ci95.low), limit(v.objective_quantile_ci95.high)}},
+                            {"torque_exceedance", e}};
+    };
+    out["robust"] = {{"ensemble_samples", run.robust->samples},
+                     {"quantile", run.robust->quantile},
+                     {"alpha", run.robust->alpha},
+                     {"seed", run.robust->seed},
+                     {"fresh_ensemble", {{"tuned", check(*run.verified)}, {"study_gains", check(*run.verified_study)}}}};
+  }
+  return out.dump(2) + "\n";
 }
 
 std::string tuning_markdown(const TuningRun& run) {
@@ -103,10 +122,28 @@ std::string tuning_markdown(const TuningRun& run) {
   md << "# Tuning report: " << run.study_name << "\n\n**Headline.** ";
   for (std::size_t i = 0; i < run.options.variables.size(); ++i)
     md << (i ? ", " : "") << run.options.variables[i].name << " = " << fmt(r.x[i], "%.5g");
-  md << " give " << tune::to_string(run.options.objective) << " " << fmt(r.objective * 1e3) << " mrad (the study's gains: "
-     << fmt(before * 1e3) << " mrad), " << (r.feasible ? "within" : "**violating**") << " the torque limits (peak "
-     << fmt(r.recheck.metrics.peak_abs_torque[0] * 1e3) << " and " << fmt(r.recheck.metrics.peak_abs_torque[1] * 1e3)
-     << " mN m). Active: ";
+  if (run.robust != nullptr && run.verified != nullptr && run.verified_study != nullptr) {
+    const tune::RobustVerification &v = *run.verified, &w = *run.verified_study;
+    md << ": on a fresh ensemble of " << v.samples << " mismatched grippers the " << fmt(100.0 * run.robust->quantile, "%.3g")
+       << " % quantile of " << tune::to_string(run.options.objective) << " is " << fmt(v.objective_quantile * 1e3)
+       << " mrad against " << fmt(w.objective_quantile * 1e3) << " mrad with the study's gains ("
+       << fmt(100.0 * (1.0 - v.objective_quantile / w.objective_quantile), "%.3g") << " % lower).";
+    for (int k = 0; k < 2; ++k) {
+      if (!std::isfinite(run.options.tau_max[k])) continue;
+      const robust::Exceedance& e = v.torque_exceedance[k];
+      const bool met = e.ci95.high <= run.robust->alpha;
+      md << " Joint " << k + 1 << " exceeds its torque limit in " << fmt(100.0 * e.probability, "%.3g") << " % of them (Wilson 95 % ["
+         << fmt(100.0 * e.ci95.low, "%.3g") << ", " << fmt(100.0 * e.ci95.high, "%.3g") << "] %): the chance constraint of "
+         << fmt(100.0 * run.robust->alpha, "%.3g") << " % is " << (met ? "met" : "**not demonstrated**")
+         << (met ? "" : " (a larger tuning ensemble or a smaller alpha during tuning would give the margin)") << ".";
+    }
+    md << " Active on the tuning ensemble: ";
+  } else {
+    md << " give " << tune::to_string(run.options.objective) << " " << fmt(r.objective * 1e3) << " mrad (the study's gains: "
+       << fmt(before * 1e3) << " mrad), " << (r.feasible ? "within" : "**violating**") << " the torque limits (peak "
+       << fmt(r.recheck.metrics.peak_abs_torque[0] * 1e3) << " and " << fmt(r.recheck.metrics.peak_abs_torque[1] * 1e3)
+       << " mN m). Active: ";
+  }
   if (r.active.empty()) md << "none (an interior optimum)";
   for (std::size_t i = 0; i < r.active.size(); ++i) md << (i ? "; " : "") << r.active[i];
   md << ".\n\n" << r.algorithm << ": " << r.evaluations << " evaluations (simulations), " << fmt(r.time_s, "%.3g")
@@ -115,6 +152,23 @@ std::string tuning_markdown(const TuningRun& run) {
      << "the gains and Ta into a later study; `history.csv` has every evaluation.\n\n"
      << "The paper's nominal case is gravity dominated: higher gains always track better, so unless a limit binds "
      << "(torque, sampling, noise, model mismatch) the optimum sits on the gain bounds.\n";
+  if (run.robust != nullptr && run.verified != nullptr && run.verified_study != nullptr) {
+    const tune::RobustVerification &v = *run.verified, &w = *run.verified_study;
+    md << "\n## Robust tuning\n\nEvery candidate was simulated on the same " << run.robust->samples
+       << " draws of the uncertain parameters (common random numbers); the objective is their "
+       << fmt(100.0 * run.robust->quantile, "%.3g") << " % quantile, and each torque limit may be exceeded with "
+       << "probability at most " << fmt(run.robust->alpha, "%.3g") << ". On a fresh, independent ensemble of " << v.samples
+       << " draws:\n\n| gains | objective quantile [mrad] (95 % CI) | P(peak tau1 > limit) (Wilson 95 %) | "
+          "P(peak tau2 > limit) |\n|---|---|---|---|\n";
+    for (const auto& [name, c] : {std::pair<const char*, const tune::RobustVerification*>{"tuned", &v}, {"study's", &w}}) {
+      md << "| " << name << " | " << fmt(1e3 * c->objective_quantile) << " (" << fmt(1e3 * c->objective_quantile_ci95.low)
+         << ", " << fmt(1e3 * c->objective_quantile_ci95.high) << ") |";
+      for (int k = 0; k < 2; ++k)
+        md << " " << fmt(c->torque_exceedance[k].probability, "%.3g") << " (" << fmt(c->torque_exceedance[k].ci95.low, "%.3g")
+           << ", " << fmt(c->torque_exceedance[k].ci95.high, "%.3g") << ") |";
+      md << "\n";
+    }
+  }
   return md.str();
 }
 

@@ -14,6 +14,9 @@ struct TuningRun {
   const tune::TuningResult& result;
   const sim::Scenario& tuned;            ///< the study with the tuned variables applied
   const sim::SimSummary& study_gains;    ///< the study run with its own gains, for comparison
+  const tune::RobustTuning* robust = nullptr;                 ///< robust tuning, if so
+  const tune::RobustVerification* verified = nullptr;         ///< the tuned gains on a fresh ensemble
+  const tune::RobustVerification* verified_study = nullptr;   ///< the study's gains on the same ensemble
 };
 
 /// The objective's value for a simulation's metrics (the same definition as the tuning's).
