@@ -77,15 +77,7 @@ int robustness_command(const std::vector<std::string>& args) {
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::robustness);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
 
-  std::vector<robust::UncertainParameter> uncertain;
-  for (int i = 0; i < kNumUncertain; ++i) {
-    const std::string& text = study.uncertainty[i];
-    if (text.empty() || text == "fixed") continue;
-    const std::string key = std::string("uncertainty.") + kUncertainNames[i];
-    uncertain.push_back({kUncertainNames[i],
-                         robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]), key),
-                         text});
-  }
+  std::vector<robust::UncertainParameter> uncertain = uncertain_parameters(study);
   std::optional<robust::CorrelatedParameters> correlated;
   if (!study.uncertainty_from_identification.empty()) {
     std::filesystem::path path = study.uncertainty_from_identification;

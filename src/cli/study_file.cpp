@@ -822,6 +822,19 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   return s;
 }
 
+std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStudy& study) {
+  std::vector<robust::UncertainParameter> out;
+  for (int i = 0; i < kNumUncertain; ++i) {
+    const std::string& text = study.uncertainty[i];
+    if (text.empty() || text == "fixed") continue;
+    out.push_back({kUncertainNames[i],
+                   robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
+                                              std::string("uncertainty.") + kUncertainNames[i]),
+                   text});
+  }
+  return out;
+}
+
 std::string resolved_ini(const SimulationStudy& s_in) {
   S s = s_in;
   // Back to the study file's units.

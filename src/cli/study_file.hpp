@@ -10,6 +10,7 @@
 #include <string>
 
 #include "ident/experiment.hpp"
+#include "robust/campaign.hpp"
 #include "sim/scenario.hpp"
 
 namespace flgrip::cli {
@@ -133,6 +134,10 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
 inline SimulationStudy load_simulation_study(const std::string& file, const po::variables_map& overrides) {
   return load_study(file, overrides, StudyKind::simulation);
 }
+
+/// The study's [uncertainty] distributions (absolute, relative forms resolved against the nominal
+/// scenario), skipping unset and "fixed" keys; each keeps the user's text as its description.
+std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStudy& study);
 
 /// The INI text that repeats the study: every key of its kind with its effective value.
 std::string resolved_ini(const SimulationStudy& study);

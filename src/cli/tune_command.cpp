@@ -66,14 +66,7 @@ int tune_command(const std::vector<std::string>& args) {
   std::optional<tune::RobustTuning> robust;
   if (study.tuning.robust) {
     robust.emplace();
-    for (int i = 0; i < kNumUncertain; ++i) {
-      const std::string& text = study.uncertainty[i];
-      if (text.empty() || text == "fixed") continue;
-      robust->uncertain.push_back({kUncertainNames[i],
-                                   robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
-                                                              std::string("uncertainty.") + kUncertainNames[i]),
-                                   text});
-    }
+    robust->uncertain = uncertain_parameters(study);
     if (robust->uncertain.empty())
       throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution");
     robust->samples = static_cast<std::size_t>(study.tuning.ensemble_samples);
