@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # flgrip quick start: installs the Debian packages it needs (only those missing), builds into
 # build/ and then
-#   run   runs the main job and prints where its report is;
+#   run   runs the main job (the flagship study: identify, tune, robustness) and prints where its report is;
 #   test  runs the whole test suite (ctest);
 #   build only builds.
 # Idempotent: a second run installs nothing and rebuilds only what changed.
@@ -38,7 +38,7 @@ cmake --build build --parallel "$(nproc)"
 
 case "$mode" in
   run)
-    ./build/flgrip simulate studies/paper.ini
+    ./build/flgrip study studies/gripper.ini
     ;;
   test)
     ctest --test-dir build --output-on-failure --parallel "$(nproc)"

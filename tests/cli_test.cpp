@@ -768,3 +768,72 @@ TEST(FlgripTune, RobustTuningVerifiesOnAFreshEnsemble) {
   EXPECT_EQ(b.code, 2);
   EXPECT_NE(b.err.find("needs an [uncertainty] section"), std::string::npos) << b.err;
 }
+
+namespace {
+
+// The flagship pipeline on a reduced size: every stage runs, the report's numbers are the stages'
+// own, and a stage repeated alone from stages/*.ini reproduces its result exactly.
+TEST(FlgripStudy, PipelineRunsEndToEndAndItsStagesRepeatAlone) {
+  const TempDir dir;
+  const fs::path out = dir.path() / "gripper";
+  const std::string small =
+      " --identification.repetitions 0 --identification.design_evaluations 60 --tuning.max_evaluations 15"
+      " --tuning.ensemble_samples 8 --tuning.verification_samples 60 --tuning.backoff_rounds 1"
+      " --robustness.samples 64 --robustness.envelope_samples 0 --robustness.sweeps false --output.plots false";
+  const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " +
+                                         out.string() + small, dir.path());
+  ASSERT_TRUE(r.code == 0 || r.code == 3) << r.out << r.err;
+  for (const char* f : {"report.md", "report.html", "summary.json", "resolved.ini", "identify/estimates.json",
+                        "tune-nominal/summary.json", "tune-robust/summary.json", "robustness/summary.json",
+                        "stages/identify.ini", "stages/tune-nominal.ini", "stages/tune-robust.ini", "stages/robustness.ini"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  const auto estimates = nlohmann::json::parse(read(out / "identify" / "estimates.json"));
+  for (const char* p : {"m1", "l1", "m2", "l2"})
+    EXPECT_EQ(j["identified"][p]["value"], estimates["parameters"][p]["value"]) << p;
+  // The chosen gains are the ones the robustness stage ran with.
+  const std::string chosen = j["chosen"]["gains"].get<std::string>();
+  ASSERT_TRUE(chosen == "robust" || chosen == "nominal");
+  const auto tuned = nlohmann::json::parse(read(out / ("tune-" + chosen) / "summary.json"));
+  const flgrip::cli::SimulationStudy campaign =
+      flgrip::cli::load_study((out / "stages" / "robustness.ini").string(), variables_map{},
+                              flgrip::cli::StudyKind::robustness);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(campaign.scenario.controller.gains.kp[k], tuned["tuned"]["kp"][k].get<double>());
+    EXPECT_EQ(campaign.scenario.controller.gains.kd[k], tuned["tuned"]["kd"][k].get<double>());
+  }
+  EXPECT_EQ(j["tracking"]["samples"], 64);
+  // The nominal tuning repeated alone gives the same gains (and the stage file points at the
+  // final folder, not the staging one).
+  const fs::path again = dir.path() / "again";
+  const CommandResult t = run_flgrip("tune " + (out / "stages" / "tune-nominal.ini").string() + " --out " + again.string(),
+                                     dir.path());
+  ASSERT_TRUE(t.code == 0 || t.code == 3) << t.err;
+  const auto repeated = nlohmann::json::parse(read(again / "summary.json"));
+  const auto nominal = nlohmann::json::parse(read(out / "tune-nominal" / "summary.json"));
+  EXPECT_EQ(repeated["tuned"]["kp"], nominal["tuned"]["kp"]);
+  EXPECT_EQ(repeated["value"], nominal["value"]);
+  EXPECT_EQ(read(out / "stages" / "robustness.ini").find(".staging"), std::string::npos);
+  // The first screen answers the three questions.
+  const std::string md = read(out / "report.md");
+  for (const char* h : {"## What we identified, and how sure we are", "## The gains we chose, and why",
+                        "## How well the gripper will track"})
+    EXPECT_NE(md.find(h), std::string::npos) << h;
+}
+
+TEST(FlgripStudy, BadInputStopsBeforeTheFirstStage) {
+  const TempDir dir;
+  const fs::path file = dir.write("s.ini", "[tuning]\nomega0_1 = 20 5\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("study " + file.string() + " --out " + out.string(), dir.path());
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("omega0_1"), std::string::npos) << r.err;
+  EXPECT_EQ(r.out.find("== 1/4"), std::string::npos) << "no stage may start";
+  EXPECT_FALSE(fs::exists(out));
+  const fs::path fourier = dir.write("f.ini", "[trajectory]\nmode = fourier\n");
+  const CommandResult f = run_flgrip("study " + fourier.string() + " --out " + out.string(), dir.path());
+  EXPECT_EQ(f.code, 2);
+  EXPECT_NE(f.err.find("trajectory.mode"), std::string::npos) << f.err;
+}
+
+}  // namespace

@@ -129,5 +129,42 @@ TEST(RobustTuning, ObjectiveIsTheEnsembleQuantileAndBeatsThePaperGainsOnAFreshEn
   EXPECT_LT(tuned.objective_quantile_ci95.high, paper.objective_quantile_ci95.low);
 }
 
+
+// Back-off: each round that misses the chance constraint on the calibration ensemble tightens the
+// failing joint's design limit; the rounds stop at the first one that meets it (or at the limit).
+TEST(RobustTuning, BackoffTightensTheDesignLimitUntilTheCalibrationMeetsTheChanceConstraint) {
+  sim::Scenario sc;
+  control::DigitalOptions& d = sc.controller.digital;  // encoder chatter makes the torque depend on the gains
+  d.sample_period = 1e-3;
+  d.delay_samples = 1;
+  d.encoder_resolution = 2.0 * kPi / 4096.0;
+  TuningOptions o;
+  o.variables = {{"omega0_1", 5.0, 40.0, 9.3731}, {"omega0_2", 5.0, 40.0, 9.3731}};
+  o.max_evaluations = 25;
+  o.tau_max = Vec2(0.0062, kInf);
+  sim::SimOptions so;
+  so.integrator = sim::Integrator::rkf78;
+  RobustTuning rt = mass_uncertainty(8);  // the max of 8 draws: a noisy (1 - alpha) quantile
+  rt.verification_samples = 200;
+  rt.backoff_rounds = 3;
+  const TuningResult r = tune_robust(sc, so, o, rt);
+  ASSERT_FALSE(r.backoff.empty());
+  EXPECT_EQ(r.backoff.front().design_limit[0], o.tau_max[0]);
+  EXPECT_LE(static_cast<int>(r.backoff.size()), rt.backoff_rounds);
+  for (std::size_t i = 0; i < r.backoff.size(); ++i) {
+    const BackoffRound& b = r.backoff[i];
+    EXPECT_EQ(b.met, b.calibration.torque_exceedance[0].ci95.high <= rt.alpha) << "round " << i;
+    EXPECT_EQ(b.calibration.samples, rt.verification_samples);
+    if (i + 1 < r.backoff.size()) {
+      EXPECT_FALSE(b.met) << "a met round is the last";
+      EXPECT_LT(r.backoff[i + 1].design_limit[0], b.design_limit[0]) << "round " << i;
+    }
+  }
+  EXPECT_TRUE(r.backoff.back().met || static_cast<int>(r.backoff.size()) == rt.backoff_rounds);
+  EXPECT_EQ(r.x, r.backoff.back().x);  // the result is the last checked optimum
+  rt.backoff_rounds = 0;
+  EXPECT_TRUE(tune_robust(sc, so, o, rt).backoff.empty());
+}
+
 }  // namespace
 }  // namespace flgrip::tune

@@ -18,6 +18,7 @@ int verify_command(const std::vector<std::string>& args);
 int identify_command(const std::vector<std::string>& args);
 int robustness_command(const std::vector<std::string>& args);
 int tune_command(const std::vector<std::string>& args);
+int study_command(const std::vector<std::string>& args);
 
 /// Dispatches `flgrip <subcommand> ...`; argv[0] excluded.
 int run_main(const std::vector<std::string>& args);

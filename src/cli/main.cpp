@@ -20,7 +20,8 @@ constexpr Subcommand kSubcommands[] = {
     {"verify", "check the model and simulator against independent oracles on a study's parameters", verify_command},
     {"identify", "estimate link masses and lengths from measured or simulated data, with uncertainty", identify_command},
     {"robustness", "Monte-Carlo campaign of tracking degradation under parameter mismatch", robustness_command},
-    {"tune", "tune the FL-PD gains and Ta with NLopt under torque limits (nominal)", tune_command},
+    {"tune", "tune the FL-PD gains and Ta with NLopt under torque limits, nominally or robustly", tune_command},
+    {"study", "the whole loop: identify the gripper, tune nominally and robustly, Monte-Carlo the result", study_command},
 };
 
 void print_usage() {

@@ -78,19 +78,8 @@ int robustness_command(const std::vector<std::string>& args) {
   if (cl.out_dir) study.output_dir = *cl.out_dir;
 
   std::vector<robust::UncertainParameter> uncertain = uncertain_parameters(study);
-  std::optional<robust::CorrelatedParameters> correlated;
-  if (!study.uncertainty_from_identification.empty()) {
-    std::filesystem::path path = study.uncertainty_from_identification;
-    if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
-    correlated = report::read_identification_estimates(path.string());
-    // The nominal plant is the identification's estimate, around which the samples vary.
-    for (std::size_t d = 0; d < correlated->names.size(); ++d)
-      robust::plant_parameter(study.scenario.plant, correlated->names[d]) = correlated->mean[static_cast<Eigen::Index>(d)];
-    for (const std::string& name : correlated->names)
-      for (const robust::UncertainParameter& u : uncertain)
-        if (u.name == name)
-          throw InputError(study.file + ": uncertainty." + name + " = " + u.description + ": " + name +
-                           " already varies with the covariance of " + path.string());
+  const std::optional<robust::CorrelatedParameters> correlated = identified_uncertainty(study);
+  if (correlated) {
     if (study.robustness.sensitivity)
       throw InputError(study.file + ": robustness.sensitivity = true: Sobol indices need independent parameters, "
                        "not uncertainty.from_identification");

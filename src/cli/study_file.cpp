@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "report/robustness_report.hpp"
 #include "robust/campaign.hpp"
 #include "robust/sampling.hpp"
 
@@ -82,7 +83,11 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
                                                       "trajectory", "sim", "uncertainty", "robustness", "output"};
   static const std::vector<std::string> tuning = {"study", "plant", "controller_model", "controller", "trajectory",
                                                   "sim", "uncertainty", "tuning", "output"};
+  static const std::vector<std::string> study = {"study", "plant", "controller_model", "controller", "trajectory",
+                                                 "sim", "excitation", "experiment", "identification", "uncertainty",
+                                                 "tuning", "robustness", "output"};
   switch (kind) {
+    case StudyKind::study: return study;
     case StudyKind::tuning: return tuning;
     case StudyKind::simulation: return simulation;
     case StudyKind::identification: return identification;
@@ -90,6 +95,21 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
   }
   return simulation;
 }
+
+}  // namespace
+
+const char* command_name(StudyKind kind) {
+  switch (kind) {
+    case StudyKind::simulation: return "simulate";
+    case StudyKind::identification: return "identify";
+    case StudyKind::robustness: return "robustness";
+    case StudyKind::tuning: return "tune";
+    case StudyKind::study: return "study";
+  }
+  return "?";
+}
+
+namespace {
 
 bool in_kind(const std::string& key, StudyKind kind) {
   const std::string section = key.substr(0, key.find('.'));
@@ -221,6 +241,14 @@ const std::vector<NumberKey>& number_keys() {
         [](S& s) -> double& { return s.sim.atol; });
     add("sim.output_dt", "s", "spacing of trajectory.csv rows", Rule::positive, Group::always,
         [](S& s) -> double& { return s.sim.output_dt; });
+    // [excitation]
+    add("excitation.base_frequency", "Hz", "base frequency of the designed Fourier excitation of the identification",
+        Rule::positive, Group::always, [](S& s) -> double& { return s.excitation.base_frequency; });
+    add("excitation.duration", "s", "length of the identification experiment", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.excitation.duration; });
+    add("excitation.sample_period", "s",
+        "controller period during the experiment (0 = continuous, exact angles; -1 = the [controller]'s)",
+        Rule::finite, Group::always, [](S& s) -> double& { return s.excitation.sample_period; });
     // [experiment]
     add("experiment.sample_rate", "Hz", "sampling rate of the measurements", Rule::positive, Group::always,
         [](S& s) -> double& { return s.experiment_spec.sample_rate; });
@@ -387,6 +415,8 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> std::uint64_t& { return s.scenario.controller.digital.noise_seed; }),
       integer_key("trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
                   trajectory::kMaxHarmonics, [](S& s) -> int& { return s.trajectory.harmonics; }),
+      integer_key("excitation.harmonics", "harmonics of the designed Fourier excitation of the identification", 1,
+                  trajectory::kMaxHarmonics, [](S& s) -> int& { return s.excitation.harmonics; }),
       integer_key("sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
                   [](S& s) -> std::int64_t& { return s.sim.max_steps; }),
       integer_key("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
@@ -417,6 +447,10 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
       integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
                   10000000, [](S& s) -> long long& { return s.tuning.verification_samples; }),
+      integer_key("tuning.backoff_rounds",
+                  "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
+                  "chance constraint with its Wilson interval (0 = none)",
+                  0, 10, [](S& s) -> int& { return s.tuning.backoff_rounds; }),
       integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
                   100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
   };
@@ -662,10 +696,7 @@ ParsedFile parse_study_file(const std::string& file, StudyKind kind, const po::o
   const FileIndex& idx = parsed.index;
   if (idx.key_lines == 0)
     throw InputError(file + ": no keys: a study file needs at least one [section] with key = value");
-  const char* command = kind == StudyKind::simulation       ? "simulate"
-                        : kind == StudyKind::identification ? "identify"
-                        : kind == StudyKind::robustness     ? "robustness"
-                                                            : "tune";
+  const char* command = command_name(kind);
   try {
     std::istringstream stream(text);
     po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), parsed.values);
@@ -781,6 +812,9 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
       if (p.key == plant_key) k->ref(s) = p.ref(s);
   }
   // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
+  if (kind == StudyKind::study && src.find("identification.design") != nullptr)
+    fail(src, "identification.design", src.find("identification.design")->as<std::string>(),
+         "not a key of a study: its excitation is always designed ([excitation])");
   if (s.identification.design) {
     if (s.trajectory.mode != "fourier")
       fail(src, "identification.design", "true", "needs trajectory.mode = fourier (it designs its coefficients)");
@@ -800,13 +834,18 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     build_scenario(s);
     s.scenario.validate();
     s.sim.validate("sim");
-    if (kind == StudyKind::identification) s.experiment.validate("experiment");
+    if (kind == StudyKind::identification || kind == StudyKind::study) s.experiment.validate("experiment");
   } catch (const InputError& e) {
     relocate(src, e);
   }
   // [uncertainty]: each distribution must parse, relative to its nominal value (after the
   // scenario is built, so that angles are in the units scenario_parameter expects).
-  if (kind == StudyKind::robustness || kind == StudyKind::tuning)
+  if (kind == StudyKind::study && s.excitation.sample_period < 0.0 && s.excitation.sample_period != -1.0)
+    fail(src, "excitation.sample_period", format_number(s.excitation.sample_period), "must be >= 0 s, or -1 for the [controller]'s");
+  if (kind == StudyKind::study && s.trajectory.mode == "fourier")
+    fail(src, "trajectory.mode", "fourier", "must be times or limits in a study: [trajectory] is the move that is tuned "
+                                            "([excitation] describes the identification experiment)");
+  if (kind == StudyKind::robustness || kind == StudyKind::tuning || kind == StudyKind::study)
     for (int i = 0; i < kNumUncertain; ++i) {
       const std::string key = std::string("uncertainty.") + kUncertainNames[i];
       if (s.uncertainty[i].empty()) continue;
@@ -835,16 +874,55 @@ std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStu
   return out;
 }
 
+std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStudy& study) {
+  if (study.uncertainty_from_identification.empty()) return std::nullopt;
+  std::filesystem::path path = study.uncertainty_from_identification;
+  if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
+  robust::CorrelatedParameters correlated = report::read_identification_estimates(path.string());
+  // The nominal plant is the identification's estimate, around which the samples vary.
+  for (std::size_t d = 0; d < correlated.names.size(); ++d)
+    robust::plant_parameter(study.scenario.plant, correlated.names[d]) = correlated.mean[static_cast<Eigen::Index>(d)];
+  for (const std::string& name : correlated.names)
+    for (int i = 0; i < kNumUncertain; ++i)
+      if (name == kUncertainNames[i] && !study.uncertainty[i].empty() && study.uncertainty[i] != "fixed")
+        throw InputError(study.file + ": uncertainty." + name + " = " + study.uncertainty[i] + ": " + name +
+                         " already varies with the covariance of " + path.string());
+  return correlated;
+}
+
+SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
+  SimulationStudy s = pipeline;
+  s.kind = kind;
+  if (kind == StudyKind::identification) {
+    // The experiment: a Fourier excitation designed by the identify stage (unless data is given).
+    s.trajectory.mode = "fourier";
+    s.trajectory.base_frequency = pipeline.excitation.base_frequency;
+    s.trajectory.harmonics = pipeline.excitation.harmonics;
+    s.trajectory.a = s.trajectory.b = trajectory::FourierTrajectory::zero_coefficients();
+    s.trajectory.offset_deg = Vec2::Zero();
+    s.identification.design = s.identification.data.empty();
+    s.sim.t_end = pipeline.excitation.duration;
+    s.scenario.reference = trajectory::FourierTrajectory::make(s.trajectory.q_start_deg * (kPi / 180.0),
+                                                               s.trajectory.base_frequency, s.trajectory.harmonics,
+                                                               s.trajectory.a, s.trajectory.b, "excitation");
+    s.scenario.initial_offset = Vec2::Zero();
+    if (pipeline.excitation.sample_period >= 0.0 &&
+        pipeline.excitation.sample_period != pipeline.scenario.controller.digital.sample_period) {
+      control::DigitalOptions& d = s.scenario.controller.digital;
+      if (pipeline.excitation.sample_period == 0.0) d = control::DigitalOptions{};  // continuous, exact angles
+      else d.sample_period = pipeline.excitation.sample_period;
+    }
+  }
+  return s;
+}
+
 std::string resolved_ini(const SimulationStudy& s_in) {
   S s = s_in;
   // Back to the study file's units.
   control::DigitalOptions& d = s.scenario.controller.digital;
   d.encoder_resolution = rad_to_deg(d.encoder_resolution);
   d.noise_std = rad_to_deg(d.noise_std);
-  const char* command = s.kind == StudyKind::simulation       ? "simulate"
-                        : s.kind == StudyKind::identification ? "identify"
-                        : s.kind == StudyKind::robustness     ? "robustness"
-                                                              : "tune";
+  const char* command = command_name(s.kind);
   std::ostringstream out;
   out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
       << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "ident/experiment.hpp"
@@ -17,8 +18,12 @@ namespace flgrip::cli {
 
 namespace po = boost::program_options;
 
-/// Which subcommand a study file is read for; it decides the accepted sections.
-enum class StudyKind { simulation, identification, robustness, tuning };
+/// Which subcommand a study file is read for; it decides the accepted sections. `study` (the
+/// identify -> tune -> robustness pipeline) accepts them all, plus [excitation].
+enum class StudyKind { simulation, identification, robustness, tuning, study };
+
+/// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
+const char* command_name(StudyKind kind);
 
 /// Trajectory keys as the user gives them (degrees), before the reference is built.
 struct TrajectorySpec {
@@ -46,6 +51,15 @@ struct ExperimentSpec {
   Vec2 q_noise_std_deg = Vec2::Zero(), tau_noise_std = Vec2::Zero();
   double encoder_resolution_deg = 0.0, outlier_fraction = 0.0, outlier_scale = 20.0;
   std::uint64_t seed = 1;
+};
+
+/// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
+/// (the pipeline's [trajectory] is the move that is tuned).
+struct ExcitationSpec {
+  double base_frequency = 0.125;  ///< [Hz]
+  int harmonics = 5;
+  double duration = 8.0;          ///< [s], the experiment's length
+  double sample_period = -1.0;    ///< [s] of the controller during the experiment; < 0 = [controller]'s
 };
 
 /// [identification]: what to estimate and how.
@@ -93,6 +107,7 @@ struct TuningSpec {
   long long ensemble_samples = 64;
   double quantile = 0.95, alpha = 0.05;
   long long verification_samples = 1000;
+  int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.
@@ -114,6 +129,7 @@ struct SimulationStudy {
   sim::SimOptions sim;
   ExperimentSpec experiment_spec;
   ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
+  ExcitationSpec excitation;
   IdentificationSpec identification;
   RobustnessSpec robustness;
   TuningSpec tuning;
@@ -138,6 +154,17 @@ inline SimulationStudy load_simulation_study(const std::string& file, const po::
 /// The study's [uncertainty] distributions (absolute, relative forms resolved against the nominal
 /// scenario), skipping unset and "fixed" keys; each keeps the user's text as its description.
 std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStudy& study);
+
+/// The jointly normal parameters of [uncertainty] from_identification (an identify run's
+/// estimates.json, relative to the study file), with the study's nominal plant moved to their mean;
+/// nullopt without the key. Throws InputError for a bad file or a parameter that also has its own
+/// distribution.
+std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStudy& study);
+
+/// One stage of a `study` pipeline (kind identification, tuning or robustness): the pipeline with
+/// that kind; for identification, [trajectory] becomes the [excitation] experiment (a Fourier
+/// series the identify stage designs, unless identification.data is given).
+SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind);
 
 /// The INI text that repeats the study: every key of its kind with its effective value.
 std::string resolved_ini(const SimulationStudy& study);

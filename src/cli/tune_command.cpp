@@ -7,6 +7,7 @@
 
 #include "cli/command_line.hpp"
 #include "cli/commands.hpp"
+#include "cli/stages.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
 #include "report/html.hpp"
@@ -31,6 +32,23 @@ tune::Variable parse_variable(const std::string& name, const std::string& text, 
 
 }  // namespace
 
+tune::TuningOptions tuning_options(const SimulationStudy& study) {
+  tune::TuningOptions options;
+  options.objective = tune::parse_objective(study.tuning.objective, "tuning");
+  options.tau_max = study.tuning.tau_max;
+  options.max_evaluations = study.tuning.max_evaluations;
+  const control::Gains& g = study.scenario.controller.gains;
+  const double current[5] = {std::sqrt(g.kp[0]), std::sqrt(g.kp[1]), g.kd[0] / (2 * std::sqrt(g.kp[0])),
+                             g.kd[1] / (2 * std::sqrt(g.kp[1])), study.scenario.reference.is_trapezoid() ? study.scenario.reference.Ta() : 0.0};
+  for (int i = 0; i < 5; ++i)
+    if (!study.tuning.bounds[i].empty())
+      options.variables.push_back(parse_variable(kTuningVariables[i], study.tuning.bounds[i], current[i], study.file));
+  if (!study.scenario.reference.is_trapezoid())
+    throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
+  options.validate(study.file + ": tuning", study.scenario);
+  return options;
+}
+
 int tune_command(const std::vector<std::string>& args) {
   const po::options_description keys = study_options(StudyKind::tuning);
   const po::options_description extra("");
@@ -47,19 +65,7 @@ int tune_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
-  tune::TuningOptions options;
-  options.objective = tune::parse_objective(study.tuning.objective, "tuning");
-  options.tau_max = study.tuning.tau_max;
-  options.max_evaluations = study.tuning.max_evaluations;
-  const control::Gains& g = study.scenario.controller.gains;
-  const double current[5] = {std::sqrt(g.kp[0]), std::sqrt(g.kp[1]), g.kd[0] / (2 * std::sqrt(g.kp[0])),
-                             g.kd[1] / (2 * std::sqrt(g.kp[1])), study.scenario.reference.is_trapezoid() ? study.scenario.reference.Ta() : 0.0};
-  for (int i = 0; i < 5; ++i)
-    if (!study.tuning.bounds[i].empty())
-      options.variables.push_back(parse_variable(kTuningVariables[i], study.tuning.bounds[i], current[i], study.file));
-  if (!study.scenario.reference.is_trapezoid())
-    throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
-  options.validate(study.file + ": tuning", study.scenario);
+  const tune::TuningOptions options = tuning_options(study);
   report::OutputDir out(study.output_dir);
 
   // Robust: the [uncertainty] ensemble (common random numbers for every candidate).
@@ -67,13 +73,16 @@ int tune_command(const std::vector<std::string>& args) {
   if (study.tuning.robust) {
     robust.emplace();
     robust->uncertain = uncertain_parameters(study);
-    if (robust->uncertain.empty())
-      throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution");
+    robust->correlated = identified_uncertainty(study);
+    if (robust->uncertain.empty() && !robust->correlated)
+      throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution "
+                       "or from_identification");
     robust->samples = static_cast<std::size_t>(study.tuning.ensemble_samples);
     robust->quantile = study.tuning.quantile;
     robust->alpha = study.tuning.alpha;
     robust->seed = study.robustness.seed;
     robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
+    robust->backoff_rounds = study.tuning.backoff_rounds;
     require(robust->quantile < 1.0, study.file + ": tuning", "quantile", robust->quantile, "must be in (0, 1)");
     require(robust->alpha < 1.0, study.file + ": tuning", "alpha", robust->alpha, "must be in (0, 1)");
   }

@@ -106,10 +106,18 @@ std::string tuning_summary_json(const TuningRun& run) {
                             {"objective_quantile_ci95", {limit(v.objective_quantile_ci95.low), limit(v.objective_quantile_ci95.high)}},
                             {"torque_exceedance", e}};
     };
+    nlohmann::json rounds = nlohmann::json::array();
+    for (const tune::BackoffRound& b : r.backoff)
+      rounds.push_back({{"design_tau_max", {limit(b.design_limit[0]), limit(b.design_limit[1])}},
+                        {"x", b.x},
+                        {"calibration", check(b.calibration)},
+                        {"met", b.met}});
     out["robust"] = {{"ensemble_samples", run.robust->samples},
                      {"quantile", run.robust->quantile},
                      {"alpha", run.robust->alpha},
                      {"seed", run.robust->seed},
+                     {"correlated", run.robust->correlated ? nlohmann::json(run.robust->correlated->names) : nlohmann::json(nullptr)},
+                     {"backoff", rounds},
                      {"fresh_ensemble", {{"tuned", check(*run.verified)}, {"study_gains", check(*run.verified_study)}}}};
   }
   return out.dump(2) + "\n";
@@ -135,7 +143,7 @@ std::string tuning_markdown(const TuningRun& run) {
       md << " Joint " << k + 1 << " exceeds its torque limit in " << fmt(100.0 * e.probability, "%.3g") << " % of them (Wilson 95 % ["
          << fmt(100.0 * e.ci95.low, "%.3g") << ", " << fmt(100.0 * e.ci95.high, "%.3g") << "] %): the chance constraint of "
          << fmt(100.0 * run.robust->alpha, "%.3g") << " % is " << (met ? "met" : "**not demonstrated**")
-         << (met ? "" : " (a larger tuning ensemble or a smaller alpha during tuning would give the margin)") << ".";
+         << (met ? "" : " (more back-off rounds or a larger calibration ensemble would give the margin)") << ".";
     }
     md << " Active on the tuning ensemble: ";
   } else {
@@ -167,6 +175,24 @@ std::string tuning_markdown(const TuningRun& run) {
         md << " " << fmt(c->torque_exceedance[k].probability, "%.3g") << " (" << fmt(c->torque_exceedance[k].ci95.low, "%.3g")
            << ", " << fmt(c->torque_exceedance[k].ci95.high, "%.3g") << ") |";
       md << "\n";
+    }
+    if (!r.backoff.empty()) {
+      md << "\n### Back-off of the chance constraint\n\nThe quantile form of the chance constraint on " << run.robust->samples
+         << " draws is a noisy estimate, so each round checks the optimum on a calibration ensemble of "
+         << r.backoff.front().calibration.samples << " draws (its own seed, neither the tuning nor the verification "
+         << "ensemble) and, where the Wilson upper end exceeds alpha, lowers that joint's design limit so that the "
+         << "calibration's (1 - alpha/2) quantile of peak torque would meet the real limit:\n\n"
+         << "| round | design tau_max1 [mN m] | design tau_max2 [mN m] | P(tau1 > limit) (Wilson 95 %) | "
+            "P(tau2 > limit) (Wilson 95 %) | met |\n|---|---|---|---|---|---|\n";
+      for (std::size_t i = 0; i < r.backoff.size(); ++i) {
+        const tune::BackoffRound& b = r.backoff[i];
+        md << "| " << i + 1 << " | " << fmt(1e3 * b.design_limit[0]) << " | " << fmt(1e3 * b.design_limit[1]) << " |";
+        for (int k = 0; k < 2; ++k) {
+          const robust::Exceedance& e = b.calibration.torque_exceedance[k];
+          md << " " << fmt(e.probability, "%.3g") << " (" << fmt(e.ci95.low, "%.3g") << ", " << fmt(e.ci95.high, "%.3g") << ") |";
+        }
+        md << " " << (b.met ? "yes" : "no") << " |\n";
+      }
     }
   }
   return md.str();

@@ -118,7 +118,8 @@ const Evaluation& evaluate(Context& c, const double* u) {
     co.design = robust::DesignKind::latin_hypercube;
     co.threads = c.robust->threads;
     const robust::Campaign campaign =
-        robust::run_campaign(apply(*c.base, c.options->variables, x), c.simulator->options(), c.robust->uncertain, co);
+        robust::run_campaign(apply(*c.base, c.options->variables, x), c.simulator->options(), c.robust->uncertain, co,
+                             nullptr, c.robust->correlated ? &*c.robust->correlated : nullptr);
     std::vector<double> objective, peak1, peak2;
     for (const robust::SampleResult& r : campaign.samples) {
       // A failed sample counts as a bad one (it stays in the quantiles).
@@ -248,36 +249,100 @@ TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options,
   return optimize(base, sim_options, options, nullptr);
 }
 
-TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
-                         const RobustTuning& robust) {
-  require(robust.samples >= 8, "tuning", "ensemble_samples", static_cast<double>(robust.samples), "must be >= 8");
-  require(robust.quantile > 0.0 && robust.quantile < 1.0, "tuning", "quantile", robust.quantile, "must be in (0, 1)");
-  require(robust.alpha > 0.0 && robust.alpha < 1.0, "tuning", "alpha", robust.alpha, "must be in (0, 1)");
-  return optimize(base, sim_options, options, &robust);
-}
+namespace {
 
-RobustVerification verify_robust(const sim::Scenario& base, const sim::SimOptions& sim_options,
-                                 const TuningOptions& options, const RobustTuning& robust, const std::vector<double>& x) {
+// The gains x on `samples` draws of the robust ensemble with design seed `seed` (Monte Carlo).
+RobustVerification check_on_ensemble(const sim::Scenario& base, const sim::SimOptions& sim_options,
+                                     const TuningOptions& options, const RobustTuning& robust,
+                                     const std::vector<double>& x, std::uint64_t seed, std::size_t samples,
+                                     std::vector<double> (*peaks_out)[2] = nullptr) {
   robust::CampaignOptions co;
-  co.samples = robust.verification_samples;
-  co.seed = robust.seed + 1;  // a fresh ensemble, independent of the one tuned on
+  co.samples = samples;
+  co.seed = seed;
   co.design = robust::DesignKind::monte_carlo;
   co.threads = robust.threads;
-  const robust::Campaign c = robust::run_campaign(apply(base, options.variables, x), sim_options, robust.uncertain, co);
+  const robust::Campaign c = robust::run_campaign(apply(base, options.variables, x), sim_options, robust.uncertain, co,
+                                                  nullptr, robust.correlated ? &*robust.correlated : nullptr);
   RobustVerification v;
   v.samples = c.samples.size();
   v.failures = c.failures;
   std::vector<double> objective, peaks[2];
   for (const robust::SampleResult& r : c.samples) {
-    if (r.status != sim::Status::success) continue;
-    objective.push_back(objective_of(r.metrics, options.objective));
-    for (int j = 0; j < 2; ++j) peaks[j].push_back(r.metrics.peak_abs_torque[j]);
+    // A failed sample exceeds every limit: it is kept in the exceedance counts.
+    const bool ok = r.status == sim::Status::success;
+    if (ok) objective.push_back(objective_of(r.metrics, options.objective));
+    for (int j = 0; j < 2; ++j) peaks[j].push_back(ok ? r.metrics.peak_abs_torque[j] : kInf);
   }
-  const robust::SummaryStatistics s = robust::summarize(objective);
-  v.objective_quantile = robust.quantile == 0.95 ? s.p95 : robust.quantile == 0.99 ? s.p99 : s.p50;
-  v.objective_quantile_ci95 = robust.quantile == 0.95 ? s.p95_ci95 : robust.quantile == 0.99 ? s.p99_ci95 : s.p50_ci95;
-  for (int j = 0; j < 2; ++j) v.torque_exceedance[j] = robust::exceedance(peaks[j], options.tau_max[j]);
+  if (!objective.empty()) {  // the empirical quantile X_(ceil(n p)) and its order-statistic interval
+    std::sort(objective.begin(), objective.end());
+    const std::size_t n = objective.size();
+    const std::size_t k = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(n * robust.quantile - 1e-9)));
+    v.objective_quantile = objective[std::min(k, n) - 1];
+    if (const auto ci = robust::quantile_order_statistics(n, robust.quantile))
+      v.objective_quantile_ci95 = {objective[ci->first], objective[ci->second]};
+  }
+  for (int j = 0; j < 2; ++j) {
+    std::vector<double> finite_peaks;  // exceedance() takes finite values: a failure counts as 1e300
+    for (double p : peaks[j]) finite_peaks.push_back(std::isfinite(p) ? p : 1e300);
+    v.torque_exceedance[j] = robust::exceedance(finite_peaks, options.tau_max[j]);
+  }
+  if (peaks_out != nullptr)
+    for (int j = 0; j < 2; ++j) (*peaks_out)[j] = std::move(peaks[j]);
   return v;
+}
+
+}  // namespace
+
+TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
+                         const RobustTuning& robust) {
+  require(robust.samples >= 8, "tuning", "ensemble_samples", static_cast<double>(robust.samples), "must be >= 8");
+  require(robust.quantile > 0.0 && robust.quantile < 1.0, "tuning", "quantile", robust.quantile, "must be in (0, 1)");
+  require(robust.alpha > 0.0 && robust.alpha < 1.0, "tuning", "alpha", robust.alpha, "must be in (0, 1)");
+  require(robust.backoff_rounds >= 0, "tuning", "backoff_rounds", robust.backoff_rounds, "must be >= 0");
+  const auto start_time = std::chrono::steady_clock::now();
+  TuningOptions design = options;  // its tau_max is the design limit, backed off round by round
+  TuningResult r = optimize(base, sim_options, design, &robust);
+  std::vector<Evaluation> history = std::move(r.history);
+  int evaluations = r.evaluations;
+  for (int round = 0; round < robust.backoff_rounds; ++round) {
+    BackoffRound b;
+    b.design_limit = design.tau_max;
+    b.x = r.x;
+    std::vector<double> peaks[2];
+    b.calibration = check_on_ensemble(base, sim_options, options, robust, r.x, robust.seed + 2,
+                                      robust.verification_samples, &peaks);
+    b.met = true;
+    Vec2 next = design.tau_max;
+    for (int j = 0; j < 2; ++j) {
+      if (!std::isfinite(options.tau_max[j]) || b.calibration.torque_exceedance[j].ci95.high <= robust.alpha) continue;
+      b.met = false;
+      // Scale the design limit so that the calibration's (1 - alpha/2) quantile would meet tau_max.
+      std::sort(peaks[j].begin(), peaks[j].end());
+      const std::size_t k = std::min(peaks[j].size() - 1,
+                                     static_cast<std::size_t>(std::ceil((1.0 - 0.5 * robust.alpha) * peaks[j].size())) - 1);
+      const double q = peaks[j][k];
+      next[j] = std::isfinite(q) && q > 0.0 ? design.tau_max[j] * std::min(0.99, options.tau_max[j] / q)
+                                            : 0.5 * design.tau_max[j];
+    }
+    r.backoff.push_back(b);
+    if (b.met || round + 1 == robust.backoff_rounds) break;  // the result is always a checked one
+    design.tau_max = next;
+    for (std::size_t i = 0; i < design.variables.size(); ++i) design.variables[i].start = r.x[i];  // warm start
+    std::vector<BackoffRound> rounds = std::move(r.backoff);
+    r = optimize(base, sim_options, design, &robust);
+    r.backoff = std::move(rounds);
+    history.insert(history.end(), r.history.begin(), r.history.end());
+    evaluations += r.evaluations;
+  }
+  r.history = std::move(history);
+  r.evaluations = evaluations;
+  r.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
+  return r;
+}
+
+RobustVerification verify_robust(const sim::Scenario& base, const sim::SimOptions& sim_options,
+                                 const TuningOptions& options, const RobustTuning& robust, const std::vector<double>& x) {
+  return check_on_ensemble(base, sim_options, options, robust, x, robust.seed + 1, robust.verification_samples);
 }
 
 }  // namespace flgrip::tune

@@ -5,6 +5,7 @@
 // simulation; the constraints keep the peak torques within their limits. Every evaluation is a
 // simulation, recorded in the history; the returned point is re-checked by an independent run.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -44,18 +45,6 @@ struct Evaluation {
   sim::Status status = sim::Status::success;
 };
 
-struct TuningResult {
-  std::vector<double> x;                 ///< the optimum, in TuningOptions::variables order
-  double objective = kInf;
-  bool feasible = false;                 ///< the re-check meets the torque limits
-  double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
-  std::vector<std::string> active;       ///< torque limits within 1 % of being reached, bounds hit
-  std::string algorithm, stopping_reason;
-  int evaluations = 0;
-  double time_s = 0.0;
-  std::vector<Evaluation> history;       ///< every evaluation, in order
-  sim::SimSummary recheck;               ///< the independent simulation at the optimum
-};
 
 /// Robust tuning over a mismatch ensemble: every candidate is simulated on the same `samples` draws
 /// of `uncertain` (common random numbers: design seed `seed`), the objective is the `quantile` of the
@@ -69,6 +58,13 @@ struct RobustTuning {
   double alpha = 0.05;
   int threads = 0;
   std::size_t verification_samples = 1000;  ///< the fresh ensemble (another seed) of the check
+  /// Parameters that vary jointly normal (e.g. an identification's covariance), besides `uncertain`.
+  std::optional<robust::CorrelatedParameters> correlated;
+  /// Back-off rounds: after tuning, a calibration ensemble (seed + 2, verification_samples draws)
+  /// checks the chance constraint with its Wilson interval; where the upper end exceeds alpha, the
+  /// design limit of that joint is scaled by tau_max / (its (1 - alpha/2) quantile of peak |tau|)
+  /// and the tuning restarts from the last optimum. 0 = no back-off.
+  int backoff_rounds = 3;
 };
 
 /// The check of robustly tuned gains on a fresh, independent ensemble.
@@ -77,6 +73,29 @@ struct RobustVerification {
   double objective_quantile = kInf;          ///< the same quantile, on the fresh ensemble
   robust::Interval objective_quantile_ci95;  ///< its distribution-free interval
   std::array<robust::Exceedance, 2> torque_exceedance;  ///< P(peak |tau_j| > tau_max_j), Wilson
+};
+
+/// One back-off round of robust tuning: the design limits tuned against and what the calibration
+/// ensemble showed at that optimum.
+struct BackoffRound {
+  Vec2 design_limit = Vec2::Constant(kInf);  ///< [N m]
+  std::vector<double> x;                     ///< the optimum of the round
+  RobustVerification calibration;
+  bool met = false;                          ///< every Wilson upper end <= alpha
+};
+
+struct TuningResult {
+  std::vector<double> x;                 ///< the optimum, in TuningOptions::variables order
+  double objective = kInf;
+  bool feasible = false;                 ///< the re-check meets the torque limits
+  double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
+  std::vector<std::string> active;       ///< torque limits within 1 % of being reached, bounds hit
+  std::string algorithm, stopping_reason;
+  int evaluations = 0;
+  double time_s = 0.0;
+  std::vector<Evaluation> history;       ///< every evaluation, in order
+  sim::SimSummary recheck;               ///< the independent simulation at the optimum
+  std::vector<BackoffRound> backoff;     ///< robust tuning: the back-off rounds, in order
 };
 
 /// The scenario with the variables set to x (gains from omega0/zeta; the trapezoid rebuilt for Ta).

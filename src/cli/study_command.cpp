@@ -1,0 +1,215 @@
+// `flgrip study`: identify -> tune (nominal and robust) -> robustness on one gripper, each stage run
+// by its own subcommand on a stage study file derived from the pipeline's, into one output folder.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "cli/command_line.hpp"
+#include "cli/commands.hpp"
+#include "cli/stages.hpp"
+#include "cli/study_file.hpp"
+#include "core/error.hpp"
+#include "report/html.hpp"
+#include "report/output_dir.hpp"
+#include "report/robustness_report.hpp"
+#include "report/study_report.hpp"
+#include "robust/campaign.hpp"
+#include "sim/simulate.hpp"
+
+namespace flgrip::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Writes the stage's study file and runs its subcommand into `root`/`name`; returns its exit code.
+int run_stage(const char* title, int (*command)(const std::vector<std::string>&), SimulationStudy stage,
+              const fs::path& root, const fs::path& final_root, const std::string& name) {
+  stage.file = (root / "stages" / (name + ".ini")).string();
+  stage.name = name;
+  stage.output_dir = final_root / name;  // what stages/NAME.ini repeats
+  {
+    std::ofstream ini(stage.file);
+    ini << resolved_ini(stage);
+    if (!ini) throw std::runtime_error("cannot write " + stage.file);
+  }
+  std::printf("\n== %s (flgrip %s %s)\n", title, command_name(stage.kind), (final_root / "stages" / (name + ".ini")).string().c_str());
+  std::fflush(stdout);
+  return command({stage.file, "--out", (root / name).string()});
+}
+
+// The stage's model of the gripper: the identified parameters, for the plant and the controller.
+void use_identified(SimulationStudy& s, const robust::CorrelatedParameters& identified) {
+  for (std::size_t d = 0; d < identified.names.size(); ++d) {
+    const double value = identified.mean[static_cast<Eigen::Index>(d)];
+    robust::plant_parameter(s.scenario.plant, identified.names[d]) = value;
+    robust::plant_parameter(s.scenario.controller.model, identified.names[d]) = value;
+  }
+}
+
+// The move with direct gains and acceleration time, in the study's keys and its scenario alike.
+void use_gains(SimulationStudy& s, const Vec2& kp, const Vec2& kd, double ta) {
+  s.gains.form = "direct";
+  s.gains.kp = kp;
+  s.gains.kd = kd;
+  s.scenario.controller.gains.kp = kp;
+  s.scenario.controller.gains.kd = kd;
+  const trajectory::TrapezoidTrajectory& tr = s.scenario.reference.trapezoid();
+  const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
+  s.trajectory.mode = "times";
+  s.trajectory.tf = tr.Tf();
+  s.trajectory.ta = ta;
+  s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, tr.Tf(), ta);
+}
+
+// Replaces every occurrence of `from` by `to` in the text files under `dir` named *.ini: the stage
+// files were written while the results sat in the staging folder.
+void relocate_paths(const fs::path& dir, const std::string& from, const std::string& to) {
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file() || e.path().extension() != ".ini") continue;
+    std::ifstream in(e.path());
+    std::stringstream buffer;
+    buffer << in.rdbuf();
+    std::string text = buffer.str();
+    bool changed = false;
+    for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size())) {
+      text.replace(at, from.size(), to);
+      changed = true;
+    }
+    if (changed) std::ofstream(e.path()) << text;
+  }
+}
+
+}  // namespace
+
+int study_command(const std::vector<std::string>& args) {
+  const po::options_description keys = study_options(StudyKind::study);
+  const StudyCommandLine cl = parse_study_command_line(args, keys, po::options_description(""));
+  if (cl.help) {
+    print_study_help(
+        "flgrip study STUDY.ini [--out DIR] [--section.key value ...]",
+        "The whole loop on one gripper whose true parameters ([plant]) the controller does not know: (1) identify\n"
+        "them from a designed [excitation] experiment (or [identification] data), (2) tune the gains and Ta\n"
+        "nominally on the identified model and (3) robustly over the identified covariance (plus any\n"
+        "[uncertainty]), with the chance constraint on torque verified on a fresh ensemble, then (4) run the\n"
+        "[robustness] Monte-Carlo of the chosen gains with the identified covariance as the mismatch. Each stage is\n"
+        "run by its own subcommand into a folder of the output (identify/, tune-nominal/, tune-robust/,\n"
+        "robustness/; stages/*.ini repeat one alone); report.md/html and summary.json answer what was identified\n"
+        "and how sure, which gains and why, and how well the gripper will track. Written atomically.\n"
+        "Exit codes: 0 ok, 2 bad input (nothing written), 3 a stage failed numerically (its result is written).",
+        keys, po::options_description(""));
+    return kExitOk;
+  }
+  const auto start = std::chrono::steady_clock::now();
+  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::study);
+  if (cl.out_dir) study.output_dir = *cl.out_dir;
+  // Bad input must stop the run before the first stage: check what the later stages will check.
+  (void)tuning_options(stage_study(study, StudyKind::tuning));
+  if (!study.uncertainty_from_identification.empty())
+    throw InputError(study.file + ": uncertainty.from_identification = " + study.uncertainty_from_identification +
+                     ": not a key of a study (the identify stage provides the covariance)");
+  study.tuning.robust = false;
+  report::OutputDir out(study.output_dir);
+  const fs::path root = out.staging(), final_root = out.final_dir();
+  fs::create_directories(root / "stages");
+
+  // 1. Identification of the true gripper from the designed experiment.
+  int rc = run_stage("1/4 identification", identify_command, stage_study(study, StudyKind::identification), root,
+                     final_root, "identify");
+  if (rc != kExitOk) {
+    std::fprintf(stderr, "flgrip study: the identification stage failed (exit %d); stopping\n", rc);
+    out.write("resolved.ini", resolved_ini(study));
+    relocate_paths(root, root.string(), final_root.string());
+    out.commit();
+    std::printf("report: %s\n", (final_root / "identify" / "report.md").string().c_str());
+    return rc;
+  }
+  const robust::CorrelatedParameters identified = report::read_identification_estimates((root / "identify" / "estimates.json").string());
+
+  // 2. Nominal tuning on the identified model.
+  SimulationStudy nominal = stage_study(study, StudyKind::tuning);
+  use_identified(nominal, identified);
+  const int rc_nominal = run_stage("2/4 nominal tuning", tune_command, nominal, root, final_root, "tune-nominal");
+
+  // 3. Robust tuning over the identified covariance (and [uncertainty]).
+  SimulationStudy robust_stage = nominal;
+  robust_stage.tuning.robust = true;
+  robust_stage.uncertainty_from_identification = "../identify/estimates.json";
+  const int rc_robust = run_stage("3/4 robust tuning", tune_command, robust_stage, root, final_root, "tune-robust");
+  if (rc_nominal == kExitBadInput || rc_robust == kExitBadInput) return kExitBadInput;
+
+  report::StudyRun run;
+  run.nominal = report::read_tuning_outcome(root / "tune-nominal" / "summary.json");
+  run.robust = report::read_tuning_outcome(root / "tune-robust" / "summary.json");
+  const tune::TuningOptions options = tuning_options(nominal);
+  tune::RobustTuning ensemble;  // the robust stage's fresh ensemble, for the nominal gains
+  ensemble.uncertain = uncertain_parameters(nominal);
+  ensemble.correlated = identified;
+  ensemble.seed = study.robustness.seed;
+  ensemble.quantile = study.tuning.quantile;
+  ensemble.verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
+  run.nominal_fresh = tune::verify_robust(nominal.scenario, nominal.sim, options, ensemble, run.nominal.x);
+  const bool robust_met = run.robust.fresh && report::chance_constraint_met(*run.robust.fresh, options.tau_max, study.tuning.alpha);
+  const bool nominal_met = report::chance_constraint_met(run.nominal_fresh, options.tau_max, study.tuning.alpha);
+  const std::string alpha_text = format_number(100.0 * study.tuning.alpha) + " %";
+  if (robust_met || !nominal_met) {
+    run.chosen = "robust";
+    run.choice_reason =
+        robust_met ? "They minimize the P" + format_number(100.0 * study.tuning.quantile) + " of " + study.tuning.objective +
+                         " over the identified uncertainty, and on a fresh ensemble each torque limit is exceeded with a "
+                         "probability whose Wilson 95 % upper end is below alpha = " + alpha_text + "."
+                   : "**Neither tuning demonstrated the torque chance constraint (alpha = " + alpha_text +
+                         ") on the fresh ensemble**; the robust gains are reported as the better-informed choice.";
+  } else {
+    run.chosen = "nominal";
+    run.choice_reason = "The robust tuning did not demonstrate the torque chance constraint (alpha = " + alpha_text +
+                        ") on the fresh ensemble, the nominal gains did.";
+  }
+  const report::TuningOutcome& chosen = run.chosen == "robust" ? run.robust : run.nominal;
+
+  // 4. Robustness of the chosen gains under the identified covariance.
+  SimulationStudy campaign = stage_study(study, StudyKind::robustness);
+  use_identified(campaign, identified);
+  use_gains(campaign, chosen.kp, chosen.kd, chosen.ta);
+  campaign.uncertainty_from_identification = "../identify/estimates.json";
+  rc = run_stage("4/4 robustness", robustness_command, campaign, root, final_root, "robustness");
+  if (rc == kExitBadInput || rc == kExitInterrupted) return rc;
+
+  // The true gripper (known in a simulated study): before, and with the chosen gains and model.
+  if (study.identification.data.empty()) {
+    run.truth = study.scenario.plant;
+    run.truth_before = sim::simulate(study.scenario, study.sim);
+    sim::Scenario after = campaign.scenario;
+    after.plant = study.scenario.plant;
+    run.truth_after = sim::simulate(after, study.sim);
+  }
+  run.study_name = study.name;
+  run.study_file = study.file;
+  run.description = study.description;
+  run.root = root;
+  run.prior = study.scenario.controller.model;
+  run.identified = identified.names;
+  run.estimate = identified.mean;
+  run.tau_max = options.tau_max;
+  run.alpha = study.tuning.alpha;
+  run.quantile = study.tuning.quantile;
+  run.objective = study.tuning.objective;
+  for (const robust::UncertainParameter& u : ensemble.uncertain) run.extra_uncertainty.push_back(u.name + " = " + u.description);
+  run.final_error_limit = study.robustness.final_error_limit;
+  run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.write("summary.json", report::study_summary_json(run));
+  out.write("resolved.ini", resolved_ini(study));
+  report::write_reports(out, report::study_markdown(run), "flgrip study: " + study.name);
+  relocate_paths(root, root.string(), final_root.string());
+  out.commit();
+
+  std::printf("\nstudy %s: identified", study.name.c_str());
+  for (std::size_t d = 0; d < identified.names.size(); ++d)
+    std::printf(" %s %.5g", identified.names[d].c_str(), identified.mean[static_cast<Eigen::Index>(d)]);
+  std::printf("; %s gains chosen (Kp %.4g %.4g, Kd %.4g %.4g, Ta %.4g s); %.3g s\n", run.chosen.c_str(), chosen.kp[0],
+              chosen.kp[1], chosen.kd[0], chosen.kd[1], chosen.ta, run.time_s);
+  std::printf("report: %s\n", (final_root / "report.md").string().c_str());
+  return rc == kExitOk && rc_nominal == kExitOk && rc_robust == kExitOk ? kExitOk : kExitNumerical;
+}
+
+}  // namespace flgrip::cli
