@@ -166,5 +166,36 @@ TEST(RobustTuning, BackoffTightensTheDesignLimitUntilTheCalibrationMeetsTheChanc
   EXPECT_TRUE(tune_robust(sc, so, o, rt).backoff.empty());
 }
 
+
+// The landscape is the objective of independent simulations at its grid points, and marks exactly
+// the points that break a torque limit as infeasible.
+TEST(Landscape, GridValuesAreIndependentSimulationsOfTheObjective) {
+  TuningOptions o;
+  o.variables = {{"omega0_1", 4.0, 16.0, 9.3731}, {"ta", 1.0, 3.0, 2.0}};
+  sim::SimOptions so;
+  so.integrator = sim::Integrator::rkf78;
+  const sim::Scenario base;
+  // A limit between the smallest and largest peak torque of the grid, so both kinds occur.
+  o.tau_max = Vec2(sim::simulate(apply(base, o.variables, {10.0, 2.0}), so).metrics.peak_abs_torque[0], kInf);
+  const Landscape l = objective_landscape(base, so, o, 5, 2);
+  ASSERT_EQ(l.x.size(), 5u);
+  ASSERT_EQ(l.y.size(), 5u);
+  EXPECT_EQ(l.x.front(), 4.0);
+  EXPECT_EQ(l.x.back(), 16.0);
+  EXPECT_EQ(l.y.back(), 3.0);
+  int feasible = 0;
+  for (std::size_t i = 0; i < 5; ++i)
+    for (std::size_t k = 0; k < 5; ++k) {
+      const sim::SimSummary s = sim::simulate(apply(base, o.variables, {l.x[i], l.y[k]}), so);
+      EXPECT_EQ(l.objective[i * 5 + k], s.metrics.rms_error.sum());
+      EXPECT_EQ(l.feasible[i * 5 + k] != 0, s.metrics.peak_abs_torque[0] <= o.tau_max[0]);
+      feasible += l.feasible[i * 5 + k];
+    }
+  EXPECT_GT(feasible, 0);
+  EXPECT_LT(feasible, 25);
+  o.variables.pop_back();
+  EXPECT_THROW(objective_landscape(base, so, o, 5), InputError);
+}
+
 }  // namespace
 }  // namespace flgrip::tune

@@ -451,6 +451,9 @@ const std::vector<IntegerKey>& integer_keys() {
                   "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
                   "chance constraint with its Wilson interval (0 = none)",
                   0, 10, [](S& s) -> int& { return s.tuning.backoff_rounds; }),
+      integer_key("tuning.landscape_points",
+                  "two-variable nominal tuning: points per axis of the objective landscape (0 = none)", 0, 201,
+                  [](S& s) -> int& { return s.tuning.landscape_points; }),
       integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
                   100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
   };

@@ -108,6 +108,7 @@ struct TuningSpec {
   double quantile = 0.95, alpha = 0.05;
   long long verification_samples = 1000;
   int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
+  int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -88,8 +88,13 @@ int tune_command(const std::vector<std::string>& args) {
   }
   const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
                                       : tune::tune(study.scenario, study.sim, options);
-  const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim);
+  sim::TrajectoryLog study_log, tuned_log;
+  const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim, study.plots ? &study_log : nullptr);
   const sim::Scenario tuned = tune::apply(study.scenario, options.variables, r.x);
+  if (study.plots) (void)sim::simulate(tuned, study.sim, &tuned_log);
+  std::optional<tune::Landscape> landscape;
+  if (options.variables.size() == 2 && !robust && study.tuning.landscape_points >= 2)
+    landscape = tune::objective_landscape(study.scenario, study.sim, options, study.tuning.landscape_points);
   std::optional<tune::RobustVerification> verified, verified_study;
   if (robust) {
     verified = tune::verify_robust(study.scenario, study.sim, options, *robust, r.x);
@@ -97,13 +102,26 @@ int tune_command(const std::vector<std::string>& args) {
     for (const tune::Variable& v : options.variables) study_x.push_back(v.start);
     verified_study = tune::verify_robust(study.scenario, study.sim, options, *robust, study_x);
   }
-  const report::TuningRun run{study.name, options, r, tuned, study_gains, robust ? &*robust : nullptr,
-                              verified ? &*verified : nullptr, verified_study ? &*verified_study : nullptr};
+  const report::TuningRun run{study.name,
+                              options,
+                              r,
+                              tuned,
+                              study_gains,
+                              robust ? &*robust : nullptr,
+                              verified ? &*verified : nullptr,
+                              verified_study ? &*verified_study : nullptr,
+                              study.plots ? &study_log : nullptr,
+                              study.plots ? &tuned_log : nullptr,
+                              landscape ? &*landscape : nullptr};
   out.write("tuned.ini", report::tuned_ini(run));
   out.write("history.csv", report::tuning_history_csv(run));
   out.write("summary.json", report::tuning_summary_json(run));
   out.write("resolved.ini", resolved_ini(study));
-  report::write_reports(out, report::tuning_markdown(run), "flgrip tuning: " + study.name);
+  if (landscape && !study.plots) out.write("landscape.csv", report::landscape_csv(run));
+  report::PlotSet plots;
+  if (study.plots) plots = report::make_tuning_plots(out, run);
+  else plots.message = "output.plots = false";
+  report::write_reports(out, report::tuning_markdown(run, plots), "flgrip tuning: " + study.name);
   out.commit();
   std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\nreport: %s\n", study.name.c_str(),
               std::string(tune::to_string(options.objective)).c_str(), r.objective,

@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "core/version.hpp"
+#include "report/plots.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -47,13 +48,19 @@ std::string tuned_ini(const TuningRun& run) {
 std::string tuning_history_csv(const TuningRun& run) {
   std::string history = "evaluation";
   for (const tune::Variable& v : run.options.variables) history.append(",").append(v.name);
-  history += ",objective,peak_abs_torque1,peak_abs_torque2,status\n";
+  history += ",objective,peak_abs_torque1,peak_abs_torque2,status,feasible,best_feasible\n";
+  double best = kInf;
   for (std::size_t k = 0; k < run.result.history.size(); ++k) {
     const tune::Evaluation& e = run.result.history[k];
+    bool feasible = e.status == sim::Status::success;
+    for (int j = 0; j < 2; ++j)
+      feasible = feasible && (!std::isfinite(run.options.tau_max[j]) || e.peak_torque[j] <= run.options.tau_max[j]);
+    if (feasible) best = std::min(best, e.objective);
     history += std::to_string(k);
     for (double x : e.x) history.append(",").append(format_number(x));
     history.append(",").append(format_number(e.objective)).append(",").append(format_number(e.peak_torque[0]));
-    history.append(",").append(format_number(e.peak_torque[1])).append(",").append(sim::to_string(e.status)).append("\n");
+    history.append(",").append(format_number(e.peak_torque[1])).append(",").append(sim::to_string(e.status));
+    history.append(feasible ? ",1," : ",0,").append(std::isfinite(best) ? format_number(best) : "").append("\n");
   }
   return history;
 }
@@ -109,6 +116,7 @@ std::string tuning_summary_json(const TuningRun& run) {
     nlohmann::json rounds = nlohmann::json::array();
     for (const tune::BackoffRound& b : r.backoff)
       rounds.push_back({{"design_tau_max", {limit(b.design_limit[0]), limit(b.design_limit[1])}},
+                        {"design_alpha", b.design_alpha},
                         {"x", b.x},
                         {"calibration", check(b.calibration)},
                         {"met", b.met}});
@@ -123,7 +131,83 @@ std::string tuning_summary_json(const TuningRun& run) {
   return out.dump(2) + "\n";
 }
 
-std::string tuning_markdown(const TuningRun& run) {
+std::string landscape_csv(const TuningRun& run) {
+  const tune::Landscape& l = *run.landscape;
+  std::string csv = run.options.variables[0].name + "," + run.options.variables[1].name + ",objective,feasible\n";
+  for (std::size_t i = 0; i < l.x.size(); ++i) {
+    for (std::size_t k = 0; k < l.y.size(); ++k) {
+      const double v = l.objective[i * l.y.size() + k];
+      csv.append(format_number(l.x[i])).append(",").append(format_number(l.y[k])).append(",");
+      csv.append(std::isfinite(v) ? format_number(v) : "").append(l.feasible[i * l.y.size() + k] ? ",1\n" : ",0\n");
+    }
+    csv += "\n";  // a blank line between rows: gnuplot's grid format
+  }
+  return csv;
+}
+
+PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run) {
+  PlotSet set;
+  std::ostringstream gp;
+  gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
+        "set datafile separator ','\nset datafile missing ''\nset key top right\nset grid\n";
+  const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
+    set.figures.push_back({stem, title});
+    for (const char* term : {"png", "svg"})
+      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11' noenhanced\n"
+                                        : "set terminal svg size 900,540 font 'sans,11' dynamic noenhanced\n")
+         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+  };
+  const std::size_t nv = run.options.variables.size();
+  const std::string c_obj = std::to_string(nv + 2), c_feasible = std::to_string(nv + 6), c_best = std::to_string(nv + 7);
+  std::string words = std::string(tune::to_string(run.options.objective));
+  for (char& ch : words)
+    if (ch == '_') ch = ' ';
+  figure("convergence", "Convergence: every evaluation and the best feasible one so far",
+         "set xlabel 'evaluation'\nset ylabel '" + words + " [mrad]'\nset logscale y\n"
+         "plot 'history.csv' using 1:(column(" + c_feasible + ") == 1 ? column(" + c_obj + ")*1000 : 1/0) with points pt 7 ps 0.6 "
+         "lc rgb '#1f77b4' title 'feasible', 'history.csv' using 1:(column(" + c_feasible + ") == 0 ? column(" + c_obj +
+             ")*1000 : 1/0) with points pt 6 ps 0.6 lc rgb '#d62728' title 'infeasible', 'history.csv' using 1:(column(" +
+             c_best + ")*1000) with steps lw 2 lc rgb 'black' title 'best feasible'\nunset logscale y");
+  if (run.study_log != nullptr && run.tuned_log != nullptr) {
+    dir.write("study.csv", trajectory_csv(*run.study_log));
+    dir.write("tuned.csv", trajectory_csv(*run.tuned_log));
+    for (int j = 1; j <= 2; ++j) {
+      const std::string n = std::to_string(j), e = std::to_string(15 + j), tau = std::to_string(13 + j);
+      figure("errors_joint" + n, "Tracking error of joint " + n + ": study's gains and tuned gains",
+             "set xlabel 't [s]'\nset ylabel 'e" + n + " [mrad]'\nplot 'study.csv' using 1:(column(" + e +
+                 ")*1000) with lines lw 2 lc rgb '#7f7f7f' title \"study's gains\", 'tuned.csv' using 1:(column(" + e +
+                 ")*1000) with lines lw 2 lc rgb '#1f77b4' title 'tuned'");
+      std::string limits;
+      if (std::isfinite(run.options.tau_max[j - 1])) {
+        const std::string t = format_number(1e3 * run.options.tau_max[j - 1]);
+        limits = ", " + t + " with lines dt 2 lw 2 lc rgb '#d62728' title 'limit', -" + t +
+                 " with lines dt 2 lw 2 lc rgb '#d62728' notitle";
+      }
+      figure("torque_joint" + n, "Torque of joint " + n + " with its limit: study's gains and tuned gains",
+             "set xlabel 't [s]'\nset ylabel 'tau" + n + " [mN m]'\nplot 'study.csv' using 1:(column(" + tau +
+                 ")*1000) with lines lw 1 lc rgb '#7f7f7f' title \"study's gains\", 'tuned.csv' using 1:(column(" + tau +
+                 ")*1000) with lines lw 1 lc rgb '#1f77b4' title 'tuned'" + limits);
+    }
+  }
+  if (run.landscape != nullptr) {
+    dir.write("landscape.csv", landscape_csv(run));
+    const std::string a = run.options.variables[0].name, b = run.options.variables[1].name;
+    gp << "$optimum << EOD\n" << format_number(run.result.x[0]) << "," << format_number(run.result.x[1]) << ",0\nEOD\n";
+    figure("landscape", "Objective landscape (log10 of " + words + " [rad]; infeasible points crossed) and the optimizer's path",
+           "set xlabel '" + a + "'\nset ylabel '" + b + "'\nset view map\nset palette rgbformulae 33,13,10\n"
+           "set key opaque box top right\n"
+           "set cblabel 'log10 " + words + "'\n"
+           "splot 'landscape.csv' using 1:2:(log10(column(3))) with pm3d notitle, "
+           "'landscape.csv' using 1:2:(column(4) == 0 ? log10(column(3)) : 1/0) with points pt 1 ps 0.4 lc rgb 'black' "
+           "title 'infeasible (torque limit exceeded)', 'history.csv' using 2:3:(log10(column(4))) with linespoints pt 7 ps 0.4 lc rgb 'white' "
+           "title 'evaluations', $optimum using 1:2:3 with points pt 3 ps 2.5 lc rgb 'magenta' title 'optimum'\n"
+           "unset view\nset key top right\n");
+  }
+  run_gnuplot_script(dir, gp.str(), set);
+  return set;
+}
+
+std::string tuning_markdown(const TuningRun& run, const PlotSet& plots) {
   const tune::TuningResult& r = run.result;
   const double before = run.study_gains.ok() ? objective_value(run.options.objective, run.study_gains.metrics) : NAN;
   std::ostringstream md;
@@ -181,12 +265,14 @@ std::string tuning_markdown(const TuningRun& run) {
          << " draws is a noisy estimate, so each round checks the optimum on a calibration ensemble of "
          << r.backoff.front().calibration.samples << " draws (its own seed, neither the tuning nor the verification "
          << "ensemble) and, where the Wilson upper end exceeds alpha, lowers that joint's design limit so that the "
-         << "calibration's (1 - alpha/2) quantile of peak torque would meet the real limit:\n\n"
-         << "| round | design tau_max1 [mN m] | design tau_max2 [mN m] | P(tau1 > limit) (Wilson 95 %) | "
-            "P(tau2 > limit) (Wilson 95 %) | met |\n|---|---|---|---|---|---|\n";
+         << "calibration's (1 - alpha/2) quantile of peak torque would meet the real limit, and halves the exceedance "
+         << "allowed on the tuning ensemble (whose quantile the optimizer otherwise overfits):\n\n"
+         << "| round | design tau_max1 [mN m] | design tau_max2 [mN m] | design alpha | P(tau1 > limit) (Wilson 95 %) | "
+            "P(tau2 > limit) (Wilson 95 %) | met |\n|---|---|---|---|---|---|---|\n";
       for (std::size_t i = 0; i < r.backoff.size(); ++i) {
         const tune::BackoffRound& b = r.backoff[i];
-        md << "| " << i + 1 << " | " << fmt(1e3 * b.design_limit[0]) << " | " << fmt(1e3 * b.design_limit[1]) << " |";
+        md << "| " << i + 1 << " | " << fmt(1e3 * b.design_limit[0]) << " | " << fmt(1e3 * b.design_limit[1]) << " | "
+           << fmt(b.design_alpha, "%.3g") << " |";
         for (int k = 0; k < 2; ++k) {
           const robust::Exceedance& e = b.calibration.torque_exceedance[k];
           md << " " << fmt(e.probability, "%.3g") << " (" << fmt(e.ci95.low, "%.3g") << ", " << fmt(e.ci95.high, "%.3g") << ") |";
@@ -195,6 +281,10 @@ std::string tuning_markdown(const TuningRun& run) {
       }
     }
   }
+  md << "\n";
+  if (!plots.made) md << "Figures: not made (" << plots.message << ").\n";
+  else
+    for (const PlotSet::Figure& f : plots.figures) md << "## " << f.title << "\n\n![" << f.title << "](" << f.stem << ".png)\n\n";
   return md.str();
 }
 

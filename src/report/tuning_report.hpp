@@ -2,6 +2,8 @@
 // Files of a `flgrip tune` run: tuned.ini, history.csv, summary.json, report.md.
 #include <string>
 
+#include "report/output_dir.hpp"
+#include "report/simulation_report.hpp"
 #include "sim/result.hpp"
 #include "sim/scenario.hpp"
 #include "tune/tuning.hpp"
@@ -17,6 +19,9 @@ struct TuningRun {
   const tune::RobustTuning* robust = nullptr;                 ///< robust tuning, if so
   const tune::RobustVerification* verified = nullptr;         ///< the tuned gains on a fresh ensemble
   const tune::RobustVerification* verified_study = nullptr;   ///< the study's gains on the same ensemble
+  const sim::TrajectoryLog* study_log = nullptr;  ///< the study's gains, for the before/after figures
+  const sim::TrajectoryLog* tuned_log = nullptr;  ///< the tuned gains
+  const tune::Landscape* landscape = nullptr;     ///< two-variable nominal studies
 };
 
 /// The objective's value for a simulation's metrics (the same definition as the tuning's).
@@ -24,6 +29,12 @@ double objective_value(tune::Objective objective, const sim::Metrics& m);
 std::string tuned_ini(const TuningRun& run);
 std::string tuning_history_csv(const TuningRun& run);
 std::string tuning_summary_json(const TuningRun& run);
-std::string tuning_markdown(const TuningRun& run);
+/// history.csv has, per evaluation, feasible (0/1) and best_feasible (the best feasible objective so far).
+std::string tuning_markdown(const TuningRun& run, const PlotSet& plots);
+/// landscape.csv: the two variables, objective [rad] (empty when the run failed) and feasible.
+std::string landscape_csv(const TuningRun& run);
+/// Convergence, before/after tracking errors and torques with the limits (from study.csv and
+/// tuned.csv, which it writes), and the landscape when there is one. Never throws for gnuplot's sake.
+PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run);
 
 }  // namespace flgrip::report

@@ -7,6 +7,7 @@
 #include <nlopt.hpp>
 
 #include "core/error.hpp"
+#include "robust/metrics.hpp"
 #include "sim/simulate.hpp"
 
 namespace flgrip::tune {
@@ -301,12 +302,14 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
   require(robust.backoff_rounds >= 0, "tuning", "backoff_rounds", robust.backoff_rounds, "must be >= 0");
   const auto start_time = std::chrono::steady_clock::now();
   TuningOptions design = options;  // its tau_max is the design limit, backed off round by round
-  TuningResult r = optimize(base, sim_options, design, &robust);
+  RobustTuning design_robust = robust;  // its alpha is the exceedance allowed on the tuning ensemble
+  TuningResult r = optimize(base, sim_options, design, &design_robust);
   std::vector<Evaluation> history = std::move(r.history);
   int evaluations = r.evaluations;
   for (int round = 0; round < robust.backoff_rounds; ++round) {
     BackoffRound b;
     b.design_limit = design.tau_max;
+    b.design_alpha = design_robust.alpha;
     b.x = r.x;
     std::vector<double> peaks[2];
     b.calibration = check_on_ensemble(base, sim_options, options, robust, r.x, robust.seed + 2,
@@ -327,9 +330,12 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
     r.backoff.push_back(b);
     if (b.met || round + 1 == robust.backoff_rounds) break;  // the result is always a checked one
     design.tau_max = next;
+    // The quantile form over the tuning ensemble overfits its draws: each round also halves the
+    // exceedance allowed there (for 32 draws, round 2 constrains their maximum).
+    design_robust.alpha *= 0.5;
     for (std::size_t i = 0; i < design.variables.size(); ++i) design.variables[i].start = r.x[i];  // warm start
     std::vector<BackoffRound> rounds = std::move(r.backoff);
-    r = optimize(base, sim_options, design, &robust);
+    r = optimize(base, sim_options, design, &design_robust);
     r.backoff = std::move(rounds);
     history.insert(history.end(), r.history.begin(), r.history.end());
     evaluations += r.evaluations;
@@ -338,6 +344,34 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
   r.evaluations = evaluations;
   r.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
   return r;
+}
+
+Landscape objective_landscape(const sim::Scenario& base, const sim::SimOptions& sim_options,
+                              const TuningOptions& options, int points, int threads) {
+  require(options.variables.size() == 2, "tuning", "variables", static_cast<double>(options.variables.size()),
+          "a landscape needs exactly two decision variables");
+  require(points >= 2, "tuning", "landscape_points", points, "must be >= 2");
+  Landscape l;
+  const auto grid = [&](const Variable& v) {
+    std::vector<double> g(static_cast<std::size_t>(points));
+    for (int i = 0; i < points; ++i) g[i] = v.lower + (v.upper - v.lower) * i / (points - 1);
+    return g;
+  };
+  l.x = grid(options.variables[0]);
+  l.y = grid(options.variables[1]);
+  const std::size_t n = l.x.size() * l.y.size();
+  l.objective.assign(n, kInf);
+  l.feasible.assign(n, 0);
+  robust::parallel_for(n, threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
+    const std::vector<double> x = {l.x[i / l.y.size()], l.y[i % l.y.size()]};
+    const sim::SimSummary s = simulator.run(apply(base, options.variables, x));
+    if (!s.ok()) return;
+    l.objective[i] = objective_of(s.metrics, options.objective);
+    bool ok = true;
+    for (int j = 0; j < 2; ++j) ok = ok && (!std::isfinite(options.tau_max[j]) || s.metrics.peak_abs_torque[j] <= options.tau_max[j]);
+    l.feasible[i] = ok ? 1 : 0;
+  });
+  return l;
 }
 
 RobustVerification verify_robust(const sim::Scenario& base, const sim::SimOptions& sim_options,

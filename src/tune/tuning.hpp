@@ -62,8 +62,9 @@ struct RobustTuning {
   std::optional<robust::CorrelatedParameters> correlated;
   /// Back-off rounds: after tuning, a calibration ensemble (seed + 2, verification_samples draws)
   /// checks the chance constraint with its Wilson interval; where the upper end exceeds alpha, the
-  /// design limit of that joint is scaled by tau_max / (its (1 - alpha/2) quantile of peak |tau|)
-  /// and the tuning restarts from the last optimum. 0 = no back-off.
+  /// design limit of that joint is scaled by tau_max / (its (1 - alpha/2) quantile of peak |tau|),
+  /// the exceedance allowed on the tuning ensemble is halved, and the tuning restarts from the last
+  /// optimum. 0 = no back-off.
   int backoff_rounds = 3;
 };
 
@@ -79,6 +80,7 @@ struct RobustVerification {
 /// ensemble showed at that optimum.
 struct BackoffRound {
   Vec2 design_limit = Vec2::Constant(kInf);  ///< [N m]
+  double design_alpha = 0.0;                 ///< the exceedance allowed on the tuning ensemble
   std::vector<double> x;                     ///< the optimum of the round
   RobustVerification calibration;
   bool met = false;                          ///< every Wilson upper end <= alpha
@@ -107,6 +109,17 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
 /// Evaluates gains x on a fresh ensemble of robust.verification_samples (seed robust.seed + 1).
 RobustVerification verify_robust(const sim::Scenario& base, const sim::SimOptions& sim_options,
                                  const TuningOptions& options, const RobustTuning& robust, const std::vector<double>& x);
+
+/// The nominal objective over a grid of the two decision variables of a two-variable problem.
+struct Landscape {
+  std::vector<double> x, y;         ///< grid values of variables[0] and variables[1]
+  std::vector<double> objective;    ///< [i * y.size() + k] at (x[i], y[k]); failed runs: inf
+  std::vector<char> feasible;       ///< the torque limits hold there
+};
+/// Simulates the `points` x `points` grid spanning the bounds (threads: 0 = all cores). Throws
+/// InputError unless there are exactly two variables and points >= 2.
+Landscape objective_landscape(const sim::Scenario& base, const sim::SimOptions& sim_options,
+                              const TuningOptions& options, int points, int threads = 0);
 
 /// Minimizes options.objective with NLopt's COBYLA (derivative-free, inequality constraints) on
 /// variables scaled to [0, 1]. Numerical outcomes (failed simulations, NLopt's roundoff-limited
