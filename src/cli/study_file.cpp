@@ -780,6 +780,17 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     for (const NumberKey& p : number_keys())
       if (p.key == plant_key) k->ref(s) = p.ref(s);
   }
+  // The excitation's position limits must leave room to move.
+  if (kind == StudyKind::identification)
+    for (int j = 0; j < 2; ++j) {
+      const std::string n = std::to_string(j + 1);
+      const IdentificationSpec& id = s.identification;
+      if (id.q_max_deg[j] > id.q_min_deg[j]) continue;
+      const std::string lo = "identification.q" + n + "_min_deg", hi = "identification.q" + n + "_max_deg";
+      if (src.find(hi) != nullptr)
+        fail(src, hi, format_number(id.q_max_deg[j]), "must be > " + lo + " = " + format_number(id.q_min_deg[j]));
+      fail(src, lo, format_number(id.q_min_deg[j]), "must be < " + hi + " = " + format_number(id.q_max_deg[j]));
+    }
   // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
   if (s.identification.design) {
     if (s.trajectory.mode != "fourier")
