@@ -26,6 +26,8 @@ tune::Variable parse_variable(const std::string& name, const std::string& text, 
   std::string rest;
   if (!(in >> lower >> upper) || (in >> rest))
     throw InputError(where + ": tuning." + name + " = " + text + ": must be two numbers, LOWER UPPER");
+  if (!(std::isfinite(lower) && std::isfinite(upper) && 0.0 < lower && lower < upper))
+    throw InputError(where + ": tuning." + name + " = " + text + ": must be finite bounds with 0 < LOWER < UPPER");
   return {name, lower, upper, std::clamp(current, lower, upper)};
 }
 
@@ -74,8 +76,8 @@ int tune_command(const std::vector<std::string>& args) {
     robust->alpha = study.tuning.alpha;
     robust->seed = study.robustness.seed;
     robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
-    require(robust->quantile < 1.0, study.file + ": tuning", "quantile", robust->quantile, "must be in (0, 1)");
-    require(robust->alpha < 1.0, study.file + ": tuning", "alpha", robust->alpha, "must be in (0, 1)");
+    require(robust->quantile < 1.0, study.file, "tuning.quantile", robust->quantile, "must be in (0, 1)");
+    require(robust->alpha < 1.0, study.file, "tuning.alpha", robust->alpha, "must be in (0, 1)");
   }
   const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
                                       : tune::tune(study.scenario, study.sim, options);
