@@ -500,7 +500,7 @@ robust::CorrelatedParameters read_identification_estimates(const std::string& pa
   } catch (const json::exception& e) {
     throw InputError(path + ": missing or malformed field: " + e.what());
   }
-  robust::MultivariateNormal(c.mean, c.covariance, path + ": covariance");  // SPD check, names the file
+  robust::MultivariateNormal(c.mean, c.covariance, path);  // SPD check: "<path>: covariance: <rule>"
   return c;
 }
 
