@@ -29,3 +29,7 @@ target_link_libraries(cli_test PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(cli_test PRIVATE FLGRIP_EXE="$<TARGET_FILE:flgrip>"
                                             FLGRIP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(cli_test flgrip)
+
+# Non-physical draws of [uncertainty] (reject, resample, truncate).
+flgrip_add_test(robust_guard_test flgrip_robust)
+

@@ -83,6 +83,7 @@ int robustness_command(const std::vector<std::string>& args) {
     std::filesystem::path path = study.uncertainty_from_identification;
     if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
     correlated = report::read_identification_estimates(path.string());
+    correlated->non_physical = robust::parse_non_physical(study.non_physical, "uncertainty.non_physical");
     // The nominal plant is the identification's estimate, around which the samples vary.
     for (std::size_t d = 0; d < correlated->names.size(); ++d)
       robust::plant_parameter(study.scenario.plant, correlated->names[d]) = correlated->mean[static_cast<Eigen::Index>(d)];
@@ -109,8 +110,14 @@ int robustness_command(const std::vector<std::string>& args) {
       throw InputError("command line: --replay = " + std::to_string(index) + ": must be a sample index in [0, " +
                        std::to_string(options.samples - 1) + "]");
     const robust::Design design(options.design, options.samples, robust::design_dimensions(uncertain, joint), options.seed);
-    const sim::Scenario sc =
-        robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index), nullptr, joint);
+    robust::DrawGuard guard;
+    const sim::Scenario sc = robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index),
+                                                     nullptr, joint, &guard);
+    if (guard.rejected) {  // as in the campaign: not simulated, nothing to write
+      std::printf("sample %lld: non_physical: non-physical parameter: %s (uncertainty.non_physical = reject)\n", index,
+                  guard.message.c_str());
+      return kExitNumerical;
+    }
     if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
     report::OutputDir out(study.output_dir);
     sim::TrajectoryLog log;

@@ -301,6 +301,11 @@ std::vector<TextKey> uncertainty_keys() {
                   "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
                   "with its covariance",
                   {}, [](S& s) -> std::string& { return s.uncertainty_from_identification; }});
+  keys.push_back({"uncertainty.non_physical",
+                  "a draw outside a parameter's physical range (mass, length, sample_period <= 0; g, payload, "
+                  "friction, noise std < 0): reject (a failed sample, not simulated), resample (redrawn, "
+                  "counter-based) or truncate (clipped to the bound); each counted in summary.json",
+                  {"reject", "resample", "truncate"}, [](S& s) -> std::string& { return s.non_physical; }});
   return keys;
 }
 
@@ -825,6 +830,11 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
         robust::Distribution d = robust::parse_distribution(
             s.uncertainty[i], robust::scenario_parameter(s.scenario, kUncertainNames[i]), key);
         d.validate(key);
+        // Only non-physical draws would be left: no policy can help (resample would never end).
+        const robust::PhysicalRange range = robust::physical_range(kUncertainNames[i]);
+        if (s.uncertainty[i] != "fixed" && !range.contains(d.quantile(1.0 - 1e-9)))
+          throw InputError(key + " = " + s.uncertainty[i] + ": no draw is physical (" + kUncertainNames[i] + " " +
+                           range.rule() + ")");
       } catch (const InputError& e) {
         const std::string message = e.what();
         throw InputError(src.where(key) + ": " + message);
@@ -841,7 +851,7 @@ std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStu
     out.push_back({kUncertainNames[i],
                    robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
                                               std::string("uncertainty.") + kUncertainNames[i]),
-                   text});
+                   text, robust::parse_non_physical(study.non_physical, "uncertainty.non_physical")});
   }
   return out;
 }

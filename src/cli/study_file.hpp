@@ -119,6 +119,7 @@ struct SimulationStudy {
   TuningSpec tuning;
   std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
   std::string uncertainty_from_identification;         ///< estimates.json of an identify run
+  std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
   std::filesystem::path output_dir;
   bool plots = true;
 };

@@ -234,6 +234,10 @@ std::string robustness_summary_json(const RobustnessRun& run) {
       {"samples", c.samples.size()},
       {"failures", c.failures},
       {"failure_reasons", reasons},
+      {"non_physical", {{"policy", std::string(robust::to_string(c.non_physical.policy))},
+                        {"rejected", c.non_physical.rejected},
+                        {"resampled", c.non_physical.resampled},
+                        {"truncated", c.non_physical.truncated}}},
       {"threads", c.threads_used},
       {"ranks", c.ranks},
       {"time_s", c.time_s},
@@ -310,6 +314,11 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
          << c.first_failure_message.at(reason) << ");";
     md << "\n\n";
   }
+  const robust::NonPhysicalCounts& np = c.non_physical;
+  if (np.rejected + np.resampled + np.truncated > 0)
+    md << "**Non-physical draws** (`[uncertainty] non_physical = " << robust::to_string(np.policy) << "`): "
+       << np.rejected << " samples rejected (failed, not simulated), " << np.resampled << " resampled, "
+       << np.truncated << " truncated to the physical bound.\n\n";
   md << "| metric | mean [95 % CI] | std | P50 | P95 [95 % CI] | P99 | CVaR95 | worst | unit |\n"
      << "|---|---|---|---|---|---|---|---|---|\n";
   for (const MetricColumn& m : metric_columns()) {

@@ -27,11 +27,34 @@ double scenario_parameter(const sim::Scenario& sc, std::string_view name);
 /// Sets uncertain parameter `name` of `sc` from a value in study units.
 void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value);
 
+/// What a campaign does with a draw that puts a parameter outside its physical range (study key
+/// [uncertainty] non_physical): reject = the sample is a failure with status non_physical and is
+/// not simulated; resample = the offending draw is redrawn from a counter-based stream keyed by
+/// (design seed, sample index, parameter), so results stay independent of threads and ranks;
+/// truncate = the value is clipped to the physical bound (0, or 1e-3 |centre| where 0 itself is
+/// not physical). Every case is counted (Campaign::non_physical).
+enum class NonPhysical { reject, resample, truncate };
+std::string_view to_string(NonPhysical policy);
+/// Parses "reject", "resample" or "truncate"; throws InputError("<where>: <text>: <rule>") otherwise.
+NonPhysical parse_non_physical(std::string_view text, std::string_view where);
+
+/// The physical range of uncertain parameter `name`: value > lower (strict) or value >= lower.
+/// m1, l1, m2, l2 and sample_period: > 0; g, payload_mass, friction, noise_std_deg: >= 0;
+/// delay_samples: any value (a draw is rounded to 0 or 1).
+struct PhysicalRange {
+  double lower = -kInf;
+  bool strict = false;
+  bool contains(double value) const { return strict ? value > lower : value >= lower; }  // NaN: false
+  std::string rule() const;  ///< "must be > 0" or "must be >= 0"
+};
+PhysicalRange physical_range(std::string_view name);
+
 /// One uncertain plant parameter and its distribution (absolute values, SI units).
 struct UncertainParameter {
   std::string name;
   Distribution distribution;
   std::string description;  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
+  NonPhysical non_physical = NonPhysical::reject;  ///< what a draw outside physical_range(name) does
 };
 
 /// Parameters drawn jointly from a multivariate normal, e.g. an identification's estimates and
@@ -41,6 +64,21 @@ struct CorrelatedParameters {
   Eigen::VectorXd mean;
   Eigen::MatrixXd covariance;
   std::string source;  ///< where they came from, for reports
+  NonPhysical non_physical = NonPhysical::reject;  ///< resample redraws the whole vector (keeps the correlation)
+};
+
+/// How the draws of a sample met the physical ranges (see NonPhysical).
+struct DrawGuard {
+  bool rejected = false;   ///< a value stayed non-physical (reject, or resample gave up)
+  bool resampled = false;  ///< at least one redraw was needed
+  bool truncated = false;  ///< at least one value was clipped
+  std::string message;     ///< the first non-physical value, e.g. "m1 = -0.001: must be > 0"
+};
+
+/// Samples of a campaign whose draws were non-physical, by what was done with them.
+struct NonPhysicalCounts {
+  NonPhysical policy = NonPhysical::reject;
+  std::size_t rejected = 0, resampled = 0, truncated = 0;
 };
 
 struct CampaignOptions {
@@ -67,6 +105,7 @@ struct Campaign {
   double time_s = 0.0;
   int threads_used = 1;  ///< per rank
   int ranks = 1;         ///< MPI ranks that ran it
+  NonPhysicalCounts non_physical;  ///< rejected samples are also failures (status non_physical)
 };
 
 /// Doubles in the flat record of one sample with `dimensions` parameters (status, the metrics, the
@@ -78,10 +117,12 @@ void unpack_sample(const double* record, int dimensions, SampleResult& sample);
 /// The scenario of sample `index`: `nominal` with the uncertain plant parameters drawn from the
 /// design's point `index` (the controller's model is left as it is).
 /// With `correlated`, the design's coordinates after the independent ones drive the joint normal;
-/// `drawn` receives the independent values, then the correlated ones.
+/// `drawn` receives the independent values, then the correlated ones (after the non-physical
+/// policy: a rejected sample keeps its non-physical draw). `guard` (may be null) says what the
+/// policy did; a rejected sample must not be simulated.
 sim::Scenario sample_scenario(const sim::Scenario& nominal, const std::vector<UncertainParameter>& uncertain,
                               const Design& design, std::size_t index, std::vector<double>* drawn = nullptr,
-                              const CorrelatedParameters* correlated = nullptr);
+                              const CorrelatedParameters* correlated = nullptr, DrawGuard* guard = nullptr);
 /// The design's dimension for these parameters.
 int design_dimensions(const std::vector<UncertainParameter>& uncertain, const CorrelatedParameters* correlated);
 

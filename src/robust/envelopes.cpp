@@ -17,7 +17,9 @@ Envelopes time_envelopes(const sim::Scenario& nominal, const sim::SimOptions& si
   // e[sample][point], joint by joint; NaN rows for failed samples.
   std::vector<std::vector<Vec2>> e(samples);
   parallel_for(samples, options.threads, logged, [&](std::size_t i, sim::Simulator& simulator) {
-    const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, nullptr, correlated);
+    DrawGuard guard;
+    const sim::Scenario sc = sample_scenario(nominal, uncertain, design, i, nullptr, correlated, &guard);
+    if (guard.rejected) return;  // a non-physical draw is not simulated
     sim::TrajectoryLog log;
     sim::SimSummary s;
     try {

@@ -11,7 +11,9 @@
 
 namespace flgrip::sim {
 
-enum class Status { success, integrator_failure, diverged, max_steps };
+/// non_physical is never set by the simulator: a robustness campaign marks a sample whose drawn
+/// parameters are outside their physical range (and so was not simulated) with it.
+enum class Status { success, integrator_failure, diverged, max_steps, non_physical };
 std::string_view to_string(Status status);
 
 /// Tracking metrics per joint, e = q_d - q [rad], tau [N m]. Maxima are refined between

@@ -18,6 +18,7 @@ std::string_view to_string(Status status) {
     case Status::integrator_failure: return "integrator_failure";
     case Status::diverged: return "diverged";
     case Status::max_steps: return "max_steps";
+    case Status::non_physical: return "non_physical";
   }
   return "?";
 }
