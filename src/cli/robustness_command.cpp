@@ -151,6 +151,9 @@ int robustness_command(const std::vector<std::string>& args) {
     extra_identity << joint->mean.transpose() << "\n" << joint->covariance << "\n";
     identity += extra_identity.str();
   }
+  // Ctrl-C from here on stops after the running chunk (before the checkpoint exists, too).
+  g_interrupted = 0;
+  std::signal(SIGINT, on_interrupt);
   const std::filesystem::path checkpoint_path =
       out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".checkpoint");
   std::optional<report::CampaignCheckpoint> checkpoint;
@@ -168,8 +171,6 @@ int robustness_command(const std::vector<std::string>& args) {
   const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
   const int interrupt_after =
       cl.overrides.count("interrupt-after-chunks") ? cl.overrides["interrupt-after-chunks"].as<int>() : -1;
-  g_interrupted = 0;
-  std::signal(SIGINT, on_interrupt);
   int chunks = 0;
   std::size_t completed = resumed;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {
