@@ -34,7 +34,7 @@ add_dependencies(cli_test flgrip)
 flgrip_add_test(robust_guard_test flgrip_robust)
 
 # The bad-input catalogue and the fault tests, through the flgrip executable.
-foreach(name IN ITEMS bad_input_test)
+foreach(name IN ITEMS bad_input_test fault_test)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE FLGRIP_EXE="$<TARGET_FILE:flgrip>")
