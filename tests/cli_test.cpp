@@ -743,7 +743,7 @@ TEST(FlgripTune, BadTuningKeysExitTwo) {
   const fs::path b = dir.write("b.ini", "[tuning]\nta = 1 4\n");
   r = run_flgrip("tune " + b.string() + " --out " + (dir.path() / "o").string(), dir.path());
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("ta_upper = 4: must be <= tf / 2 = 3 s"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("tuning.ta = 1 4: UPPER must be <= tf / 2 = 3 s"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir.path() / "o"));
 }
 

@@ -61,6 +61,14 @@ int tune_command(const std::vector<std::string>& args) {
       options.variables.push_back(parse_variable(kTuningVariables[i], study.tuning.bounds[i], current[i], study.file));
   if (!study.scenario.reference.is_trapezoid())
     throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
+  if (options.variables.empty())
+    throw InputError(study.file + ": [tuning]: no decision variable: give at least one of tuning.omega0_1, omega0_2, "
+                     "zeta1, zeta2, ta as LOWER UPPER");
+  const double half_tf = 0.5 * study.scenario.reference.Tf();
+  for (const tune::Variable& v : options.variables)
+    if (v.name == "ta" && v.upper > half_tf)
+      throw InputError(study.file + ": tuning.ta = " + study.tuning.bounds[4] + ": UPPER must be <= tf / 2 = " +
+                       format_number(half_tf) + " s (paper eq. 19)");
   options.validate(study.file + ": tuning", study.scenario);
   report::OutputDir out(study.output_dir);
 
