@@ -368,6 +368,55 @@ TEST(Faults, NonPhysicalDrawsAreCountedInTheSummaryAndReportByPolicy) {
   EXPECT_EQ(read(dir.path() / "one" / "samples.csv"), read(dir.path() / "resample" / "samples.csv"));
 }
 
+TEST(Faults, NonPhysicalJointDrawsFromAnIdentificationFollowThePolicy) {
+  const TempDir dir;
+  // m2 and l2 jointly normal, 80 % standard deviations, correlation 0.5: a fair share of the
+  // draws has a component <= 0.
+  const double m2 = 0.005, l2 = 0.045, s1 = 0.8 * m2, s2 = 0.8 * l2, c12 = 0.5 * s1 * s2;
+  std::ostringstream est;
+  est.precision(17);
+  est << R"({"names": ["m2", "l2"], "parameters": {"m2": {"value": )" << m2 << R"(}, "l2": {"value": )" << l2
+      << R"(}}, "covariance": [[)" << s1 * s1 << ", " << c12 << "], [" << c12 << ", " << s2 * s2 << "]]}\n";
+  dir.write("est.json", est.str());
+  const fs::path study = dir.write("r.ini",
+                                   "[uncertainty]\nfrom_identification = est.json\n[robustness]\nsamples = 300\n"
+                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\nmax_steps = 20000\n"
+                                   "[output]\nplots = false\n");
+  // (A link clipped to 1e-3 of its length is a very stiff plant: the step limit fails it quickly.)
+  std::map<std::string, json> summary;
+  std::map<std::string, std::vector<std::map<std::string, std::string>>> rows;
+  for (const char* policy : {"reject", "resample", "truncate"}) {
+    const fs::path out = dir.path() / policy;
+    std::string err;
+    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path(),
+                  &err),
+              0)
+        << err;
+    summary[policy] = json::parse(read(out / "summary.json"));
+    rows[policy] = csv_rows(read(out / "samples.csv"));
+    ASSERT_EQ(rows[policy].size(), 300u);
+  }
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < 300; ++i) {
+    const double a = std::stod(rows["reject"][i].at("m2")), b = std::stod(rows["reject"][i].at("l2"));
+    const bool non_physical = a <= 0.0 || b <= 0.0;
+    bad += non_physical;
+    EXPECT_EQ(rows["reject"][i].at("status") == "non_physical", non_physical) << i;
+    EXPECT_GT(std::stod(rows["resample"][i].at("m2")), 0.0) << i;
+    EXPECT_GT(std::stod(rows["resample"][i].at("l2")), 0.0) << i;
+    const double ta = std::stod(rows["truncate"][i].at("m2")), tb = std::stod(rows["truncate"][i].at("l2"));
+    EXPECT_EQ(ta, a > 0.0 ? a : 1e-3 * m2) << i;
+    EXPECT_EQ(tb, b > 0.0 ? b : 1e-3 * l2) << i;
+  }
+  ASSERT_GT(bad, 0u);
+  EXPECT_EQ(summary["reject"]["non_physical"]["rejected"], bad);
+  EXPECT_EQ(summary["reject"]["failure_reasons"]["non_physical"]["count"], bad);
+  EXPECT_EQ(summary["resample"]["non_physical"]["resampled"], bad);
+  EXPECT_EQ(summary["truncate"]["non_physical"]["truncated"], bad);
+  EXPECT_EQ(summary["resample"]["failure_reasons"].count("non_physical"), 0u);
+  EXPECT_EQ(summary["truncate"]["failure_reasons"].count("non_physical"), 0u);
+}
+
 TEST(Faults, RobustTuningEnsembleUsesTheSamePolicy) {
   const TempDir dir;
   const fs::path study = dir.write("t.ini",
