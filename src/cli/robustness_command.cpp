@@ -114,8 +114,8 @@ int robustness_command(const std::vector<std::string>& args) {
     const sim::Scenario sc = robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index),
                                                      nullptr, joint, &guard);
     if (guard.rejected) {  // as in the campaign: not simulated, nothing to write
-      std::printf("sample %lld: non_physical: non-physical parameter: %s (uncertainty.non_physical = reject)\n", index,
-                  guard.message.c_str());
+      std::printf("sample %lld: non_physical: non-physical parameter: %s (uncertainty.non_physical = %s)\n", index,
+                  guard.message.c_str(), study.non_physical.c_str());
       return kExitNumerical;
     }
     if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
