@@ -98,8 +98,14 @@ int robustness_command(const std::vector<std::string>& args) {
       throw InputError("command line: --replay = " + std::to_string(index) + ": must be a sample index in [0, " +
                        std::to_string(options.samples - 1) + "]");
     const robust::Design design(options.design, options.samples, robust::design_dimensions(uncertain, joint), options.seed);
-    const sim::Scenario sc =
-        robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index), nullptr, joint);
+    robust::DrawGuard guard;
+    const sim::Scenario sc = robust::sample_scenario(study.scenario, uncertain, design, static_cast<std::size_t>(index),
+                                                     nullptr, joint, &guard);
+    if (guard.rejected) {  // as in the campaign: not simulated, nothing to write
+      std::printf("sample %lld: non_physical: non-physical parameter: %s (uncertainty.non_physical = %s)\n", index,
+                  guard.message.c_str(), study.non_physical.c_str());
+      return kExitNumerical;
+    }
     if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
     report::OutputDir out(study.output_dir);
     sim::TrajectoryLog log;
@@ -133,6 +139,9 @@ int robustness_command(const std::vector<std::string>& args) {
     extra_identity << joint->mean.transpose() << "\n" << joint->covariance << "\n";
     identity += extra_identity.str();
   }
+  // Ctrl-C from here on stops after the running chunk (before the checkpoint exists, too).
+  g_interrupted = 0;
+  std::signal(SIGINT, on_interrupt);
   const std::filesystem::path checkpoint_path =
       out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".checkpoint");
   std::optional<report::CampaignCheckpoint> checkpoint;
@@ -150,8 +159,6 @@ int robustness_command(const std::vector<std::string>& args) {
   const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
   const int interrupt_after =
       cl.overrides.count("interrupt-after-chunks") ? cl.overrides["interrupt-after-chunks"].as<int>() : -1;
-  g_interrupted = 0;
-  std::signal(SIGINT, on_interrupt);
   int chunks = 0;
   std::size_t completed = resumed;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {

@@ -329,6 +329,11 @@ std::vector<TextKey> uncertainty_keys() {
                   "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
                   "with its covariance",
                   {}, [](S& s) -> std::string& { return s.uncertainty_from_identification; }});
+  keys.push_back({"uncertainty.non_physical",
+                  "a draw outside a parameter's physical range (mass, length, sample_period <= 0; g, payload, "
+                  "friction, noise std < 0): reject (a failed sample, not simulated), resample (redrawn, "
+                  "counter-based) or truncate (clipped to the bound); each counted in summary.json",
+                  {"reject", "resample", "truncate"}, [](S& s) -> std::string& { return s.non_physical; }});
   return keys;
 }
 
@@ -814,6 +819,17 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     for (const NumberKey& p : number_keys())
       if (p.key == plant_key) k->ref(s) = p.ref(s);
   }
+  // The excitation's position limits must leave room to move.
+  if (kind == StudyKind::identification)
+    for (int j = 0; j < 2; ++j) {
+      const std::string n = std::to_string(j + 1);
+      const IdentificationSpec& id = s.identification;
+      if (id.q_max_deg[j] > id.q_min_deg[j]) continue;
+      const std::string lo = "identification.q" + n + "_min_deg", hi = "identification.q" + n + "_max_deg";
+      if (src.find(hi) != nullptr)
+        fail(src, hi, format_number(id.q_max_deg[j]), "must be > " + lo + " = " + format_number(id.q_min_deg[j]));
+      fail(src, lo, format_number(id.q_min_deg[j]), "must be < " + hi + " = " + format_number(id.q_max_deg[j]));
+    }
   // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
   if (kind == StudyKind::study && src.find("identification.design") != nullptr)
     fail(src, "identification.design", src.find("identification.design")->as<std::string>(),
@@ -856,6 +872,11 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
         robust::Distribution d = robust::parse_distribution(
             s.uncertainty[i], robust::scenario_parameter(s.scenario, kUncertainNames[i]), key);
         d.validate(key);
+        // Only non-physical draws would be left: no policy can help (resample would never end).
+        const robust::PhysicalRange range = robust::physical_range(kUncertainNames[i]);
+        if (s.uncertainty[i] != "fixed" && !range.contains(d.quantile(1.0 - 1e-9)))
+          throw InputError(key + " = " + s.uncertainty[i] + ": no draw is physical (" + kUncertainNames[i] + " " +
+                           range.rule() + ")");
       } catch (const InputError& e) {
         const std::string message = e.what();
         throw InputError(src.where(key) + ": " + message);
@@ -872,7 +893,7 @@ std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStu
     out.push_back({kUncertainNames[i],
                    robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
                                               std::string("uncertainty.") + kUncertainNames[i]),
-                   text});
+                   text, robust::parse_non_physical(study.non_physical, "uncertainty.non_physical")});
   }
   return out;
 }
@@ -882,6 +903,7 @@ std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStu
   std::filesystem::path path = study.uncertainty_from_identification;
   if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
   robust::CorrelatedParameters correlated = report::read_identification_estimates(path.string());
+  correlated.non_physical = robust::parse_non_physical(study.non_physical, "uncertainty.non_physical");
   // The nominal plant is the identification's estimate, around which the samples vary.
   for (std::size_t d = 0; d < correlated.names.size(); ++d)
     robust::plant_parameter(study.scenario.plant, correlated.names[d]) = correlated.mean[static_cast<Eigen::Index>(d)];

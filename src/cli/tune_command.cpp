@@ -27,6 +27,8 @@ tune::Variable parse_variable(const std::string& name, const std::string& text, 
   std::string rest;
   if (!(in >> lower >> upper) || (in >> rest))
     throw InputError(where + ": tuning." + name + " = " + text + ": must be two numbers, LOWER UPPER");
+  if (!(std::isfinite(lower) && std::isfinite(upper) && 0.0 < lower && lower < upper))
+    throw InputError(where + ": tuning." + name + " = " + text + ": must be finite bounds with 0 < LOWER < UPPER");
   return {name, lower, upper, std::clamp(current, lower, upper)};
 }
 
@@ -45,6 +47,14 @@ tune::TuningOptions tuning_options(const SimulationStudy& study) {
       options.variables.push_back(parse_variable(kTuningVariables[i], study.tuning.bounds[i], current[i], study.file));
   if (!study.scenario.reference.is_trapezoid())
     throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
+  if (options.variables.empty())
+    throw InputError(study.file + ": [tuning]: no decision variable: give at least one of tuning.omega0_1, omega0_2, "
+                     "zeta1, zeta2, ta as LOWER UPPER");
+  const double half_tf = 0.5 * study.scenario.reference.Tf();
+  for (const tune::Variable& v : options.variables)
+    if (v.name == "ta" && v.upper > half_tf)
+      throw InputError(study.file + ": tuning.ta = " + study.tuning.bounds[4] + ": UPPER must be <= tf / 2 = " +
+                       format_number(half_tf) + " s (paper eq. 19)");
   options.validate(study.file + ": tuning", study.scenario);
   return options;
 }
@@ -83,8 +93,8 @@ int tune_command(const std::vector<std::string>& args) {
     robust->seed = study.robustness.seed;
     robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
     robust->backoff_rounds = study.tuning.backoff_rounds;
-    require(robust->quantile < 1.0, study.file + ": tuning", "quantile", robust->quantile, "must be in (0, 1)");
-    require(robust->alpha < 1.0, study.file + ": tuning", "alpha", robust->alpha, "must be in (0, 1)");
+    require(robust->quantile < 1.0, study.file, "tuning.quantile", robust->quantile, "must be in (0, 1)");
+    require(robust->alpha < 1.0, study.file, "tuning.alpha", robust->alpha, "must be in (0, 1)");
   }
   const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
                                       : tune::tune(study.scenario, study.sim, options);
