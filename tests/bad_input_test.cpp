@@ -70,7 +70,7 @@ const std::string kFromId = "[uncertainty]\nfrom_identification = est.json\n[rob
 
 struct Case {
   std::string name;
-  std::string command;  // simulate, verify, identify, robustness, tune
+  std::string command;  // simulate, verify, identify, robustness, tune, study
   std::string study;    // content of {dir}/study.ini; "<none>" = no study file is written
   std::string args;     // after the study file; {dir} expands; --out {dir}/out is appended unless given
   std::vector<std::pair<std::string, std::string>> files;  // more files in {dir}
@@ -79,6 +79,8 @@ struct Case {
 };
 
 const std::string kStudy = "{dir}/study.ini";
+// A valid `flgrip study` file but for what a case adds (its [tuning] decision variable).
+const std::string kPipeline = "[tuning]\nomega0_1 = 5 15\nmax_evaluations = 5\n";
 
 std::vector<Case> catalogue() {
   const std::string none = "<none>";
@@ -318,6 +320,33 @@ std::vector<Case> catalogue() {
        {"no draw is physical"}},
       {"tune_out_under_a_file", "tune", kTune, "--out {dir}/blocker/out", {{"blocker", "a file"}}, "{dir}/blocker/out",
        {"output dir"}},
+      // flgrip study: bad input anywhere, also in keys only a later stage reads, stops it before the first stage.
+      {"study_missing_file", "study", none, "", {}, kStudy, {"cannot open study file"}},
+      {"study_fourier_move", "study", kPipeline + "[trajectory]\nmode = fourier\n", "", {}, "trajectory.mode",
+       {"trajectory.mode = fourier", "must be times or limits"}},
+      {"study_design_key", "study", kPipeline + "[identification]\ndesign = true\n", "", {}, "identification.design",
+       {"always designed"}},
+      {"study_from_identification", "study", kPipeline + "[uncertainty]\nfrom_identification = e.json\n", "", {},
+       "uncertainty.from_identification", {"not a key of a study"}},
+      {"study_zero_harmonics", "study", "[excitation]\nharmonics = 0\n" + kPipeline, "", {}, kStudy + ":2",
+       {"excitation.harmonics = 0", "an integer in"}},
+      {"study_negative_excitation_period", "study", kPipeline, "--excitation.sample_period -0.5", {},
+       "excitation.sample_period", {"excitation.sample_period = -0.5", ">= 0"}},
+      {"study_zero_excitation_frequency", "study", "[excitation]\nbase_frequency = 0\n" + kPipeline, "", {}, kStudy + ":2",
+       {"excitation.base_frequency = 0", "> 0"}},
+      {"study_unknown_section", "study", "[excitations]\nharmonics = 3\n" + kPipeline, "", {}, kStudy + ":1",
+       {"unknown section [excitations]"}},
+      {"study_negative_mass", "study", "[plant]\nm1 = -1\n" + kPipeline, "", {}, kStudy + ":2", {"plant.m1 = -1", "> 0"}},
+      {"study_bounds_reversed", "study", "[trajectory]\ntf = 6\n[tuning]\nomega0_1 = 20 5\n", "", {},
+       "tuning.omega0_1 = 20 5", {"0 < LOWER < UPPER"}},
+      {"study_ta_bound", "study", "[tuning]\nta = 1 4\n", "", {}, "tuning.ta = 1 4", {"UPPER must be <= tf / 2"}},
+      {"study_no_variable", "study", "[plant]\nm1 = 0.008\n", "", {}, "[tuning]", {"no decision variable"}},
+      {"study_bad_objective", "study", kPipeline + "[tuning]\nobjective = fastest\n", "", {}, "tuning.objective",
+       {"tuning.objective = fastest", "must be one of"}},
+      {"study_bad_distribution", "study", kPipeline + "[uncertainty]\npayload_mass = uniform 1\n", "", {},
+       "uncertainty.payload_mass", {"uncertainty.payload_mass"}},
+      {"study_out_under_a_file", "study", kPipeline, "--out {dir}/blocker/out", {{"blocker", "a file"}},
+       "{dir}/blocker/out", {"output dir"}},
   };
   return c;
 }
@@ -366,7 +395,7 @@ TEST(BadInputCatalogue, HasAtLeastSeventyCasesOverEverySubcommand) {
     EXPECT_TRUE(names.insert(c.name).second) << "duplicate case name " << c.name;
     commands.insert(c.command);
   }
-  EXPECT_EQ(commands, (std::set<std::string>{"simulate", "verify", "identify", "robustness", "tune"}));
+  EXPECT_EQ(commands, (std::set<std::string>{"simulate", "verify", "identify", "robustness", "tune", "study"}));
   std::map<std::string, int> per_command;
   for (const Case& c : cases) ++per_command[c.command];
   std::printf("  %zu cases:", cases.size());

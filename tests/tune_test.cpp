@@ -153,7 +153,7 @@ TEST(RobustTuning, BackoffTightensTheDesignLimitUntilTheCalibrationMeetsTheChanc
   EXPECT_LE(static_cast<int>(r.backoff.size()), rt.backoff_rounds);
   for (std::size_t i = 0; i < r.backoff.size(); ++i) {
     const BackoffRound& b = r.backoff[i];
-    EXPECT_EQ(b.met, b.calibration.torque_exceedance[0].ci95.high <= rt.alpha) << "round " << i;
+    EXPECT_EQ(b.met, b.calibration.torque_exceedance[0].ci95.high <= 0.8 * rt.alpha) << "round " << i;
     EXPECT_EQ(b.calibration.samples, rt.verification_samples);
     if (i + 1 < r.backoff.size()) {
       EXPECT_FALSE(b.met) << "a met round is the last";

@@ -264,11 +264,12 @@ std::string tuning_markdown(const TuningRun& run, const PlotSet& plots) {
       md << "\n### Back-off of the chance constraint\n\nThe quantile form of the chance constraint on " << run.robust->samples
          << " draws is a noisy estimate, so each round checks the optimum on a calibration ensemble of "
          << r.backoff.front().calibration.samples << " draws (its own seed, neither the tuning nor the verification "
-         << "ensemble) and, where the Wilson upper end exceeds alpha, lowers that joint's design limit so that the "
+         << "ensemble) and, where the Wilson upper end exceeds 0.8 alpha (a margin for the scatter of the fresh "
+         << "ensemble's own estimate), lowers that joint's design limit so that the "
          << "calibration's (1 - alpha/2) quantile of peak torque would meet the real limit, and halves the exceedance "
          << "allowed on the tuning ensemble (whose quantile the optimizer otherwise overfits):\n\n"
          << "| round | design tau_max1 [mN m] | design tau_max2 [mN m] | design alpha | P(tau1 > limit) (Wilson 95 %) | "
-            "P(tau2 > limit) (Wilson 95 %) | met |\n|---|---|---|---|---|---|---|\n";
+            "P(tau2 > limit) (Wilson 95 %) | accepted |\n|---|---|---|---|---|---|---|\n";
       for (std::size_t i = 0; i < r.backoff.size(); ++i) {
         const tune::BackoffRound& b = r.backoff[i];
         md << "| " << i + 1 << " | " << fmt(1e3 * b.design_limit[0]) << " | " << fmt(1e3 * b.design_limit[1]) << " | "

@@ -252,6 +252,8 @@ TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options,
 
 namespace {
 
+constexpr double kCalibrationMargin = 0.8;  // a round is accepted when the Wilson upper end <= 0.8 alpha
+
 // The gains x on `samples` draws of the robust ensemble with design seed `seed` (Monte Carlo).
 RobustVerification check_on_ensemble(const sim::Scenario& base, const sim::SimOptions& sim_options,
                                      const TuningOptions& options, const RobustTuning& robust,
@@ -317,7 +319,9 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
     b.met = true;
     Vec2 next = design.tau_max;
     for (int j = 0; j < 2; ++j) {
-      if (!std::isfinite(options.tau_max[j]) || b.calibration.torque_exceedance[j].ci95.high <= robust.alpha) continue;
+      // Accepted with a margin: a fresh ensemble's estimate scatters too, and must also land below alpha.
+      if (!std::isfinite(options.tau_max[j]) || b.calibration.torque_exceedance[j].ci95.high <= kCalibrationMargin * robust.alpha)
+        continue;
       b.met = false;
       // Scale the design limit so that the calibration's (1 - alpha/2) quantile would meet tau_max.
       std::sort(peaks[j].begin(), peaks[j].end());

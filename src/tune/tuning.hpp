@@ -61,7 +61,8 @@ struct RobustTuning {
   /// Parameters that vary jointly normal (e.g. an identification's covariance), besides `uncertain`.
   std::optional<robust::CorrelatedParameters> correlated;
   /// Back-off rounds: after tuning, a calibration ensemble (seed + 2, verification_samples draws)
-  /// checks the chance constraint with its Wilson interval; where the upper end exceeds alpha, the
+  /// checks the chance constraint with its Wilson interval; where the upper end exceeds 0.8 alpha
+  /// (a margin for the scatter of the fresh verification ensemble), the
   /// design limit of that joint is scaled by tau_max / (its (1 - alpha/2) quantile of peak |tau|),
   /// the exceedance allowed on the tuning ensemble is halved, and the tuning restarts from the last
   /// optimum. 0 = no back-off.
@@ -83,7 +84,7 @@ struct BackoffRound {
   double design_alpha = 0.0;                 ///< the exceedance allowed on the tuning ensemble
   std::vector<double> x;                     ///< the optimum of the round
   RobustVerification calibration;
-  bool met = false;                          ///< every Wilson upper end <= alpha
+  bool met = false;                          ///< accepted: every Wilson upper end <= 0.8 alpha
 };
 
 struct TuningResult {
