@@ -176,12 +176,15 @@ int study_command(const std::vector<std::string>& args) {
   if (rc == kExitBadInput || rc == kExitInterrupted) return rc;
 
   // The true gripper (known in a simulated study): before, and with the chosen gains and model.
+  sim::TrajectoryLog before_log, after_log;
   if (study.identification.data.empty()) {
     run.truth = study.scenario.plant;
-    run.truth_before = sim::simulate(study.scenario, study.sim);
+    run.truth_before = sim::simulate(study.scenario, study.sim, &before_log);
     sim::Scenario after = campaign.scenario;
     after.plant = study.scenario.plant;
-    run.truth_after = sim::simulate(after, study.sim);
+    run.truth_after = sim::simulate(after, study.sim, &after_log);
+    run.truth_before_log = &before_log;
+    run.truth_after_log = &after_log;
   }
   run.study_name = study.name;
   run.study_file = study.file;
@@ -199,7 +202,9 @@ int study_command(const std::vector<std::string>& args) {
   run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.write("summary.json", report::study_summary_json(run));
   out.write("resolved.ini", resolved_ini(study));
-  report::write_reports(out, report::study_markdown(run), "flgrip study: " + study.name);
+  report::PlotSet plots;
+  if (study.plots) plots = report::make_study_plots(out, run);
+  report::write_reports(out, report::study_markdown(run, plots), "flgrip study: " + study.name);
   relocate_paths(root, root.string(), final_root.string());
   out.commit();
 

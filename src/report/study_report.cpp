@@ -8,6 +8,7 @@
 
 #include "core/error.hpp"
 #include "core/version.hpp"
+#include "report/plots.hpp"
 #include "robust/campaign.hpp"
 
 namespace flgrip::report {
@@ -193,7 +194,40 @@ std::string study_summary_json(const StudyRun& run) {
   return j.dump(2) + "\n";
 }
 
-std::string study_markdown(const StudyRun& run) {
+PlotSet make_study_plots(const OutputDir& dir, const StudyRun& run) {
+  PlotSet set;
+  if (run.truth_before_log == nullptr || run.truth_after_log == nullptr) {
+    set.message = "the true gripper is unknown (measured data)";
+    return set;
+  }
+  dir.write("true_before.csv", trajectory_csv(*run.truth_before_log));
+  dir.write("true_after.csv", trajectory_csv(*run.truth_after_log));
+  std::ostringstream gp;
+  gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
+        "set datafile separator ','\nset grid\nset key top right\nset xlabel 't [s]'\n";
+  const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
+    set.figures.push_back({stem, title});
+    for (const char* term : {"png", "svg"})
+      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11' noenhanced\n"
+                                        : "set terminal svg size 900,540 font 'sans,11' dynamic noenhanced\n")
+         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+  };
+  std::string body = "set ylabel 'e [mrad]'\nset logscale y\nset yrange [1e-3:*]\nplot ";
+  const char* before_colour[] = {"#7f7f7f", "#000000"};
+  const char* after_colour[] = {"#1f77b4", "#ff7f0e"};
+  for (int j = 1; j <= 2; ++j) {
+    const std::string c = std::to_string(15 + j), n = std::to_string(j);
+    body += std::string(j > 1 ? ", " : "") + "'true_before.csv' using 1:(abs(column(" + c + "))*1000) with lines lw 2 lc rgb '" +
+            before_colour[j - 1] + "' title '|e" + n + "|, study gains, prior model', " +
+            "'true_after.csv' using 1:(abs(column(" + c + "))*1000) with lines lw 1 lc rgb '" + after_colour[j - 1] +
+            "' title '|e" + n + "|, chosen gains, identified model'";
+  }
+  figure("true_gripper_errors", "The true gripper's tracking errors, before and after the study", body + "\nunset logscale y\nunset yrange");
+  run_gnuplot_script(dir, gp.str(), set);
+  return set;
+}
+
+std::string study_markdown(const StudyRun& run, const PlotSet& plots) {
   const nlohmann::json estimates = read_json(run.root / "identify" / "estimates.json");
   const nlohmann::json robustness = read_json(run.root / "robustness" / "summary.json");
   std::ostringstream md;
@@ -279,6 +313,7 @@ std::string study_markdown(const StudyRun& run) {
        << " mrad with the study's gains and the model it started from; peak torques " << fmt(1e3 * a.peak_abs_torque[0])
        << " / " << fmt(1e3 * a.peak_abs_torque[1]) << " mN m.\n";
   }
+  for (const PlotSet::Figure& f : plots.figures) md << "\n![" << f.title << "](" << f.stem << ".png)\n";
 
   md << "\n## Stages\n\nEach stage wrote its own folder with its report, data and `resolved.ini`; `stages/*.ini` "
      << "repeat one stage alone.\n\n"

@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "model/parameters.hpp"
+#include "report/output_dir.hpp"
+#include "report/simulation_report.hpp"
 #include "robust/statistics.hpp"
 #include "sim/result.hpp"
 #include "tune/tuning.hpp"
@@ -56,13 +58,19 @@ struct StudyRun {
   /// The true gripper (truth known) tracking the move: the study's own gains with the prior model,
   /// and the chosen gains with the identified model.
   std::optional<sim::SimSummary> truth_before, truth_after;
+  const sim::TrajectoryLog* truth_before_log = nullptr;  ///< for the figure, when the truth is known
+  const sim::TrajectoryLog* truth_after_log = nullptr;
   Vec2 final_error_limit = Vec2::Constant(1e-3);
   double time_s = 0.0;
 };
 
+/// The true gripper's tracking errors and torques before and after (true_before.csv,
+/// true_after.csv); nothing when the truth is unknown. Never throws for gnuplot's sake.
+PlotSet make_study_plots(const OutputDir& dir, const StudyRun& run);
+
 std::string study_summary_json(const StudyRun& run);
 /// report.md: the first screen answers what was identified and how sure, which gains and why, and
 /// how well the gripper will track; then links to each stage's own report.
-std::string study_markdown(const StudyRun& run);
+std::string study_markdown(const StudyRun& run, const PlotSet& plots);
 
 }  // namespace flgrip::report
