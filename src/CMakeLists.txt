@@ -16,7 +16,8 @@ target_link_libraries(flgrip_trajectory PUBLIC flgrip_core)
 add_library(flgrip_control STATIC control/controller.cpp)
 target_link_libraries(flgrip_control PUBLIC flgrip_model flgrip_trajectory)
 
-add_library(flgrip_sim STATIC sim/simulate.cpp sim/steppers.cpp sim/linear_error.cpp sim/verify.cpp)
+add_library(flgrip_sim STATIC sim/simulate.cpp sim/steppers.cpp sim/linear_error.cpp sim/verify.cpp
+  sim/sensitivity.cpp)
 target_link_libraries(flgrip_sim PUBLIC flgrip_control
   PRIVATE SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
           Boost::headers)

@@ -9,7 +9,7 @@ function(flgrip_add_test name library)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test)
+foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test sensitivity_test)
   flgrip_add_test(${name} flgrip_sim)
 endforeach()
 foreach(name IN ITEMS ident_data_test ident_estimator_test ident_experiment_test ident_pipeline_test ident_excitation_test)

@@ -19,6 +19,7 @@ std::string_view to_string(Status status);
 struct Metrics {
   Vec2 max_abs_error = Vec2::Zero();
   Vec2 rms_error = Vec2::Zero();           ///< sqrt(1/t_end * integral of e^2 over [0, t_end])
+  Vec2 ise = Vec2::Zero();                 ///< integral of e^2 over [0, t_end] [rad^2 s]
   Vec2 error_at_tf = Vec2::Constant(std::nan(""));  ///< |e(Tf)|; NaN if Tf > t_end
   Vec2 final_error = Vec2::Zero();         ///< |e(t_end)|
   std::array<Vec2, trajectory::kNumPhases> max_abs_error_phase{};  ///< per Phase; 0 if empty

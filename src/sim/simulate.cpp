@@ -138,6 +138,7 @@ class MetricsAccumulator {
     for (int i = 0; i < 2; ++i) {
       m.final_error[i] = std::abs(x_end[i]);
       m.rms_error[i] = std::sqrt(std::max(0.0, x_end[6 + i]) / t_end);
+      m.ise[i] = std::max(0.0, x_end[6 + i]);
       m.saturated_fraction[i] = saturated_time_[i] / t_end;
     }
   }
