@@ -34,7 +34,7 @@ add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robus
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers MPI::MPI_CXX)
 
 # Tuning: NLopt over simulations.
-add_library(flgrip_tune STATIC tune/tuning.cpp)
+add_library(flgrip_tune STATIC tune/tuning.cpp tune/algorithms.cpp tune/gradient.cpp)
 target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp

@@ -22,6 +22,7 @@ foreach(name IN ITEMS robust_statistics_test robust_sampling_test robust_campaig
 endforeach()
 
 flgrip_add_test(tune_test flgrip_tune)
+flgrip_add_test(tune_algorithms_test flgrip_tune)
 
 # The study-file loader and the flgrip executable end to end (exit codes, messages, outputs).
 flgrip_add_test(cli_test flgrip_cli)

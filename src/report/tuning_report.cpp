@@ -27,6 +27,7 @@ double objective_value(tune::Objective objective, const sim::Metrics& m) {
     case tune::Objective::rms_error: return m.rms_error.sum();
     case tune::Objective::max_error: return m.max_abs_error.sum();
     case tune::Objective::final_error: return m.final_error.sum();
+    case tune::Objective::ise: return m.ise.sum();
   }
   return kInf;
 }
@@ -78,8 +79,12 @@ std::string tuning_summary_json(const TuningRun& run) {
       {"active", r.active},
       {"algorithm", r.algorithm},
       {"stopping_reason", r.stopping_reason},
+      {"global_stopping_reason", r.global_stopping_reason.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.global_stopping_reason)},
+      {"seed", run.options.seed},
       {"evaluations", r.evaluations},
-      {"simulations", r.evaluations + 1},  // plus the independent re-check
+      {"simulations", r.simulations},  // the independent re-check included
+      {"gradient_evaluations", r.gradient_evaluations},
+      {"effort_weight", run.options.effort_weight},
       {"time_s", r.time_s},
       {"tau_max", {limit(run.options.tau_max[0]), limit(run.options.tau_max[1])}},
       {"tuned",
@@ -146,7 +151,8 @@ std::string tuning_markdown(const TuningRun& run) {
   }
   if (r.active.empty()) md << "none (an interior optimum)";
   for (std::size_t i = 0; i < r.active.size(); ++i) md << (i ? "; " : "") << r.active[i];
-  md << ".\n\n" << r.algorithm << ": " << r.evaluations << " evaluations (simulations), " << fmt(r.time_s, "%.3g")
+  md << ".\n\n" << r.algorithm << ": " << r.evaluations << " evaluations, " << r.simulations << " simulations ("
+     << r.gradient_evaluations << " with forward sensitivities), " << fmt(r.time_s, "%.3g")
      << " s, stopped: " << r.stopping_reason << ". The returned point is the best feasible evaluation, re-checked by an "
      << "independent simulation (largest relative violation " << fmt(r.max_violation, "%.2g") << "). `tuned.ini` carries "
      << "the gains and Ta into a later study; `history.csv` has every evaluation.\n\n"

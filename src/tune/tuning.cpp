@@ -4,10 +4,12 @@
 #include <chrono>
 #include <cmath>
 #include <array>
-#include <nlopt.hpp>
+#include <memory>
 
 #include "core/error.hpp"
+#include "sim/sensitivity.hpp"
 #include "sim/simulate.hpp"
+#include "tune/gradient.hpp"
 
 namespace flgrip::tune {
 
@@ -16,6 +18,7 @@ std::string_view to_string(Objective objective) {
     case Objective::rms_error: return "rms_error";
     case Objective::max_error: return "max_error";
     case Objective::final_error: return "final_error";
+    case Objective::ise: return "ise";
   }
   return "?";
 }
@@ -24,9 +27,45 @@ Objective parse_objective(std::string_view text, std::string_view where) {
   if (text == "rms_error") return Objective::rms_error;
   if (text == "max_error") return Objective::max_error;
   if (text == "final_error") return Objective::final_error;
+  if (text == "ise") return Objective::ise;
   throw InputError(std::string(where) + ": objective = " + std::string(text) +
-                   ": must be one of rms_error, max_error, final_error");
+                   ": must be one of rms_error, max_error, final_error, ise");
 }
+
+namespace {
+void validate_algorithm(const TuningOptions& o, std::string_view where, const sim::Scenario& base) {
+  const std::string w(where);
+  const bool limited = std::isfinite(o.tau_max[0]) || std::isfinite(o.tau_max[1]);
+  const auto bobyqa_check = [&](Algorithm a, const char* key) {
+    if (a == Algorithm::bobyqa && limited)
+      throw InputError(w + "." + key + " = bobyqa: handles bound constraints only, but tau_max1/tau_max2 set torque " +
+                       "limits; use cobyla, slsqp, mma, isres, mlsl or direct, or drop the limits");
+  };
+  bobyqa_check(o.algorithm, "algorithm");
+  if (o.local) {
+    if (is_global(*o.local))
+      throw InputError(w + ".local_algorithm = " + std::string(to_string(*o.local)) +
+                       ": must be a local algorithm (cobyla, bobyqa, slsqp, mma)");
+    bobyqa_check(*o.local, "local_algorithm");
+  }
+  require(o.global_evaluations >= 1, where, "global_evaluations", o.global_evaluations, "must be >= 1");
+  require(o.constraint_samples >= 1 && o.constraint_samples <= 100000, where, "constraint_samples", o.constraint_samples,
+          "must be in [1, 100000]");
+  require(std::isfinite(o.effort_weight) && o.effort_weight >= 0.0, where, "effort_weight", o.effort_weight,
+          "must be a finite number >= 0");
+  if (!o.uses_smooth_evaluator(base)) return;
+  // Gradients (or the effort integral) come from the smooth CVODES evaluation.
+  std::string what = w;
+  if (o.effort_weight > 0.0 && !is_gradient_based(o.local_algorithm(base)))
+    what.append(".effort_weight = ").append(format_number(o.effort_weight));
+  else
+    what.append(".algorithm = ").append(to_string(o.algorithm));
+  if (o.objective != Objective::ise && o.objective != Objective::rms_error)
+    throw InputError(what + ": needs a smooth objective (ise or rms_error), not objective = " +
+                     std::string(to_string(o.objective)));
+  sim::require_smooth(base, what);
+}
+}  // namespace
 
 void TuningOptions::validate(std::string_view where, const sim::Scenario& base) const {
   require(!variables.empty(), where, "variables", 0, "must name at least one decision variable");
@@ -45,6 +84,25 @@ void TuningOptions::validate(std::string_view where, const sim::Scenario& base) 
     require(!std::isnan(tau_max[j]) && tau_max[j] > 0.0, where, "tau_max" + std::to_string(j + 1), tau_max[j],
             "must be > 0 N m (inf = none)");
   require(max_evaluations >= 1, where, "max_evaluations", max_evaluations, "must be >= 1");
+  validate_algorithm(*this, where, base);
+}
+
+bool TuningOptions::uses_smooth_evaluator(const sim::Scenario& base) const {
+  return is_gradient_based(algorithm) || (is_global(algorithm) && is_gradient_based(local_algorithm(base))) ||
+         effort_weight > 0.0;
+}
+
+Algorithm TuningOptions::local_algorithm(const sim::Scenario& base) const {
+  if (!is_global(algorithm)) return algorithm;
+  if (local) return *local;
+  // auto: gradients where the objective and the study are smooth.
+  if (objective != Objective::ise && objective != Objective::rms_error) return Algorithm::cobyla;
+  try {
+    sim::require_smooth(base, "");
+  } catch (const InputError&) {
+    return Algorithm::cobyla;
+  }
+  return Algorithm::slsqp;
 }
 
 sim::Scenario apply(const sim::Scenario& base, const std::vector<Variable>& variables, const std::vector<double>& x) {
@@ -79,6 +137,7 @@ double objective_of(const sim::Metrics& m, Objective o) {
     case Objective::rms_error: return m.rms_error.sum();
     case Objective::max_error: return m.max_abs_error.sum();
     case Objective::final_error: return m.final_error.sum();
+    case Objective::ise: return m.ise.sum();
   }
   return kInf;
 }
@@ -141,28 +200,52 @@ const Evaluation& evaluate(Context& c, const double* u) {
   return c.last;
 }
 
-// NLopt callbacks: never let an exception cross them (error tier 4).
-double objective_callback(unsigned n, const double* u, double* grad, void* data) {
-  (void)n;
-  (void)grad;  // derivative-free
+// The simulation evaluation as NLopt sees it: never let an exception cross a callback (error tier 4).
+double simulated_objective(Context& c, const double* u) {
   try {
-    return evaluate(*static_cast<Context*>(data), u).objective;
+    return evaluate(c, u).objective;
   } catch (...) {
     return 1e6;
   }
 }
 
-void torque_callback(unsigned m, double* result, unsigned n, const double* u, double* grad, void* data) {
-  (void)n;
-  (void)grad;
-  Context& c = *static_cast<Context*>(data);
+void simulated_constraints(Context& c, const std::vector<int>& limited, const double* u, double* result) {
   try {
     const Evaluation& e = evaluate(c, u);
-    for (unsigned j = 0; j < m; ++j)
-      result[j] = std::isfinite(c.options->tau_max[j]) ? e.peak_torque[j] / c.options->tau_max[j] - 1.0 : -1.0;
+    for (std::size_t i = 0; i < limited.size(); ++i)
+      result[i] = e.peak_torque[limited[i]] / c.options->tau_max[limited[i]] - 1.0;
   } catch (...) {
-    for (unsigned j = 0; j < m; ++j) result[j] = 1.0;
+    for (std::size_t i = 0; i < limited.size(); ++i) result[i] = 1.0;
   }
+}
+
+// The smooth evaluation (CVODES with sensitivities) at the last point, shared by the objective and
+// constraint callbacks; a point is re-run only when it is new or now needs the gradient.
+struct SmoothContext {
+  SmoothTuning* smooth;
+  const TuningOptions* options;
+  std::vector<Evaluation>* history;
+  std::vector<double> last_x;
+  bool last_gradient = false;
+  const SmoothTuning::Value* value = nullptr;
+};
+
+const SmoothTuning::Value& smooth_evaluate(SmoothContext& c, const double* u, bool gradient) {
+  std::vector<double> x = unscale(c.options->variables, u);
+  if (c.value != nullptr && x == c.last_x && (c.last_gradient || !gradient)) return *c.value;
+  const bool new_point = c.value == nullptr || x != c.last_x;
+  c.value = &c.smooth->evaluate(x, gradient);
+  c.last_gradient = gradient;
+  if (new_point) {
+    Evaluation e;
+    e.x = x;
+    e.objective = c.value->objective;
+    e.peak_torque = c.value->peak_torque;
+    e.status = c.value->status;
+    c.history->push_back(e);
+  }
+  c.last_x = std::move(x);
+  return *c.value;
 }
 
 }  // namespace
@@ -171,49 +254,100 @@ namespace {
 TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
                       const RobustTuning* robust) {
   options.validate("tuning", base);
+  if (robust != nullptr && options.uses_smooth_evaluator(base))
+    throw InputError("tuning: robust = true: robust tuning is derivative-free (algorithm = cobyla, bobyqa, isres, direct "
+                     "or mlsl with local_algorithm = cobyla; no effort_weight)");
   const auto start_time = std::chrono::steady_clock::now();
   TuningResult r;
   sim::Simulator simulator(sim_options);
   Context context{&base, &options, &simulator, &r.history, robust, {}, {}};
   const std::size_t n = options.variables.size();
-  nlopt::opt opt(nlopt::LN_COBYLA, static_cast<unsigned>(n));
-  opt.set_lower_bounds(std::vector<double>(n, 0.0));
-  opt.set_upper_bounds(std::vector<double>(n, 1.0));
-  opt.set_min_objective(objective_callback, &context);
-  opt.add_inequality_mconstraint(torque_callback, &context, std::vector<double>(2, 1e-9));
-  opt.set_xtol_rel(options.xtol_rel);
-  opt.set_ftol_rel(1e-12);
-  opt.set_maxeval(options.max_evaluations);
-  std::vector<double> u(n);
-  for (std::size_t i = 0; i < n; ++i)
-    u[i] = (options.variables[i].start - options.variables[i].lower) / (options.variables[i].upper - options.variables[i].lower);
-  double value = 0.0;
-  r.algorithm = "LN_COBYLA";
-  try {
-    const nlopt::result result = opt.optimize(u, value);
-    r.stopping_reason = result == nlopt::XTOL_REACHED   ? "xtol reached"
-                        : result == nlopt::FTOL_REACHED ? "ftol reached"
-                        : result == nlopt::MAXEVAL_REACHED ? "max evaluations reached"
-                                                           : "success (" + std::to_string(static_cast<int>(result)) + ")";
-  } catch (const nlopt::roundoff_limited&) {
-    r.stopping_reason = "roundoff limited (the point is usually converged)";
-  } catch (const std::exception& e) {
-    r.stopping_reason = std::string("stopped: ") + e.what();
+  std::vector<double> range(n);
+  for (std::size_t i = 0; i < n; ++i) range[i] = options.variables[i].upper - options.variables[i].lower;
+
+  Problem problem;
+  problem.n = n;
+  problem.start.resize(n);
+  for (std::size_t i = 0; i < n; ++i) problem.start[i] = (options.variables[i].start - options.variables[i].lower) / range[i];
+  std::vector<int> limited;  // joints with a torque limit
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.tau_max[j])) limited.push_back(j);
+
+  std::unique_ptr<SmoothTuning> smooth;
+  SmoothContext smooth_context{nullptr, &options, &r.history, {}, false, nullptr};
+  if (options.uses_smooth_evaluator(base)) {
+    // Gradients with respect to u in [0, 1]: dx/du = upper - lower.
+    smooth = std::make_unique<SmoothTuning>(base, sim_options, options);
+    smooth_context.smooth = smooth.get();
+    problem.m = smooth->constraint_count();
+    problem.objective = [&](const double* u, double* grad) {
+      try {
+        const SmoothTuning::Value& v = smooth_evaluate(smooth_context, u, grad != nullptr);
+        if (grad != nullptr)
+          for (std::size_t k = 0; k < n; ++k) grad[k] = v.gradient[k] * range[k];
+        return v.objective;
+      } catch (...) {
+        if (grad != nullptr) std::fill(grad, grad + n, 0.0);
+        return 1e6;
+      }
+    };
+    problem.constraints = [&](const double* u, double* c, double* jac) {
+      try {
+        const SmoothTuning::Value& v = smooth_evaluate(smooth_context, u, jac != nullptr);
+        std::copy(v.constraints.begin(), v.constraints.end(), c);
+        if (jac != nullptr)
+          for (std::size_t i = 0; i < problem.m; ++i)
+            for (std::size_t k = 0; k < n; ++k) jac[i * n + k] = v.jacobian[i * n + k] * range[k];
+      } catch (...) {
+        std::fill(c, c + problem.m, 1.0);
+        if (jac != nullptr) std::fill(jac, jac + problem.m * n, 0.0);
+      }
+    };
+  } else {
+    problem.m = limited.size();
+    problem.objective = [&](const double* u, double*) { return simulated_objective(context, u); };
+    problem.constraints = [&](const double* u, double* c, double*) { simulated_constraints(context, limited, u, c); };
   }
-  // COBYLA may end at an infeasible point: return the best feasible evaluation instead.
+
+  OptimizerOptions oo;
+  oo.algorithm = options.algorithm;
+  oo.local = options.local_algorithm(base);
+  oo.max_evaluations = options.max_evaluations;
+  oo.global_evaluations = options.global_evaluations;
+  oo.seed = options.seed;
+  oo.xtol_rel = options.xtol_rel;
+  if (smooth) oo.constraint_tol = 0.0;  // the sampled constraints carry their own margin
+  const OptimizerOutcome outcome = minimize(problem, oo);
+  r.algorithm = outcome.algorithm;
+  r.stopping_reason = outcome.stopping_reason;
+  r.global_stopping_reason = outcome.global_stopping_reason;
+
+  // COBYLA (and the sampled constraints) may end at an infeasible point: return the best
+  // feasible evaluation instead.
   const Evaluation* best = nullptr;
   for (const Evaluation& e : r.history) {
     bool feasible = e.status == sim::Status::success;
     for (int j = 0; j < 2; ++j) feasible = feasible && (!std::isfinite(options.tau_max[j]) || e.peak_torque[j] <= options.tau_max[j]);
     if (feasible && (best == nullptr || e.objective < best->objective)) best = &e;
   }
-  r.x = best != nullptr ? best->x : unscale(options.variables, u.data());
+  r.x = best != nullptr ? best->x : unscale(options.variables, outcome.u.data());
   r.evaluations = static_cast<int>(r.history.size());
+  const int per_evaluation = robust == nullptr ? 1 : static_cast<int>(robust->samples);
+  r.simulations = smooth ? smooth->runs() : r.evaluations * per_evaluation;
+  r.gradient_evaluations = smooth ? smooth->gradient_runs() : 0;
   // The independent re-check: a fresh simulator at the returned point (robust: the ensemble again).
   r.recheck = sim::simulate(apply(base, options.variables, r.x), sim_options);
+  r.simulations += 1 + (robust == nullptr ? 0 : per_evaluation);
   Vec2 peak = r.recheck.metrics.peak_abs_torque;
   if (robust == nullptr) {
     r.objective = r.recheck.ok() ? objective_of(r.recheck.metrics, options.objective) : kInf;
+    if (options.effort_weight > 0.0 && r.recheck.ok()) {
+      // The simulator has no effort integral: a fresh smooth evaluation, without sensitivities.
+      sim::SmoothEvaluator fresh(sim_options, {}, 1);
+      const sim::SmoothResult& s = fresh.run(apply(base, options.variables, r.x), false);
+      ++r.simulations;
+      r.objective = s.ok() ? r.objective + options.effort_weight * s.effort.sum() : kInf;
+    }
   } else {
     Context again{&base, &options, &simulator, nullptr, robust, {}, {}};
     std::vector<Evaluation> scratch;

@@ -5,11 +5,13 @@
 // simulation; the constraints keep the peak torques within their limits. Every evaluation is a
 // simulation, recorded in the history; the returned point is re-checked by an independent run.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "robust/campaign.hpp"
+#include "tune/algorithms.hpp"
 #include "robust/statistics.hpp"
 #include "sim/result.hpp"
 #include "sim/scenario.hpp"
@@ -22,7 +24,9 @@ struct Variable {
   double lower, upper, start;
 };
 
-enum class Objective { rms_error, max_error, final_error };
+/// rms_error, max_error, final_error: sums over the joints [rad]; ise: the sum of the integrals of
+/// e_j^2 over [0, t_end] [rad^2 s]. Smooth (usable with gradients): rms_error and ise.
+enum class Objective { rms_error, max_error, final_error, ise };
 std::string_view to_string(Objective objective);
 Objective parse_objective(std::string_view text, std::string_view where);
 
@@ -32,9 +36,23 @@ struct TuningOptions {
   Vec2 tau_max = Vec2::Constant(kInf);             ///< peak |tau_i| <= tau_max_i [N m]; inf = none
   int max_evaluations = 300;
   double xtol_rel = 1e-8;
+  /// NLopt algorithm (tune/algorithms.hpp); `local` refines a global one's result; "auto" picks
+  /// slsqp where gradients are available, else cobyla (and bobyqa never with constraints).
+  Algorithm algorithm = Algorithm::cobyla;
+  std::optional<Algorithm> local;       ///< empty = auto
+  int global_evaluations = 1000;        ///< evaluations of the global search
+  std::uint64_t seed = 1;               ///< nlopt::srand before each optimization
+  double effort_weight = 0.0;           ///< adds effort_weight * sum_j integral tau_j^2 dt to the objective
+  int constraint_samples = 200;         ///< smooth constraints: tau_j and dq_j at samples + 1 instants
   /// Throws InputError naming `where` and the field: known names, finite bounds with lower < upper,
-  /// start inside them, ta <= Tf / 2 of `base`, positive limits.
+  /// start inside them, ta <= Tf / 2 of `base`, positive limits; bobyqa only without limits;
+  /// gradient-based algorithms (and effort_weight > 0) only on a smooth objective and a smooth
+  /// (continuous-time, unsaturated) study.
   void validate(std::string_view where, const sim::Scenario& base) const;
+  /// True when the evaluation needs the smooth CVODES evaluator (gradients or effort).
+  bool uses_smooth_evaluator(const sim::Scenario& base) const;
+  /// The refinement algorithm of a global search (or the algorithm itself for a local one).
+  Algorithm local_algorithm(const sim::Scenario& base) const;
 };
 
 struct Evaluation {
@@ -51,7 +69,10 @@ struct TuningResult {
   double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
   std::vector<std::string> active;       ///< torque limits within 1 % of being reached, bounds hit
   std::string algorithm, stopping_reason;
-  int evaluations = 0;
+  std::string global_stopping_reason;    ///< of the global search (mlsl, isres, direct)
+  int evaluations = 0;                   ///< objective evaluations requested by NLopt
+  int simulations = 0;                   ///< closed-loop integrations, the re-check included
+  int gradient_evaluations = 0;          ///< of them, integrations with forward sensitivities
   double time_s = 0.0;
   std::vector<Evaluation> history;       ///< every evaluation, in order
   sim::SimSummary recheck;               ///< the independent simulation at the optimum

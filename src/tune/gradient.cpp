@@ -1,0 +1,96 @@
+#include "tune/gradient.hpp"
+
+#include <cmath>
+
+#include "core/error.hpp"
+
+namespace flgrip::tune {
+namespace {
+
+// The sampled constraints hold tau^2 <= (1 - kMargin) tau_max^2, so that a point on the limit is
+// not declared infeasible by the re-check's integration error (about 1e-12 at rtol 1e-13).
+constexpr double kMargin = 1e-12;
+
+std::vector<sim::Parameter> parameters_of(const std::vector<Variable>& variables) {
+  std::vector<sim::Parameter> p;
+  for (const Variable& v : variables) {
+    if (v.name == "omega0_1") p.push_back(sim::Parameter::omega0_1);
+    else if (v.name == "omega0_2") p.push_back(sim::Parameter::omega0_2);
+    else if (v.name == "zeta1") p.push_back(sim::Parameter::zeta1);
+    else if (v.name == "zeta2") p.push_back(sim::Parameter::zeta2);
+    else p.push_back(sim::Parameter::ta);
+  }
+  return p;
+}
+
+}  // namespace
+
+double smooth_objective(const sim::SmoothResult& r, Objective objective, double effort_weight, double t_end) {
+  double f = 0.0;
+  for (int j = 0; j < 2; ++j) f += objective == Objective::ise ? r.ise[j] : std::sqrt(std::max(0.0, r.ise[j]) / t_end);
+  return f + effort_weight * r.effort.sum();
+}
+
+SmoothTuning::SmoothTuning(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options)
+    : base_(base),
+      options_(options),
+      t_end_(sim_options.t_end),
+      evaluator_(sim_options, parameters_of(options.variables), options.constraint_samples),
+      samples_(static_cast<std::size_t>(options.constraint_samples) + 1) {
+  FLGRIP_DEMAND(options.objective == Objective::ise || options.objective == Objective::rms_error);
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.tau_max[j])) limits_.push_back({true, j, options.tau_max[j]});
+  const std::size_t n = options.variables.size(), m = constraint_count();
+  value_.gradient.assign(n, 0.0);
+  value_.constraints.assign(m, 0.0);
+  value_.jacobian.assign(m * n, 0.0);
+}
+
+const SmoothTuning::Value& SmoothTuning::evaluate(const std::vector<double>& x, bool gradient) {
+  const sim::SmoothResult& r = evaluator_.run(apply(base_, options_.variables, x), gradient);
+  ++runs_;
+  if (gradient) ++gradient_runs_;
+  Value& v = value_;
+  v.status = r.status;
+  const std::size_t n = options_.variables.size();
+  if (!r.ok()) {
+    // A failed integration is a bad point with no useful slope.
+    v.objective = 1e6;
+    std::fill(v.gradient.begin(), v.gradient.end(), 0.0);
+    std::fill(v.constraints.begin(), v.constraints.end(), 1.0);
+    std::fill(v.jacobian.begin(), v.jacobian.end(), 0.0);
+    v.peak_torque = Vec2::Constant(kInf);
+    return v;
+  }
+  v.objective = smooth_objective(r, options_.objective, options_.effort_weight, t_end_);
+  v.effort = r.effort;
+  if (gradient) {
+    for (std::size_t k = 0; k < n; ++k) {
+      double g = options_.effort_weight * r.d_effort[k].sum();
+      for (int j = 0; j < 2; ++j)
+        g += options_.objective == Objective::ise
+                 ? r.d_ise[k][j]
+                 : (r.ise[j] > 0.0 ? r.d_ise[k][j] / (2.0 * std::sqrt(r.ise[j] * t_end_)) : 0.0);
+      v.gradient[k] = g;
+    }
+  }
+  v.peak_torque.setZero();
+  for (std::size_t s = 0; s < samples_; ++s)
+    for (int j = 0; j < 2; ++j) v.peak_torque[j] = std::max(v.peak_torque[j], std::abs(r.tau[2 * s + j]));
+  for (std::size_t l = 0; l < limits_.size(); ++l) {
+    const Limit& lim = limits_[l];
+    const std::vector<double>& y = lim.torque ? r.tau : r.dq;
+    const std::vector<double>& dy = lim.torque ? r.d_tau : r.d_dq;
+    const double inv2 = 1.0 / (lim.bound * lim.bound);
+    for (std::size_t s = 0; s < samples_; ++s) {
+      const std::size_t row = l * samples_ + s, at = 2 * s + static_cast<std::size_t>(lim.joint);
+      v.constraints[row] = y[at] * y[at] * inv2 - (1.0 - kMargin);
+      if (gradient)
+        for (std::size_t k = 0; k < n; ++k)
+          v.jacobian[row * n + k] = 2.0 * y[at] * dy[at * sim::kMaxParameters + k] * inv2;
+    }
+  }
+  return v;
+}
+
+}  // namespace flgrip::tune
