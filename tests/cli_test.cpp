@@ -747,6 +747,31 @@ TEST(FlgripTune, BadTuningKeysExitTwo) {
   EXPECT_FALSE(fs::exists(dir.path() / "o"));
 }
 
+TEST(FlgripTune, SlsqpWithExactGradientsRecordsItsCountsAndBadAlgorithmsExitTwo) {
+  const TempDir dir;
+  const fs::path file = dir.write("g.ini", "[tuning]\nalgorithm = slsqp\nomega0_1 = 5 20\nta = 0.8 3\ntau_max1 = 0.0048065\n"
+                                           "[output]\nplots = false\n");
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("tune " + file.string() + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(j["algorithm"], "LD_SLSQP");
+  EXPECT_TRUE(j["feasible"].get<bool>());
+  EXPECT_GT(j["gradient_evaluations"].get<int>(), 0);
+  EXPECT_GE(j["simulations"].get<int>(), j["gradient_evaluations"].get<int>() + 1);  // + the re-check
+  EXPECT_EQ(j["seed"], 1);
+  // bobyqa takes no torque limits; gradients need a continuous-time study: exit 2, nothing written.
+  const fs::path b = dir.write("b.ini", "[tuning]\nalgorithm = bobyqa\nomega0_1 = 5 20\ntau_max1 = 0.006\n");
+  CommandResult e = run_flgrip("tune " + b.string() + " --out " + (dir.path() / "o").string(), dir.path());
+  EXPECT_EQ(e.code, 2);
+  EXPECT_NE(e.err.find("tuning.algorithm = bobyqa: handles bound constraints only"), std::string::npos) << e.err;
+  const fs::path d = dir.write("d.ini", "[controller]\nsample_period = 0.001\n[tuning]\nalgorithm = mma\nomega0_1 = 5 20\n");
+  e = run_flgrip("tune " + d.string() + " --out " + (dir.path() / "o").string(), dir.path());
+  EXPECT_EQ(e.code, 2);
+  EXPECT_NE(e.err.find("tuning.algorithm = mma: needs a continuous-time controller"), std::string::npos) << e.err;
+  EXPECT_FALSE(fs::exists(dir.path() / "o"));
+}
+
 TEST(FlgripTune, RobustTuningVerifiesOnAFreshEnsemble) {
   const TempDir dir;
   const fs::path file = dir.write("t.ini", "[uncertainty]\nm1 = uniform 10%\nl2 = uniform 10%\n[sim]\nintegrator = rkf78\n"

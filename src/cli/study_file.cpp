@@ -266,6 +266,9 @@ const std::vector<NumberKey>& number_keys() {
       add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
     }
+    add("tuning.effort_weight", "objective / (N^2 m^2 s)",
+        "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
+        Group::always, [](S& s) -> double& { return s.tuning.effort_weight; });
     add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
         Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.quantile; });
     add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
@@ -278,9 +281,16 @@ const std::vector<NumberKey>& number_keys() {
 std::vector<TextKey> base_text_keys();
 
 std::vector<TextKey> tuning_keys() {
-  std::vector<TextKey> keys = {{"tuning.objective", "what the tuning minimizes (sum over the joints)",
-                                {"rms_error", "max_error", "final_error"},
-                                [](S& s) -> std::string& { return s.tuning.objective; }}};
+  std::vector<TextKey> keys = {
+      {"tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
+       {"rms_error", "max_error", "final_error", "ise"}, [](S& s) -> std::string& { return s.tuning.objective; }},
+      {"tuning.algorithm",
+       "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
+       "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
+       {"cobyla", "bobyqa", "slsqp", "mma", "mlsl", "isres", "direct"},
+       [](S& s) -> std::string& { return s.tuning.algorithm; }},
+      {"tuning.local_algorithm", "refinement after a global search; auto = slsqp where gradients exist, else cobyla",
+       {"auto", "cobyla", "bobyqa", "slsqp", "mma"}, [](S& s) -> std::string& { return s.tuning.local_algorithm; }}};
   for (int i = 0; i < 5; ++i)
     keys.push_back({std::string("tuning.") + kTuningVariables[i],
                     std::string("tune ") + kTuningVariables[i] + " within LOWER UPPER (" +
@@ -413,6 +423,13 @@ const std::vector<IntegerKey>& integer_keys() {
                   [](S& s) -> int& { return s.robustness.sweep_points; }),
       integer_key("tuning.max_evaluations", "candidates the optimizer may evaluate", 1, 1000000,
                   [](S& s) -> int& { return s.tuning.max_evaluations; }),
+      integer_key("tuning.global_evaluations", "evaluations of the global search (mlsl, isres, direct)", 1, 100000000,
+                  [](S& s) -> int& { return s.tuning.global_evaluations; }),
+      integer_key("tuning.seed", "seed of the stochastic algorithms (nlopt::srand)", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.tuning.seed; }),
+      integer_key("tuning.constraint_samples",
+                  "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
+                  [](S& s) -> int& { return s.tuning.constraint_samples; }),
       integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
                   [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
       integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,

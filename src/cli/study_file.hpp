@@ -93,6 +93,11 @@ struct TuningSpec {
   long long ensemble_samples = 64;
   double quantile = 0.95, alpha = 0.05;
   long long verification_samples = 1000;
+  std::string algorithm = "cobyla", local_algorithm = "auto";
+  int global_evaluations = 1000;
+  std::uint64_t seed = 1;                ///< nlopt::srand before each optimization
+  double effort_weight = 0.0;
+  int constraint_samples = 200;
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -38,8 +38,10 @@ int tune_command(const std::vector<std::string>& args) {
   if (cl.help) {
     print_study_help("flgrip tune STUDY.ini [--out DIR] [--section.key value ...]",
                      "Tunes the FL-PD gains (omega0, zeta per joint; Kp = omega0^2, Kd = 2 zeta omega0) and the\n"
-                     "acceleration time Ta of the study's move with NLopt (COBYLA) so as to minimize [tuning] objective\n"
-                     "under the peak-torque limits; every evaluation is one simulation of the study. Writes tuned.ini\n"
+                     "acceleration time Ta of the study's move with NLopt ([tuning] algorithm: COBYLA by default; SLSQP\n"
+                     "and MMA with exact gradients from CVODES forward sensitivities; global MLSL, ISRES, DIRECT-L) so as\n"
+                     "to minimize [tuning] objective under the torque limits; every evaluation is one simulation of the\n"
+                     "study, and the result is re-checked by an independent one. Writes tuned.ini\n"
                      "(a [controller] and [trajectory] section to include), summary.json, history.csv, resolved.ini and\n"
                      "report.md/html atomically. Exit codes: 0 ok, 2 bad input, 3 no feasible point found.",
                      keys, extra);
@@ -51,6 +53,13 @@ int tune_command(const std::vector<std::string>& args) {
   options.objective = tune::parse_objective(study.tuning.objective, "tuning");
   options.tau_max = study.tuning.tau_max;
   options.max_evaluations = study.tuning.max_evaluations;
+  options.algorithm = tune::parse_algorithm(study.tuning.algorithm, study.file + ": tuning.algorithm");
+  if (study.tuning.local_algorithm != "auto")
+    options.local = tune::parse_algorithm(study.tuning.local_algorithm, study.file + ": tuning.local_algorithm");
+  options.global_evaluations = study.tuning.global_evaluations;
+  options.seed = study.tuning.seed;
+  options.effort_weight = study.tuning.effort_weight;
+  options.constraint_samples = study.tuning.constraint_samples;
   const control::Gains& g = study.scenario.controller.gains;
   const double current[5] = {std::sqrt(g.kp[0]), std::sqrt(g.kp[1]), g.kd[0] / (2 * std::sqrt(g.kp[0])),
                              g.kd[1] / (2 * std::sqrt(g.kp[1])), study.scenario.reference.is_trapezoid() ? study.scenario.reference.Ta() : 0.0};
@@ -77,6 +86,10 @@ int tune_command(const std::vector<std::string>& args) {
     require(robust->quantile < 1.0, study.file + ": tuning", "quantile", robust->quantile, "must be in (0, 1)");
     require(robust->alpha < 1.0, study.file + ": tuning", "alpha", robust->alpha, "must be in (0, 1)");
   }
+  if (robust && options.uses_smooth_evaluator(study.scenario))
+    throw InputError(study.file + ": tuning.algorithm = " + study.tuning.algorithm +
+                     ": robust tuning is derivative-free (cobyla, bobyqa, or a global search with local_algorithm = "
+                     "cobyla) and has no effort_weight");
   const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
                                       : tune::tune(study.scenario, study.sim, options);
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim);
