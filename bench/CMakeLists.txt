@@ -7,3 +7,7 @@ set_target_properties(flgrip_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT
 add_executable(ident_bench ident_bench.cpp)
 target_link_libraries(ident_bench PRIVATE flgrip_ident benchmark::benchmark)
 set_target_properties(ident_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+add_executable(tune_bench tune_bench.cpp)
+target_link_libraries(tune_bench PRIVATE flgrip_tune benchmark::benchmark)
+set_target_properties(tune_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -1,0 +1,53 @@
+// Speed of nominal tuning (docs/tuning.md, "Figures"): three variables (omega0_1, omega0_2, Ta) of
+// the paper's continuous-time FL-PD case with an exact model, objective rms_error, joint 1's torque
+// limited to 4.8065 mN m (it binds: the unconstrained optimum needs 4.8070 mN m), default
+// integrator tolerances (rtol 1e-8). One tune() call per iteration; counters give the optimum, the
+// evaluations, simulations and gradient (forward-sensitivity) evaluations, and the re-check's
+// largest violation.
+//
+// Timed:
+//   BM_Tune3/cobyla   derivative-free, every evaluation one dopri5 simulation;
+//   BM_Tune3/slsqp    exact gradients from CVODES forward sensitivities, sampled torque constraints.
+// Run: build/tune_bench   (target: <= 5 s per tuning)
+#include <benchmark/benchmark.h>
+
+#include "core/types.hpp"
+#include "sim/scenario.hpp"
+#include "tune/tuning.hpp"
+
+namespace {
+
+using namespace flgrip;
+
+void BM_Tune3(benchmark::State& state, tune::Algorithm algorithm) {
+  tune::TuningOptions o;
+  o.variables = {{"omega0_1", 5.0, 20.0, 9.3731}, {"omega0_2", 5.0, 20.0, 9.3731}, {"ta", 0.8, 3.0, 2.0}};
+  o.objective = tune::Objective::rms_error;
+  o.tau_max = Vec2(4.8065e-3, kInf);
+  o.algorithm = algorithm;
+  o.max_evaluations = 300;
+  o.xtol_rel = 1e-6;
+  const sim::Scenario sc;
+  const sim::SimOptions so;
+  tune::TuningResult r;
+  for (auto _ : state) {
+    r = tune::tune(sc, so, o);
+    benchmark::DoNotOptimize(r.x.data());  // not the double itself: GCC 12 may route it through "+r" and lose it
+  }
+  state.counters["rms_error_urad"] = benchmark::Counter(r.objective * 1e6);
+  state.counters["omega0_1"] = r.x[0];
+  state.counters["omega0_2"] = r.x[1];
+  state.counters["ta"] = r.x[2];
+  state.counters["evaluations"] = r.evaluations;
+  state.counters["simulations"] = r.simulations;
+  state.counters["gradient_evaluations"] = r.gradient_evaluations;
+  state.counters["max_violation"] = r.max_violation;
+  state.counters["feasible"] = r.feasible ? 1 : 0;
+}
+
+BENCHMARK_CAPTURE(BM_Tune3, cobyla, tune::Algorithm::cobyla)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK_CAPTURE(BM_Tune3, slsqp, tune::Algorithm::slsqp)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+}  // namespace
+
+BENCHMARK_MAIN();
