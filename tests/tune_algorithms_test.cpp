@@ -175,6 +175,32 @@ INSTANTIATE_TEST_SUITE_P(Tuning, ConstrainedAlgorithm,
                                            Algorithm::isres, Algorithm::direct),
                          [](const ::testing::TestParamInfo<Algorithm>& info) { return std::string(to_string(info.param)); });
 
+// A velocity limit that binds: the cruise velocity D / (Tf - Ta) grows with Ta, so dq_max1 below its
+// value at the unconstrained optimum caps Ta. Both the simulated (cobyla) and the smooth, sampled
+// (slsqp; its 40 ms samples miss the cruise-end overshoot, which the restoration rounds correct)
+// forms end feasible on the re-check with the limit active, at the same Ta. The start is feasible: from an infeasible one,
+// SLSQP stalls on the dozens of nearly identical linearized constraints of the cruise plateau
+// (docs/tuning.md, limitations).
+TEST(TuningAlgorithms, VelocityLimitBindsAndTheResultIsFeasible) {
+  const double v_star = 0.14;  // rad/s; the unconstrained optimum cruises at 0.149 rad/s
+  double ta[2] = {0.0, 0.0};
+  int i = 0;
+  for (Algorithm a : {Algorithm::cobyla, Algorithm::slsqp}) {
+    TuningOptions o = oracle_problem(a);
+    o.dq_max = Vec2(v_star, kInf);
+    o.variables[1].start = 1.2;
+    const TuningResult r = tune(sim::Scenario{}, tight(), o);
+    EXPECT_TRUE(r.feasible) << to_string(a) << ": largest violation " << r.max_violation;
+    EXPECT_LE(r.recheck.metrics.peak_abs_velocity[0], v_star);
+    EXPECT_GT(r.recheck.metrics.peak_abs_velocity[0], (1.0 - 1e-3) * v_star) << to_string(a);  // active
+    EXPECT_LT(r.x[1], 1.8);  // the limit moved Ta below the unconstrained 1.895 s
+    std::printf("%-7s ta %.10g peak |dq1| %.10g, %d evaluations, %d restorations\n", std::string(to_string(a)).c_str(),
+                r.x[1], r.recheck.metrics.peak_abs_velocity[0], r.evaluations, r.restorations);
+    ta[i++] = r.x[1];
+  }
+  EXPECT_NEAR(ta[0], ta[1], 1e-5 * ta[0]);  // measured: 5e-7 after the restoration rounds
+}
+
 TEST(TuningAlgorithms, SeededStochasticRunsRepeatAndTheSeedMatters) {
   TuningOptions o = oracle_problem(Algorithm::isres);
   o.local = Algorithm::cobyla;

@@ -265,6 +265,8 @@ const std::vector<NumberKey>& number_keys() {
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
       add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
+      add("tuning.dq_max" + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.dq_max[i]; });
     }
     add("tuning.effort_weight", "objective / (N^2 m^2 s)",
         "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,

@@ -24,6 +24,7 @@ struct Metrics {
   Vec2 final_error = Vec2::Zero();         ///< |e(t_end)|
   std::array<Vec2, trajectory::kNumPhases> max_abs_error_phase{};  ///< per Phase; 0 if empty
   Vec2 peak_abs_torque = Vec2::Zero();
+  Vec2 peak_abs_velocity = Vec2::Zero();   ///< max |dq_j| at the integrator's step ends [rad/s]
   Vec2 saturated_fraction = Vec2::Zero();  ///< fraction of [0, t_end] with |tau| at its limit
 };
 

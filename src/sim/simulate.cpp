@@ -242,6 +242,11 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
 
   SimSummary summary;
   MetricsAccumulator metrics;
+  // Peak |dq_j| = |dq_d - de| at the segment starts and step ends.
+  Vec2 peak_velocity = Vec2::Zero();
+  const auto update_peak_velocity = [&peak_velocity](const Vec2& dq_d, const State& xs) {
+    for (int j = 0; j < 2; ++j) peak_velocity[j] = std::max(peak_velocity[j], std::abs(dq_d[j] - xs[2 + j]));
+  };
   State x{};
   {
     const trajectory::Reference r0 = reference.at(0.0);
@@ -282,6 +287,7 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
     stepper_->restart(t, x);
     ++summary.solver.segments;
     metrics.begin_segment(phase, t, x, system.command_at(x, t), is_digital);
+    update_peak_velocity(reference.at(t, phase).dq, x);
 
     double t_prev = t;
     while (true) {
@@ -317,6 +323,7 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
         break;
       }
       metrics.on_step(tn, xn, system.command_at(xn, tn));
+      update_peak_velocity(reference.at(tn, phase).dq, xn);
       t_prev = tn;
     }
     (void)t_prev;
@@ -328,6 +335,7 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
 
   summary.t_reached = t;
   metrics.finish(summary.metrics, std::max(t, 1e-300), x);
+  summary.metrics.peak_abs_velocity = peak_velocity;
   if (logging && summary.ok()) {
     const double last = log->rows.empty() ? -1.0 : log->rows.back().t;
     if (!same_instant(last, o.t_end)) log->rows.push_back(make_row(o.t_end, system.signals(x, o.t_end)));

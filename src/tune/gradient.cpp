@@ -40,6 +40,8 @@ SmoothTuning::SmoothTuning(const sim::Scenario& base, const sim::SimOptions& sim
   FLGRIP_DEMAND(options.objective == Objective::ise || options.objective == Objective::rms_error);
   for (int j = 0; j < 2; ++j)
     if (std::isfinite(options.tau_max[j])) limits_.push_back({true, j, options.tau_max[j]});
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.dq_max[j])) limits_.push_back({false, j, options.dq_max[j]});
   const std::size_t n = options.variables.size(), m = constraint_count();
   value_.gradient.assign(n, 0.0);
   value_.constraints.assign(m, 0.0);
@@ -60,6 +62,7 @@ const SmoothTuning::Value& SmoothTuning::evaluate(const std::vector<double>& x, 
     std::fill(v.constraints.begin(), v.constraints.end(), 1.0);
     std::fill(v.jacobian.begin(), v.jacobian.end(), 0.0);
     v.peak_torque = Vec2::Constant(kInf);
+    v.peak_velocity = Vec2::Constant(kInf);
     return v;
   }
   v.objective = smooth_objective(r, options_.objective, options_.effort_weight, t_end_);
@@ -75,8 +78,12 @@ const SmoothTuning::Value& SmoothTuning::evaluate(const std::vector<double>& x, 
     }
   }
   v.peak_torque.setZero();
+  v.peak_velocity.setZero();
   for (std::size_t s = 0; s < samples_; ++s)
-    for (int j = 0; j < 2; ++j) v.peak_torque[j] = std::max(v.peak_torque[j], std::abs(r.tau[2 * s + j]));
+    for (int j = 0; j < 2; ++j) {
+      v.peak_torque[j] = std::max(v.peak_torque[j], std::abs(r.tau[2 * s + j]));
+      v.peak_velocity[j] = std::max(v.peak_velocity[j], std::abs(r.dq[2 * s + j]));
+    }
   for (std::size_t l = 0; l < limits_.size(); ++l) {
     const Limit& lim = limits_[l];
     const std::vector<double>& y = lim.torque ? r.tau : r.dq;

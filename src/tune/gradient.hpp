@@ -25,6 +25,7 @@ class SmoothTuning {
     std::vector<double> constraints;  ///< constraint_count() entries
     std::vector<double> jacobian;     ///< constraint_count() x n, row-major
     Vec2 peak_torque = Vec2::Zero();  ///< max over the samples of |tau_j|
+    Vec2 peak_velocity = Vec2::Zero(); ///< max over the samples of |dq_j|
     Vec2 effort = Vec2::Zero();       ///< int tau_j^2 dt
   };
 

@@ -35,11 +35,12 @@ Objective parse_objective(std::string_view text, std::string_view where) {
 namespace {
 void validate_algorithm(const TuningOptions& o, std::string_view where, const sim::Scenario& base) {
   const std::string w(where);
-  const bool limited = std::isfinite(o.tau_max[0]) || std::isfinite(o.tau_max[1]);
+  const bool limited = std::isfinite(o.tau_max[0]) || std::isfinite(o.tau_max[1]) || std::isfinite(o.dq_max[0]) ||
+                       std::isfinite(o.dq_max[1]);
   const auto bobyqa_check = [&](Algorithm a, const char* key) {
     if (a == Algorithm::bobyqa && limited)
-      throw InputError(w + "." + key + " = bobyqa: handles bound constraints only, but tau_max1/tau_max2 set torque " +
-                       "limits; use cobyla, slsqp, mma, isres, mlsl or direct, or drop the limits");
+      throw InputError(w + "." + key + " = bobyqa: handles bound constraints only, but tau_max1/2 or dq_max1/2 " +
+                       "set limits; use cobyla, slsqp, mma, isres, mlsl or direct, or drop the limits");
   };
   bobyqa_check(o.algorithm, "algorithm");
   if (o.local) {
@@ -80,9 +81,12 @@ void TuningOptions::validate(std::string_view where, const sim::Scenario& base) 
       require(v.upper <= 0.5 * base.reference.Tf(), where, "ta_upper", v.upper,
               "must be <= tf / 2 = " + format_number(0.5 * base.reference.Tf()) + " s");
   }
-  for (int j = 0; j < 2; ++j)
+  for (int j = 0; j < 2; ++j) {
     require(!std::isnan(tau_max[j]) && tau_max[j] > 0.0, where, "tau_max" + std::to_string(j + 1), tau_max[j],
             "must be > 0 N m (inf = none)");
+    require(!std::isnan(dq_max[j]) && dq_max[j] > 0.0, where, "dq_max" + std::to_string(j + 1), dq_max[j],
+            "must be > 0 rad/s (inf = none)");
+  }
   require(max_evaluations >= 1, where, "max_evaluations", max_evaluations, "must be >= 1");
   validate_algorithm(*this, where, base);
 }
@@ -168,6 +172,7 @@ const Evaluation& evaluate(Context& c, const double* u) {
     const sim::SimSummary s = c.simulator->run(apply(*c.base, c.options->variables, x));
     e.status = s.status;
     e.peak_torque = s.metrics.peak_abs_torque;
+    e.peak_velocity = s.metrics.peak_abs_velocity;
     e.objective = s.ok() ? objective_of(s.metrics, c.options->objective) : 1e6;  // a failed run is a bad point
   } else {
     // The same draws for every candidate (common random numbers): the design's seed is fixed.
@@ -209,11 +214,14 @@ double simulated_objective(Context& c, const double* u) {
   }
 }
 
+// limited: joint j for a torque limit, 2 + j for a velocity limit.
 void simulated_constraints(Context& c, const std::vector<int>& limited, const double* u, double* result) {
   try {
     const Evaluation& e = evaluate(c, u);
-    for (std::size_t i = 0; i < limited.size(); ++i)
-      result[i] = e.peak_torque[limited[i]] / c.options->tau_max[limited[i]] - 1.0;
+    for (std::size_t i = 0; i < limited.size(); ++i) {
+      const int j = limited[i] % 2;
+      result[i] = limited[i] < 2 ? e.peak_torque[j] / c.options->tau_max[j] - 1.0 : e.peak_velocity[j] / c.options->dq_max[j] - 1.0;
+    }
   } catch (...) {
     for (std::size_t i = 0; i < limited.size(); ++i) result[i] = 1.0;
   }
@@ -241,6 +249,7 @@ const SmoothTuning::Value& smooth_evaluate(SmoothContext& c, const double* u, bo
     e.x = x;
     e.objective = c.value->objective;
     e.peak_torque = c.value->peak_torque;
+    e.peak_velocity = c.value->peak_velocity;
     e.status = c.value->status;
     c.history->push_back(e);
   }
@@ -257,6 +266,8 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   if (robust != nullptr && options.uses_smooth_evaluator(base))
     throw InputError("tuning: robust = true: robust tuning is derivative-free (algorithm = cobyla, bobyqa, isres, direct "
                      "or mlsl with local_algorithm = cobyla; no effort_weight)");
+  if (robust != nullptr && (std::isfinite(options.dq_max[0]) || std::isfinite(options.dq_max[1])))
+    throw InputError("tuning: robust = true: dq_max1/2 (velocity limits) are not supported in robust tuning yet");
   const auto start_time = std::chrono::steady_clock::now();
   TuningResult r;
   sim::Simulator simulator(sim_options);
@@ -269,12 +280,15 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   problem.n = n;
   problem.start.resize(n);
   for (std::size_t i = 0; i < n; ++i) problem.start[i] = (options.variables[i].start - options.variables[i].lower) / range[i];
-  std::vector<int> limited;  // joints with a torque limit
+  std::vector<int> limited;  // j: joint j's torque limit; 2 + j: its velocity limit
   for (int j = 0; j < 2; ++j)
     if (std::isfinite(options.tau_max[j])) limited.push_back(j);
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.dq_max[j])) limited.push_back(2 + j);
 
   std::unique_ptr<SmoothTuning> smooth;
   SmoothContext smooth_context{nullptr, &options, &r.history, {}, false, nullptr};
+  SmoothContext* active = &smooth_context;  // the callbacks' context (a restoration round swaps it)
   if (options.uses_smooth_evaluator(base)) {
     // Gradients with respect to u in [0, 1]: dx/du = upper - lower.
     smooth = std::make_unique<SmoothTuning>(base, sim_options, options);
@@ -282,7 +296,7 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     problem.m = smooth->constraint_count();
     problem.objective = [&](const double* u, double* grad) {
       try {
-        const SmoothTuning::Value& v = smooth_evaluate(smooth_context, u, grad != nullptr);
+        const SmoothTuning::Value& v = smooth_evaluate(*active, u, grad != nullptr);
         if (grad != nullptr)
           for (std::size_t k = 0; k < n; ++k) grad[k] = v.gradient[k] * range[k];
         return v.objective;
@@ -293,7 +307,7 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     };
     problem.constraints = [&](const double* u, double* c, double* jac) {
       try {
-        const SmoothTuning::Value& v = smooth_evaluate(smooth_context, u, jac != nullptr);
+        const SmoothTuning::Value& v = smooth_evaluate(*active, u, jac != nullptr);
         std::copy(v.constraints.begin(), v.constraints.end(), c);
         if (jac != nullptr)
           for (std::size_t i = 0; i < problem.m; ++i)
@@ -327,7 +341,9 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   const Evaluation* best = nullptr;
   for (const Evaluation& e : r.history) {
     bool feasible = e.status == sim::Status::success;
-    for (int j = 0; j < 2; ++j) feasible = feasible && (!std::isfinite(options.tau_max[j]) || e.peak_torque[j] <= options.tau_max[j]);
+    for (int j = 0; j < 2; ++j)
+      feasible = feasible && (!std::isfinite(options.tau_max[j]) || e.peak_torque[j] <= options.tau_max[j]) &&
+                 (!std::isfinite(options.dq_max[j]) || e.peak_velocity[j] <= options.dq_max[j]);
     if (feasible && (best == nullptr || e.objective < best->objective)) best = &e;
   }
   r.x = best != nullptr ? best->x : unscale(options.variables, outcome.u.data());
@@ -338,6 +354,57 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   // The independent re-check: a fresh simulator at the returned point (robust: the ensemble again).
   r.recheck = sim::simulate(apply(base, options.variables, r.x), sim_options);
   r.simulations += 1 + (robust == nullptr ? 0 : per_evaluation);
+  // Feasibility restoration: the sampled constraints can miss a peak between two samples. When the
+  // re-check finds a limit exceeded, that sampled limit is backed off by the ratio of the limit to
+  // the re-checked peak and the local algorithm refines again from the returned point, at most
+  // three times; each round's best point is re-checked like the first.
+  std::vector<std::unique_ptr<SmoothTuning>> restorations;
+  std::vector<std::unique_ptr<TuningOptions>> backed_off;
+  for (int round = 0; smooth && r.recheck.ok() && round < 3; ++round) {
+    auto backed = std::make_unique<TuningOptions>(round == 0 ? options : *backed_off.back());
+    bool violated = false;
+    for (int j = 0; j < 2; ++j) {
+      const double pt = r.recheck.metrics.peak_abs_torque[j], pv = r.recheck.metrics.peak_abs_velocity[j];
+      if (std::isfinite(options.tau_max[j]) && pt > options.tau_max[j]) {
+        backed->tau_max[j] *= options.tau_max[j] / pt * (1.0 - 1e-9);
+        violated = true;
+      }
+      if (std::isfinite(options.dq_max[j]) && pv > options.dq_max[j]) {
+        backed->dq_max[j] *= options.dq_max[j] / pv * (1.0 - 1e-9);
+        violated = true;
+      }
+    }
+    if (!violated) break;
+    restorations.push_back(std::make_unique<SmoothTuning>(base, sim_options, *backed));
+    backed_off.push_back(std::move(backed));
+    const TuningOptions& b = *backed_off.back();
+    SmoothContext round_context{restorations.back().get(), &b, &r.history, {}, false, nullptr};
+    active = &round_context;
+    const std::size_t first = r.history.size();
+    Problem again = problem;
+    for (std::size_t i = 0; i < n; ++i) again.start[i] = (r.x[i] - options.variables[i].lower) / range[i];
+    OptimizerOptions local = oo;
+    local.algorithm = oo.local;
+    minimize(again, local);
+    active = &smooth_context;
+    const Evaluation* round_best = nullptr;
+    for (std::size_t k = first; k < r.history.size(); ++k) {
+      const Evaluation& e = r.history[k];
+      bool feasible = e.status == sim::Status::success;
+      for (int j = 0; j < 2; ++j)
+        feasible = feasible && (!std::isfinite(b.tau_max[j]) || e.peak_torque[j] <= b.tau_max[j]) &&
+                   (!std::isfinite(b.dq_max[j]) || e.peak_velocity[j] <= b.dq_max[j]);
+      if (feasible && (round_best == nullptr || e.objective < round_best->objective)) round_best = &e;
+    }
+    r.simulations += restorations.back()->runs();
+    r.gradient_evaluations += restorations.back()->gradient_runs();
+    r.evaluations = static_cast<int>(r.history.size());
+    if (round_best == nullptr) break;
+    r.x = round_best->x;
+    r.recheck = sim::simulate(apply(base, options.variables, r.x), sim_options);
+    ++r.simulations;
+    r.restorations = round + 1;
+  }
   Vec2 peak = r.recheck.metrics.peak_abs_torque;
   if (robust == nullptr) {
     r.objective = r.recheck.ok() ? objective_of(r.recheck.metrics, options.objective) : kInf;
@@ -365,6 +432,12 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     const double ratio = peak[j] / options.tau_max[j];
     r.max_violation = std::max(r.max_violation, ratio - 1.0);
     if (ratio > 1.0 - 1e-2) r.active.push_back("tau_max" + std::to_string(j + 1) + " (within 1 % of its limit)");
+  }
+  for (int j = 0; j < 2; ++j) {
+    if (!std::isfinite(options.dq_max[j]) || robust != nullptr) continue;
+    const double ratio = r.recheck.metrics.peak_abs_velocity[j] / options.dq_max[j];
+    r.max_violation = std::max(r.max_violation, ratio - 1.0);
+    if (ratio > 1.0 - 1e-2) r.active.push_back("dq_max" + std::to_string(j + 1) + " (within 1 % of its limit)");
   }
   r.feasible = r.recheck.ok() && r.max_violation <= 0.0;
   for (std::size_t i = 0; i < n; ++i) {

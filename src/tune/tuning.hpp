@@ -34,6 +34,7 @@ struct TuningOptions {
   std::vector<Variable> variables;
   Objective objective = Objective::rms_error;       ///< the sum over the two joints [rad]
   Vec2 tau_max = Vec2::Constant(kInf);             ///< peak |tau_i| <= tau_max_i [N m]; inf = none
+  Vec2 dq_max = Vec2::Constant(kInf);              ///< peak |dq_i| <= dq_max_i [rad/s]; inf = none
   int max_evaluations = 300;
   double xtol_rel = 1e-8;
   /// NLopt algorithm (tune/algorithms.hpp); `local` refines a global one's result; "auto" picks
@@ -59,6 +60,7 @@ struct Evaluation {
   std::vector<double> x;
   double objective = 0.0;
   Vec2 peak_torque = Vec2::Zero();
+  Vec2 peak_velocity = Vec2::Zero();
   sim::Status status = sim::Status::success;
 };
 
@@ -66,13 +68,14 @@ struct TuningResult {
   std::vector<double> x;                 ///< the optimum, in TuningOptions::variables order
   double objective = kInf;
   bool feasible = false;                 ///< the re-check meets the torque limits
-  double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
+  double max_violation = 0.0;            ///< max over the limits of (peak / limit - 1), clipped at 0
   std::vector<std::string> active;       ///< torque limits within 1 % of being reached, bounds hit
   std::string algorithm, stopping_reason;
   std::string global_stopping_reason;    ///< of the global search (mlsl, isres, direct)
   int evaluations = 0;                   ///< objective evaluations requested by NLopt
   int simulations = 0;                   ///< closed-loop integrations, the re-check included
   int gradient_evaluations = 0;          ///< of them, integrations with forward sensitivities
+  int restorations = 0;                  ///< rounds with backed-off sampled limits (gradient path)
   double time_s = 0.0;
   std::vector<Evaluation> history;       ///< every evaluation, in order
   sim::SimSummary recheck;               ///< the independent simulation at the optimum
