@@ -201,6 +201,27 @@ TEST(TuningAlgorithms, VelocityLimitBindsAndTheResultIsFeasible) {
   EXPECT_NEAR(ta[0], ta[1], 1e-5 * ta[0]);  // measured: 5e-7 after the restoration rounds
 }
 
+// An effort weight moves the interior optimum: w * sum_j int tau_j^2 dt grows with the peak
+// acceleration D / (Ta (Tf - Ta)) less than the RMS error does, so Ta* moves down from 1.895 s. No
+// closed form here (tau holds gravity): the oracle is the agreement of two independent searches of
+// the same smooth objective, derivative-free (COBYLA on values) and gradient-based (SLSQP on the
+// forward sensitivities), to 1e-6.
+TEST(TuningAlgorithms, EffortWeightMovesTheOptimumAndBothKindsOfSearchAgree) {
+  double ta[2] = {0.0, 0.0};
+  int i = 0;
+  for (Algorithm a : {Algorithm::cobyla, Algorithm::slsqp}) {
+    TuningOptions o = oracle_problem(a);
+    o.effort_weight = 10.0;  // rad / (N^2 m^2 s)
+    const TuningResult r = tune(sim::Scenario{}, tight(), o);
+    ASSERT_TRUE(r.feasible) << r.stopping_reason;
+    EXPECT_EQ(r.gradient_evaluations > 0, a == Algorithm::slsqp);
+    EXPECT_GT(r.objective, closed_form_rms(r.x[0], r.x[1]));  // the effort term is included
+    ta[i++] = r.x[1];
+  }
+  EXPECT_LT(ta[0], 1.88);
+  EXPECT_NEAR(ta[0], ta[1], kTolOptimum * ta[0]);
+}
+
 TEST(TuningAlgorithms, SeededStochasticRunsRepeatAndTheSeedMatters) {
   TuningOptions o = oracle_problem(Algorithm::isres);
   o.local = Algorithm::cobyla;
@@ -244,7 +265,7 @@ TEST(TuningAlgorithms, GradientAlgorithmsRefuseNonSmoothStudiesAndObjectives) {
   for (Algorithm a : {Algorithm::slsqp, Algorithm::mma}) {
     TuningOptions o = oracle_problem(a);
     const std::string m = message_of(o, digital);
-    EXPECT_NE(m.find("tuning.algorithm = " + std::string(to_string(a))), std::string::npos) << m;
+    EXPECT_NE(m.find(std::string("tuning.algorithm = ").append(to_string(a))), std::string::npos) << m;
     EXPECT_NE(m.find("controller.sample_period"), std::string::npos) << m;
     o.objective = Objective::max_error;
     EXPECT_NE(message_of(o, sim::Scenario{}).find("smooth objective"), std::string::npos);

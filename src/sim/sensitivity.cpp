@@ -506,7 +506,7 @@ const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
         t = target;
         if (std::abs(y[0]) > 1e3 || std::abs(y[1]) > 1e3 || !std::isfinite(y[0]) || !std::isfinite(y[1])) {
           r.status = Status::diverged;
-          r.message = "state diverged (|e| > 1e3 rad) at t = " + format_number(t) + " s";
+          r.message = std::string("state diverged (|e| > 1e3 rad) at t = ").append(format_number(t)).append(" s");
           break;
         }
       }
@@ -518,7 +518,7 @@ const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
     r.steps += steps;
     if (r.steps > options_.max_steps && r.ok()) {
       r.status = Status::max_steps;
-      r.message = "more than max_steps = " + std::to_string(options_.max_steps) + " steps";
+      r.message = std::string("more than max_steps = ").append(std::to_string(options_.max_steps)).append(" steps");
     }
     t = t_b;
     if (last) break;

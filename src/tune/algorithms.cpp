@@ -91,7 +91,7 @@ std::string reason(nlopt::result r) {
     case nlopt::XTOL_REACHED: return "xtol reached";
     case nlopt::MAXEVAL_REACHED: return "max evaluations reached";
     case nlopt::MAXTIME_REACHED: return "max time reached";
-    default: return "result " + std::to_string(static_cast<int>(r));
+    default: return std::string("result ").append(std::to_string(static_cast<int>(r)));
   }
 }
 

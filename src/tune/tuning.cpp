@@ -84,7 +84,7 @@ void TuningOptions::validate(std::string_view where, const sim::Scenario& base) 
   for (int j = 0; j < 2; ++j) {
     require(!std::isnan(tau_max[j]) && tau_max[j] > 0.0, where, "tau_max" + std::to_string(j + 1), tau_max[j],
             "must be > 0 N m (inf = none)");
-    require(!std::isnan(dq_max[j]) && dq_max[j] > 0.0, where, "dq_max" + std::to_string(j + 1), dq_max[j],
+    require(!std::isnan(dq_max[j]) && dq_max[j] > 0.0, where, std::string("dq_max").append(std::to_string(j + 1)), dq_max[j],
             "must be > 0 rad/s (inf = none)");
   }
   require(max_evaluations >= 1, where, "max_evaluations", max_evaluations, "must be >= 1");
@@ -437,7 +437,7 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     if (!std::isfinite(options.dq_max[j]) || robust != nullptr) continue;
     const double ratio = r.recheck.metrics.peak_abs_velocity[j] / options.dq_max[j];
     r.max_violation = std::max(r.max_violation, ratio - 1.0);
-    if (ratio > 1.0 - 1e-2) r.active.push_back("dq_max" + std::to_string(j + 1) + " (within 1 % of its limit)");
+    if (ratio > 1.0 - 1e-2) r.active.push_back(std::string("dq_max").append(std::to_string(j + 1)).append(" (within 1 % of its limit)"));
   }
   r.feasible = r.recheck.ok() && r.max_violation <= 0.0;
   for (std::size_t i = 0; i < n; ++i) {
