@@ -14,6 +14,7 @@
 #include "core/error.hpp"
 #include "sim/linear_error.hpp"
 #include "sim/simulate.hpp"
+#include "trajectory/trapezoid.hpp"
 #include "tune/tuning.hpp"
 
 namespace flgrip::tune {
@@ -222,6 +223,42 @@ TEST(TuningAlgorithms, EffortWeightMovesTheOptimumAndBothKindsOfSearchAgree) {
   EXPECT_NEAR(ta[0], ta[1], kTolOptimum * ta[0]);
 }
 
+std::string message_of(const TuningOptions& o, const sim::Scenario& sc) {
+  try {
+    o.validate("study.ini: tuning", sc);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// An overshoot limit that binds: after Tf the error decays from about qdd_max / Kp, and
+// qdd_max = D / (Ta (Tf - Ta)) falls as Ta grows towards Tf / 2, so a limit below its value at the
+// unconstrained optimum pushes Ta up. Oracle: bisection on the simulator's max |e1| after Tf.
+// Derivative-free only (a maximum); a gradient algorithm is refused.
+TEST(TuningAlgorithms, OvershootLimitAfterTfBindsAndCobylaFindsTheBisectionOptimum) {
+  const auto overshoot = [](double ta) {
+    const sim::Scenario sc = apply(sim::Scenario{}, {{"omega0_1", 1, 100, 1}, {"ta", 0.1, 3, 1}}, {kOmega0Upper, ta});
+    return sim::simulate(sc, tight()).metrics.max_abs_error_phase[static_cast<int>(trajectory::Phase::hold)][0];
+  };
+  const double limit = 0.95 * overshoot(1.8948);
+  double lo = 1.8948, hi = 3.0;
+  ASSERT_GT(overshoot(lo), limit);
+  ASSERT_LT(overshoot(hi), limit);
+  while (hi - lo > 1e-11) {
+    const double mid = 0.5 * (lo + hi);
+    (overshoot(mid) > limit ? lo : hi) = mid;
+  }
+  TuningOptions o = oracle_problem(Algorithm::cobyla);
+  o.overshoot_max = Vec2(limit, kInf);
+  const TuningResult r = tune(sim::Scenario{}, tight(), o);
+  EXPECT_TRUE(r.feasible) << "largest violation " << r.max_violation;
+  EXPECT_NEAR(r.x[0], kOmega0Upper, kTolOptimum * kOmega0Upper);
+  EXPECT_NEAR(r.x[1], hi, kTolOptimum * hi);
+  o.algorithm = Algorithm::slsqp;
+  EXPECT_NE(message_of(o, sim::Scenario{}).find("tuning.overshoot_max1/2"), std::string::npos);
+}
+
 TEST(TuningAlgorithms, SeededStochasticRunsRepeatAndTheSeedMatters) {
   TuningOptions o = oracle_problem(Algorithm::isres);
   o.local = Algorithm::cobyla;
@@ -237,15 +274,6 @@ TEST(TuningAlgorithms, SeededStochasticRunsRepeatAndTheSeedMatters) {
   bool differs = c.history.size() != a.history.size();
   for (std::size_t k = 0; !differs && k < a.history.size(); ++k) differs = a.history[k].x != c.history[k].x;
   EXPECT_TRUE(differs) << "ISRES with seeds 3 and 4 sampled the same points";
-}
-
-std::string message_of(const TuningOptions& o, const sim::Scenario& sc) {
-  try {
-    o.validate("study.ini: tuning", sc);
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
 }
 
 TEST(TuningAlgorithms, BobyqaWithTorqueLimitsIsRejectedNamingTheKey) {

@@ -265,8 +265,11 @@ const std::vector<NumberKey>& number_keys() {
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
       add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
-      add("tuning.dq_max" + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
+      add(std::string("tuning.dq_max") + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.dq_max[i]; });
+      add(std::string("tuning.overshoot_max") + n, "rad",
+          "limit on max |e| of joint " + n + " after Tf, the overshoot past the goal (inf = none; derivative-free)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.overshoot_max[i]; });
     }
     add("tuning.effort_weight", "objective / (N^2 m^2 s)",
         "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,

@@ -89,6 +89,7 @@ struct TuningSpec {
   std::array<std::string, 5> bounds;  ///< per kTuningVariables
   Vec2 tau_max = Vec2::Constant(kInf);
   Vec2 dq_max = Vec2::Constant(kInf);
+  Vec2 overshoot_max = Vec2::Constant(kInf);
   int max_evaluations = 300;
   bool robust = false;                 ///< over the [uncertainty] ensemble
   long long ensemble_samples = 64;

@@ -53,6 +53,7 @@ int tune_command(const std::vector<std::string>& args) {
   options.objective = tune::parse_objective(study.tuning.objective, "tuning");
   options.tau_max = study.tuning.tau_max;
   options.dq_max = study.tuning.dq_max;
+  options.overshoot_max = study.tuning.overshoot_max;
   options.max_evaluations = study.tuning.max_evaluations;
   options.algorithm = tune::parse_algorithm(study.tuning.algorithm, study.file + ": tuning.algorithm");
   if (study.tuning.local_algorithm != "auto")

@@ -89,6 +89,7 @@ std::string tuning_summary_json(const TuningRun& run) {
       {"time_s", r.time_s},
       {"tau_max", {limit(run.options.tau_max[0]), limit(run.options.tau_max[1])}},
       {"dq_max", {limit(run.options.dq_max[0]), limit(run.options.dq_max[1])}},
+      {"overshoot_max", {limit(run.options.overshoot_max[0]), limit(run.options.overshoot_max[1])}},
       {"tuned",
        {{"kp", {run.tuned.controller.gains.kp[0], run.tuned.controller.gains.kp[1]}},
         {"kd", {run.tuned.controller.gains.kd[0], run.tuned.controller.gains.kd[1]}},

@@ -35,8 +35,9 @@ Objective parse_objective(std::string_view text, std::string_view where) {
 namespace {
 void validate_algorithm(const TuningOptions& o, std::string_view where, const sim::Scenario& base) {
   const std::string w(where);
+  const bool overshoot = std::isfinite(o.overshoot_max[0]) || std::isfinite(o.overshoot_max[1]);
   const bool limited = std::isfinite(o.tau_max[0]) || std::isfinite(o.tau_max[1]) || std::isfinite(o.dq_max[0]) ||
-                       std::isfinite(o.dq_max[1]);
+                       std::isfinite(o.dq_max[1]) || overshoot;
   const auto bobyqa_check = [&](Algorithm a, const char* key) {
     if (a == Algorithm::bobyqa && limited)
       throw InputError(w + "." + key + " = bobyqa: handles bound constraints only, but tau_max1/2 or dq_max1/2 " +
@@ -55,6 +56,10 @@ void validate_algorithm(const TuningOptions& o, std::string_view where, const si
   require(std::isfinite(o.effort_weight) && o.effort_weight >= 0.0, where, "effort_weight", o.effort_weight,
           "must be a finite number >= 0");
   if (!o.uses_smooth_evaluator(base)) return;
+  if (overshoot)
+    throw InputError(w + ".overshoot_max1/2: the overshoot after Tf is a maximum, not differentiable; use a "
+                         "derivative-free algorithm (cobyla, or a global search with local_algorithm = cobyla) and no "
+                         "effort_weight");
   // Gradients (or the effort integral) come from the smooth CVODES evaluation.
   std::string what = w;
   if (o.effort_weight > 0.0 && !is_gradient_based(o.local_algorithm(base)))
@@ -86,6 +91,8 @@ void TuningOptions::validate(std::string_view where, const sim::Scenario& base) 
             "must be > 0 N m (inf = none)");
     require(!std::isnan(dq_max[j]) && dq_max[j] > 0.0, where, std::string("dq_max").append(std::to_string(j + 1)), dq_max[j],
             "must be > 0 rad/s (inf = none)");
+    require(!std::isnan(overshoot_max[j]) && overshoot_max[j] > 0.0, where,
+            std::string("overshoot_max").append(std::to_string(j + 1)), overshoot_max[j], "must be > 0 rad (inf = none)");
   }
   require(max_evaluations >= 1, where, "max_evaluations", max_evaluations, "must be >= 1");
   validate_algorithm(*this, where, base);
@@ -173,6 +180,7 @@ const Evaluation& evaluate(Context& c, const double* u) {
     e.status = s.status;
     e.peak_torque = s.metrics.peak_abs_torque;
     e.peak_velocity = s.metrics.peak_abs_velocity;
+    e.overshoot = s.metrics.max_abs_error_phase[static_cast<int>(trajectory::Phase::hold)];
     e.objective = s.ok() ? objective_of(s.metrics, c.options->objective) : 1e6;  // a failed run is a bad point
   } else {
     // The same draws for every candidate (common random numbers): the design's seed is fixed.
@@ -214,13 +222,15 @@ double simulated_objective(Context& c, const double* u) {
   }
 }
 
-// limited: joint j for a torque limit, 2 + j for a velocity limit.
+// limited: joint j for a torque limit, 2 + j for a velocity limit, 4 + j for an overshoot limit.
 void simulated_constraints(Context& c, const std::vector<int>& limited, const double* u, double* result) {
   try {
     const Evaluation& e = evaluate(c, u);
     for (std::size_t i = 0; i < limited.size(); ++i) {
       const int j = limited[i] % 2;
-      result[i] = limited[i] < 2 ? e.peak_torque[j] / c.options->tau_max[j] - 1.0 : e.peak_velocity[j] / c.options->dq_max[j] - 1.0;
+      result[i] = limited[i] < 2   ? e.peak_torque[j] / c.options->tau_max[j] - 1.0
+                  : limited[i] < 4 ? e.peak_velocity[j] / c.options->dq_max[j] - 1.0
+                                   : e.overshoot[j] / c.options->overshoot_max[j] - 1.0;
     }
   } catch (...) {
     for (std::size_t i = 0; i < limited.size(); ++i) result[i] = 1.0;
@@ -266,8 +276,9 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   if (robust != nullptr && options.uses_smooth_evaluator(base))
     throw InputError("tuning: robust = true: robust tuning is derivative-free (algorithm = cobyla, bobyqa, isres, direct "
                      "or mlsl with local_algorithm = cobyla; no effort_weight)");
-  if (robust != nullptr && (std::isfinite(options.dq_max[0]) || std::isfinite(options.dq_max[1])))
-    throw InputError("tuning: robust = true: dq_max1/2 (velocity limits) are not supported in robust tuning yet");
+  if (robust != nullptr && (std::isfinite(options.dq_max[0]) || std::isfinite(options.dq_max[1]) ||
+                            std::isfinite(options.overshoot_max[0]) || std::isfinite(options.overshoot_max[1])))
+    throw InputError("tuning: robust = true: dq_max1/2 and overshoot_max1/2 are not supported in robust tuning yet");
   const auto start_time = std::chrono::steady_clock::now();
   TuningResult r;
   sim::Simulator simulator(sim_options);
@@ -285,6 +296,8 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     if (std::isfinite(options.tau_max[j])) limited.push_back(j);
   for (int j = 0; j < 2; ++j)
     if (std::isfinite(options.dq_max[j])) limited.push_back(2 + j);
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.overshoot_max[j])) limited.push_back(4 + j);
 
   std::unique_ptr<SmoothTuning> smooth;
   SmoothContext smooth_context{nullptr, &options, &r.history, {}, false, nullptr};
@@ -343,7 +356,8 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     bool feasible = e.status == sim::Status::success;
     for (int j = 0; j < 2; ++j)
       feasible = feasible && (!std::isfinite(options.tau_max[j]) || e.peak_torque[j] <= options.tau_max[j]) &&
-                 (!std::isfinite(options.dq_max[j]) || e.peak_velocity[j] <= options.dq_max[j]);
+                 (!std::isfinite(options.dq_max[j]) || e.peak_velocity[j] <= options.dq_max[j]) &&
+                 (!std::isfinite(options.overshoot_max[j]) || e.overshoot[j] <= options.overshoot_max[j]);
     if (feasible && (best == nullptr || e.objective < best->objective)) best = &e;
   }
   r.x = best != nullptr ? best->x : unscale(options.variables, outcome.u.data());
@@ -438,6 +452,14 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     const double ratio = r.recheck.metrics.peak_abs_velocity[j] / options.dq_max[j];
     r.max_violation = std::max(r.max_violation, ratio - 1.0);
     if (ratio > 1.0 - 1e-2) r.active.push_back(std::string("dq_max").append(std::to_string(j + 1)).append(" (within 1 % of its limit)"));
+  }
+  for (int j = 0; j < 2; ++j) {
+    if (!std::isfinite(options.overshoot_max[j]) || robust != nullptr) continue;
+    const double ratio = r.recheck.metrics.max_abs_error_phase[static_cast<int>(trajectory::Phase::hold)][j] /
+                         options.overshoot_max[j];
+    r.max_violation = std::max(r.max_violation, ratio - 1.0);
+    if (ratio > 1.0 - 1e-2)
+      r.active.push_back(std::string("overshoot_max").append(std::to_string(j + 1)).append(" (within 1 % of its limit)"));
   }
   r.feasible = r.recheck.ok() && r.max_violation <= 0.0;
   for (std::size_t i = 0; i < n; ++i) {

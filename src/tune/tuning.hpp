@@ -35,6 +35,8 @@ struct TuningOptions {
   Objective objective = Objective::rms_error;       ///< the sum over the two joints [rad]
   Vec2 tau_max = Vec2::Constant(kInf);             ///< peak |tau_i| <= tau_max_i [N m]; inf = none
   Vec2 dq_max = Vec2::Constant(kInf);              ///< peak |dq_i| <= dq_max_i [rad/s]; inf = none
+  /// max |e_i| after Tf (the overshoot past the goal) <= overshoot_max_i [rad]; derivative-free only
+  Vec2 overshoot_max = Vec2::Constant(kInf);
   int max_evaluations = 300;
   double xtol_rel = 1e-8;
   /// NLopt algorithm (tune/algorithms.hpp); `local` refines a global one's result; "auto" picks
@@ -61,6 +63,7 @@ struct Evaluation {
   double objective = 0.0;
   Vec2 peak_torque = Vec2::Zero();
   Vec2 peak_velocity = Vec2::Zero();
+  Vec2 overshoot = Vec2::Zero();  ///< max |e_j| after Tf
   sim::Status status = sim::Status::success;
 };
 
