@@ -16,7 +16,8 @@ target_link_libraries(flgrip_trajectory PUBLIC flgrip_core)
 add_library(flgrip_control STATIC control/controller.cpp)
 target_link_libraries(flgrip_control PUBLIC flgrip_model flgrip_trajectory)
 
-add_library(flgrip_sim STATIC sim/simulate.cpp sim/steppers.cpp sim/linear_error.cpp sim/verify.cpp)
+add_library(flgrip_sim STATIC sim/simulate.cpp sim/steppers.cpp sim/linear_error.cpp sim/verify.cpp
+  sim/sensitivity.cpp)
 target_link_libraries(flgrip_sim PUBLIC flgrip_control
   PRIVATE SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
           Boost::headers)
@@ -33,7 +34,7 @@ add_library(flgrip_robust STATIC robust/statistics.cpp robust/sampling.cpp robus
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers MPI::MPI_CXX)
 
 # Tuning: NLopt over simulations.
-add_library(flgrip_tune STATIC tune/tuning.cpp)
+add_library(flgrip_tune STATIC tune/tuning.cpp tune/algorithms.cpp tune/gradient.cpp)
 target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp

@@ -9,7 +9,7 @@ function(flgrip_add_test name library)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test)
+foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test sensitivity_test)
   flgrip_add_test(${name} flgrip_sim)
 endforeach()
 foreach(name IN ITEMS ident_data_test ident_estimator_test ident_experiment_test ident_pipeline_test ident_excitation_test)
@@ -22,6 +22,7 @@ foreach(name IN ITEMS robust_statistics_test robust_sampling_test robust_campaig
 endforeach()
 
 flgrip_add_test(tune_test flgrip_tune)
+flgrip_add_test(tune_algorithms_test flgrip_tune)
 
 # The study-file loader and the flgrip executable end to end (exit codes, messages, outputs).
 flgrip_add_test(cli_test flgrip_cli)

@@ -102,6 +102,8 @@ struct TuningSpec {
   std::string objective = "rms_error";
   std::array<std::string, 5> bounds;  ///< per kTuningVariables
   Vec2 tau_max = Vec2::Constant(kInf);
+  Vec2 dq_max = Vec2::Constant(kInf);
+  Vec2 overshoot_max = Vec2::Constant(kInf);
   int max_evaluations = 300;
   bool robust = false;                 ///< over the [uncertainty] ensemble
   long long ensemble_samples = 64;
@@ -109,6 +111,11 @@ struct TuningSpec {
   long long verification_samples = 1000;
   int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
   int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
+  std::string algorithm = "cobyla", local_algorithm = "auto";
+  int global_evaluations = 1000;
+  std::uint64_t seed = 1;                ///< nlopt::srand before each optimization
+  double effort_weight = 0.0;
+  int constraint_samples = 200;
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -21,10 +21,12 @@ std::string_view to_string(Status status);
 struct Metrics {
   Vec2 max_abs_error = Vec2::Zero();
   Vec2 rms_error = Vec2::Zero();           ///< sqrt(1/t_end * integral of e^2 over [0, t_end])
+  Vec2 ise = Vec2::Zero();                 ///< integral of e^2 over [0, t_end] [rad^2 s]
   Vec2 error_at_tf = Vec2::Constant(std::nan(""));  ///< |e(Tf)|; NaN if Tf > t_end
   Vec2 final_error = Vec2::Zero();         ///< |e(t_end)|
   std::array<Vec2, trajectory::kNumPhases> max_abs_error_phase{};  ///< per Phase; 0 if empty
   Vec2 peak_abs_torque = Vec2::Zero();
+  Vec2 peak_abs_velocity = Vec2::Zero();   ///< max |dq_j| at the integrator's step ends [rad/s]
   Vec2 saturated_fraction = Vec2::Zero();  ///< fraction of [0, t_end] with |tau| at its limit
 };
 

@@ -4,11 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <array>
-#include <nlopt.hpp>
+#include <memory>
 
 #include "core/error.hpp"
 #include "robust/metrics.hpp"
+#include "sim/sensitivity.hpp"
 #include "sim/simulate.hpp"
+#include "tune/gradient.hpp"
 
 namespace flgrip::tune {
 
@@ -17,6 +19,7 @@ std::string_view to_string(Objective objective) {
     case Objective::rms_error: return "rms_error";
     case Objective::max_error: return "max_error";
     case Objective::final_error: return "final_error";
+    case Objective::ise: return "ise";
   }
   return "?";
 }
@@ -25,9 +28,51 @@ Objective parse_objective(std::string_view text, std::string_view where) {
   if (text == "rms_error") return Objective::rms_error;
   if (text == "max_error") return Objective::max_error;
   if (text == "final_error") return Objective::final_error;
+  if (text == "ise") return Objective::ise;
   throw InputError(std::string(where) + ": objective = " + std::string(text) +
-                   ": must be one of rms_error, max_error, final_error");
+                   ": must be one of rms_error, max_error, final_error, ise");
 }
+
+namespace {
+void validate_algorithm(const TuningOptions& o, std::string_view where, const sim::Scenario& base) {
+  const std::string w(where);
+  const bool overshoot = std::isfinite(o.overshoot_max[0]) || std::isfinite(o.overshoot_max[1]);
+  const bool limited = std::isfinite(o.tau_max[0]) || std::isfinite(o.tau_max[1]) || std::isfinite(o.dq_max[0]) ||
+                       std::isfinite(o.dq_max[1]) || overshoot;
+  const auto bobyqa_check = [&](Algorithm a, const char* key) {
+    if (a == Algorithm::bobyqa && limited)
+      throw InputError(w + "." + key + " = bobyqa: handles bound constraints only, but tau_max1/2 or dq_max1/2 " +
+                       "set limits; use cobyla, slsqp, mma, isres, mlsl or direct, or drop the limits");
+  };
+  bobyqa_check(o.algorithm, "algorithm");
+  if (o.local) {
+    if (is_global(*o.local))
+      throw InputError(w + ".local_algorithm = " + std::string(to_string(*o.local)) +
+                       ": must be a local algorithm (cobyla, bobyqa, slsqp, mma)");
+    bobyqa_check(*o.local, "local_algorithm");
+  }
+  require(o.global_evaluations >= 1, where, "global_evaluations", o.global_evaluations, "must be >= 1");
+  require(o.constraint_samples >= 1 && o.constraint_samples <= 100000, where, "constraint_samples", o.constraint_samples,
+          "must be in [1, 100000]");
+  require(std::isfinite(o.effort_weight) && o.effort_weight >= 0.0, where, "effort_weight", o.effort_weight,
+          "must be a finite number >= 0");
+  if (!o.uses_smooth_evaluator(base)) return;
+  if (overshoot)
+    throw InputError(w + ".overshoot_max1/2: the overshoot after Tf is a maximum, not differentiable; use a "
+                         "derivative-free algorithm (cobyla, or a global search with local_algorithm = cobyla) and no "
+                         "effort_weight");
+  // Gradients (or the effort integral) come from the smooth CVODES evaluation.
+  std::string what = w;
+  if (o.effort_weight > 0.0 && !is_gradient_based(o.local_algorithm(base)))
+    what.append(".effort_weight = ").append(format_number(o.effort_weight));
+  else
+    what.append(".algorithm = ").append(to_string(o.algorithm));
+  if (o.objective != Objective::ise && o.objective != Objective::rms_error)
+    throw InputError(what + ": needs a smooth objective (ise or rms_error), not objective = " +
+                     std::string(to_string(o.objective)));
+  sim::require_smooth(base, what);
+}
+}  // namespace
 
 void TuningOptions::validate(std::string_view where, const sim::Scenario& base) const {
   require(!variables.empty(), where, "variables", 0, "must name at least one decision variable");
@@ -42,10 +87,34 @@ void TuningOptions::validate(std::string_view where, const sim::Scenario& base) 
       require(v.upper <= 0.5 * base.reference.Tf(), where, "ta_upper", v.upper,
               "must be <= tf / 2 = " + format_number(0.5 * base.reference.Tf()) + " s");
   }
-  for (int j = 0; j < 2; ++j)
+  for (int j = 0; j < 2; ++j) {
     require(!std::isnan(tau_max[j]) && tau_max[j] > 0.0, where, "tau_max" + std::to_string(j + 1), tau_max[j],
             "must be > 0 N m (inf = none)");
+    require(!std::isnan(dq_max[j]) && dq_max[j] > 0.0, where, std::string("dq_max").append(std::to_string(j + 1)), dq_max[j],
+            "must be > 0 rad/s (inf = none)");
+    require(!std::isnan(overshoot_max[j]) && overshoot_max[j] > 0.0, where,
+            std::string("overshoot_max").append(std::to_string(j + 1)), overshoot_max[j], "must be > 0 rad (inf = none)");
+  }
   require(max_evaluations >= 1, where, "max_evaluations", max_evaluations, "must be >= 1");
+  validate_algorithm(*this, where, base);
+}
+
+bool TuningOptions::uses_smooth_evaluator(const sim::Scenario& base) const {
+  return is_gradient_based(algorithm) || (is_global(algorithm) && is_gradient_based(local_algorithm(base))) ||
+         effort_weight > 0.0;
+}
+
+Algorithm TuningOptions::local_algorithm(const sim::Scenario& base) const {
+  if (!is_global(algorithm)) return algorithm;
+  if (local) return *local;
+  // auto: gradients where the objective and the study are smooth.
+  if (objective != Objective::ise && objective != Objective::rms_error) return Algorithm::cobyla;
+  try {
+    sim::require_smooth(base, "");
+  } catch (const InputError&) {
+    return Algorithm::cobyla;
+  }
+  return Algorithm::slsqp;
 }
 
 sim::Scenario apply(const sim::Scenario& base, const std::vector<Variable>& variables, const std::vector<double>& x) {
@@ -80,6 +149,7 @@ double objective_of(const sim::Metrics& m, Objective o) {
     case Objective::rms_error: return m.rms_error.sum();
     case Objective::max_error: return m.max_abs_error.sum();
     case Objective::final_error: return m.final_error.sum();
+    case Objective::ise: return m.ise.sum();
   }
   return kInf;
 }
@@ -110,6 +180,8 @@ const Evaluation& evaluate(Context& c, const double* u) {
     const sim::SimSummary s = c.simulator->run(apply(*c.base, c.options->variables, x));
     e.status = s.status;
     e.peak_torque = s.metrics.peak_abs_torque;
+    e.peak_velocity = s.metrics.peak_abs_velocity;
+    e.overshoot = s.metrics.max_abs_error_phase[static_cast<int>(trajectory::Phase::hold)];
     e.objective = s.ok() ? objective_of(s.metrics, c.options->objective) : 1e6;  // a failed run is a bad point
   } else {
     // The same draws for every candidate (common random numbers): the design's seed is fixed.
@@ -143,28 +215,58 @@ const Evaluation& evaluate(Context& c, const double* u) {
   return c.last;
 }
 
-// NLopt callbacks: never let an exception cross them (error tier 4).
-double objective_callback(unsigned n, const double* u, double* grad, void* data) {
-  (void)n;
-  (void)grad;  // derivative-free
+// The simulation evaluation as NLopt sees it: never let an exception cross a callback (error tier 4).
+double simulated_objective(Context& c, const double* u) {
   try {
-    return evaluate(*static_cast<Context*>(data), u).objective;
+    return evaluate(c, u).objective;
   } catch (...) {
     return 1e6;
   }
 }
 
-void torque_callback(unsigned m, double* result, unsigned n, const double* u, double* grad, void* data) {
-  (void)n;
-  (void)grad;
-  Context& c = *static_cast<Context*>(data);
+// limited: joint j for a torque limit, 2 + j for a velocity limit, 4 + j for an overshoot limit.
+void simulated_constraints(Context& c, const std::vector<int>& limited, const double* u, double* result) {
   try {
     const Evaluation& e = evaluate(c, u);
-    for (unsigned j = 0; j < m; ++j)
-      result[j] = std::isfinite(c.options->tau_max[j]) ? e.peak_torque[j] / c.options->tau_max[j] - 1.0 : -1.0;
+    for (std::size_t i = 0; i < limited.size(); ++i) {
+      const int j = limited[i] % 2;
+      result[i] = limited[i] < 2   ? e.peak_torque[j] / c.options->tau_max[j] - 1.0
+                  : limited[i] < 4 ? e.peak_velocity[j] / c.options->dq_max[j] - 1.0
+                                   : e.overshoot[j] / c.options->overshoot_max[j] - 1.0;
+    }
   } catch (...) {
-    for (unsigned j = 0; j < m; ++j) result[j] = 1.0;
+    for (std::size_t i = 0; i < limited.size(); ++i) result[i] = 1.0;
   }
+}
+
+// The smooth evaluation (CVODES with sensitivities) at the last point, shared by the objective and
+// constraint callbacks; a point is re-run only when it is new or now needs the gradient.
+struct SmoothContext {
+  SmoothTuning* smooth;
+  const TuningOptions* options;
+  std::vector<Evaluation>* history;
+  std::vector<double> last_x;
+  bool last_gradient = false;
+  const SmoothTuning::Value* value = nullptr;
+};
+
+const SmoothTuning::Value& smooth_evaluate(SmoothContext& c, const double* u, bool gradient) {
+  std::vector<double> x = unscale(c.options->variables, u);
+  if (c.value != nullptr && x == c.last_x && (c.last_gradient || !gradient)) return *c.value;
+  const bool new_point = c.value == nullptr || x != c.last_x;
+  c.value = &c.smooth->evaluate(x, gradient);
+  c.last_gradient = gradient;
+  if (new_point) {
+    Evaluation e;
+    e.x = x;
+    e.objective = c.value->objective;
+    e.peak_torque = c.value->peak_torque;
+    e.peak_velocity = c.value->peak_velocity;
+    e.status = c.value->status;
+    c.history->push_back(e);
+  }
+  c.last_x = std::move(x);
+  return *c.value;
 }
 
 }  // namespace
@@ -173,49 +275,162 @@ namespace {
 TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_options, const TuningOptions& options,
                       const RobustTuning* robust) {
   options.validate("tuning", base);
+  if (robust != nullptr && options.uses_smooth_evaluator(base))
+    throw InputError("tuning: robust = true: robust tuning is derivative-free (algorithm = cobyla, bobyqa, isres, direct "
+                     "or mlsl with local_algorithm = cobyla; no effort_weight)");
+  if (robust != nullptr && (std::isfinite(options.dq_max[0]) || std::isfinite(options.dq_max[1]) ||
+                            std::isfinite(options.overshoot_max[0]) || std::isfinite(options.overshoot_max[1])))
+    throw InputError("tuning: robust = true: dq_max1/2 and overshoot_max1/2 are not supported in robust tuning yet");
   const auto start_time = std::chrono::steady_clock::now();
   TuningResult r;
   sim::Simulator simulator(sim_options);
   Context context{&base, &options, &simulator, &r.history, robust, {}, {}};
   const std::size_t n = options.variables.size();
-  nlopt::opt opt(nlopt::LN_COBYLA, static_cast<unsigned>(n));
-  opt.set_lower_bounds(std::vector<double>(n, 0.0));
-  opt.set_upper_bounds(std::vector<double>(n, 1.0));
-  opt.set_min_objective(objective_callback, &context);
-  opt.add_inequality_mconstraint(torque_callback, &context, std::vector<double>(2, 1e-9));
-  opt.set_xtol_rel(options.xtol_rel);
-  opt.set_ftol_rel(1e-12);
-  opt.set_maxeval(options.max_evaluations);
-  std::vector<double> u(n);
-  for (std::size_t i = 0; i < n; ++i)
-    u[i] = (options.variables[i].start - options.variables[i].lower) / (options.variables[i].upper - options.variables[i].lower);
-  double value = 0.0;
-  r.algorithm = "LN_COBYLA";
-  try {
-    const nlopt::result result = opt.optimize(u, value);
-    r.stopping_reason = result == nlopt::XTOL_REACHED   ? "xtol reached"
-                        : result == nlopt::FTOL_REACHED ? "ftol reached"
-                        : result == nlopt::MAXEVAL_REACHED ? "max evaluations reached"
-                                                           : "success (" + std::to_string(static_cast<int>(result)) + ")";
-  } catch (const nlopt::roundoff_limited&) {
-    r.stopping_reason = "roundoff limited (the point is usually converged)";
-  } catch (const std::exception& e) {
-    r.stopping_reason = std::string("stopped: ") + e.what();
+  std::vector<double> range(n);
+  for (std::size_t i = 0; i < n; ++i) range[i] = options.variables[i].upper - options.variables[i].lower;
+
+  Problem problem;
+  problem.n = n;
+  problem.start.resize(n);
+  for (std::size_t i = 0; i < n; ++i) problem.start[i] = (options.variables[i].start - options.variables[i].lower) / range[i];
+  std::vector<int> limited;  // j: joint j's torque limit; 2 + j: its velocity limit
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.tau_max[j])) limited.push_back(j);
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.dq_max[j])) limited.push_back(2 + j);
+  for (int j = 0; j < 2; ++j)
+    if (std::isfinite(options.overshoot_max[j])) limited.push_back(4 + j);
+
+  std::unique_ptr<SmoothTuning> smooth;
+  SmoothContext smooth_context{nullptr, &options, &r.history, {}, false, nullptr};
+  SmoothContext* active = &smooth_context;  // the callbacks' context (a restoration round swaps it)
+  if (options.uses_smooth_evaluator(base)) {
+    // Gradients with respect to u in [0, 1]: dx/du = upper - lower.
+    smooth = std::make_unique<SmoothTuning>(base, sim_options, options);
+    smooth_context.smooth = smooth.get();
+    problem.m = smooth->constraint_count();
+    problem.objective = [&](const double* u, double* grad) {
+      try {
+        const SmoothTuning::Value& v = smooth_evaluate(*active, u, grad != nullptr);
+        if (grad != nullptr)
+          for (std::size_t k = 0; k < n; ++k) grad[k] = v.gradient[k] * range[k];
+        return v.objective;
+      } catch (...) {
+        if (grad != nullptr) std::fill(grad, grad + n, 0.0);
+        return 1e6;
+      }
+    };
+    problem.constraints = [&](const double* u, double* c, double* jac) {
+      try {
+        const SmoothTuning::Value& v = smooth_evaluate(*active, u, jac != nullptr);
+        std::copy(v.constraints.begin(), v.constraints.end(), c);
+        if (jac != nullptr)
+          for (std::size_t i = 0; i < problem.m; ++i)
+            for (std::size_t k = 0; k < n; ++k) jac[i * n + k] = v.jacobian[i * n + k] * range[k];
+      } catch (...) {
+        std::fill(c, c + problem.m, 1.0);
+        if (jac != nullptr) std::fill(jac, jac + problem.m * n, 0.0);
+      }
+    };
+  } else {
+    problem.m = limited.size();
+    problem.objective = [&](const double* u, double*) { return simulated_objective(context, u); };
+    problem.constraints = [&](const double* u, double* c, double*) { simulated_constraints(context, limited, u, c); };
   }
-  // COBYLA may end at an infeasible point: return the best feasible evaluation instead.
+
+  OptimizerOptions oo;
+  oo.algorithm = options.algorithm;
+  oo.local = options.local_algorithm(base);
+  oo.max_evaluations = options.max_evaluations;
+  oo.global_evaluations = options.global_evaluations;
+  oo.seed = options.seed;
+  oo.xtol_rel = options.xtol_rel;
+  if (smooth) oo.constraint_tol = 0.0;  // the sampled constraints carry their own margin
+  const OptimizerOutcome outcome = minimize(problem, oo);
+  r.algorithm = outcome.algorithm;
+  r.stopping_reason = outcome.stopping_reason;
+  r.global_stopping_reason = outcome.global_stopping_reason;
+
+  // COBYLA (and the sampled constraints) may end at an infeasible point: return the best
+  // feasible evaluation instead.
   const Evaluation* best = nullptr;
   for (const Evaluation& e : r.history) {
     bool feasible = e.status == sim::Status::success;
-    for (int j = 0; j < 2; ++j) feasible = feasible && (!std::isfinite(options.tau_max[j]) || e.peak_torque[j] <= options.tau_max[j]);
+    for (int j = 0; j < 2; ++j)
+      feasible = feasible && (!std::isfinite(options.tau_max[j]) || e.peak_torque[j] <= options.tau_max[j]) &&
+                 (!std::isfinite(options.dq_max[j]) || e.peak_velocity[j] <= options.dq_max[j]) &&
+                 (!std::isfinite(options.overshoot_max[j]) || e.overshoot[j] <= options.overshoot_max[j]);
     if (feasible && (best == nullptr || e.objective < best->objective)) best = &e;
   }
-  r.x = best != nullptr ? best->x : unscale(options.variables, u.data());
+  r.x = best != nullptr ? best->x : unscale(options.variables, outcome.u.data());
   r.evaluations = static_cast<int>(r.history.size());
+  const int per_evaluation = robust == nullptr ? 1 : static_cast<int>(robust->samples);
+  r.simulations = smooth ? smooth->runs() : r.evaluations * per_evaluation;
+  r.gradient_evaluations = smooth ? smooth->gradient_runs() : 0;
   // The independent re-check: a fresh simulator at the returned point (robust: the ensemble again).
   r.recheck = sim::simulate(apply(base, options.variables, r.x), sim_options);
+  r.simulations += 1 + (robust == nullptr ? 0 : per_evaluation);
+  // Feasibility restoration: the sampled constraints can miss a peak between two samples. When the
+  // re-check finds a limit exceeded, that sampled limit is backed off by the ratio of the limit to
+  // the re-checked peak and the local algorithm refines again from the returned point, at most
+  // three times; each round's best point is re-checked like the first.
+  std::vector<std::unique_ptr<SmoothTuning>> restorations;
+  std::vector<std::unique_ptr<TuningOptions>> backed_off;
+  for (int round = 0; smooth && r.recheck.ok() && round < 3; ++round) {
+    auto backed = std::make_unique<TuningOptions>(round == 0 ? options : *backed_off.back());
+    bool violated = false;
+    for (int j = 0; j < 2; ++j) {
+      const double pt = r.recheck.metrics.peak_abs_torque[j], pv = r.recheck.metrics.peak_abs_velocity[j];
+      if (std::isfinite(options.tau_max[j]) && pt > options.tau_max[j]) {
+        backed->tau_max[j] *= options.tau_max[j] / pt * (1.0 - 1e-9);
+        violated = true;
+      }
+      if (std::isfinite(options.dq_max[j]) && pv > options.dq_max[j]) {
+        backed->dq_max[j] *= options.dq_max[j] / pv * (1.0 - 1e-9);
+        violated = true;
+      }
+    }
+    if (!violated) break;
+    restorations.push_back(std::make_unique<SmoothTuning>(base, sim_options, *backed));
+    backed_off.push_back(std::move(backed));
+    const TuningOptions& b = *backed_off.back();
+    SmoothContext round_context{restorations.back().get(), &b, &r.history, {}, false, nullptr};
+    active = &round_context;
+    const std::size_t first = r.history.size();
+    Problem again = problem;
+    for (std::size_t i = 0; i < n; ++i) again.start[i] = (r.x[i] - options.variables[i].lower) / range[i];
+    OptimizerOptions local = oo;
+    local.algorithm = oo.local;
+    minimize(again, local);
+    active = &smooth_context;
+    const Evaluation* round_best = nullptr;
+    for (std::size_t k = first; k < r.history.size(); ++k) {
+      const Evaluation& e = r.history[k];
+      bool feasible = e.status == sim::Status::success;
+      for (int j = 0; j < 2; ++j)
+        feasible = feasible && (!std::isfinite(b.tau_max[j]) || e.peak_torque[j] <= b.tau_max[j]) &&
+                   (!std::isfinite(b.dq_max[j]) || e.peak_velocity[j] <= b.dq_max[j]);
+      if (feasible && (round_best == nullptr || e.objective < round_best->objective)) round_best = &e;
+    }
+    r.simulations += restorations.back()->runs();
+    r.gradient_evaluations += restorations.back()->gradient_runs();
+    r.evaluations = static_cast<int>(r.history.size());
+    if (round_best == nullptr) break;
+    r.x = round_best->x;
+    r.recheck = sim::simulate(apply(base, options.variables, r.x), sim_options);
+    ++r.simulations;
+    r.restorations = round + 1;
+  }
   Vec2 peak = r.recheck.metrics.peak_abs_torque;
   if (robust == nullptr) {
     r.objective = r.recheck.ok() ? objective_of(r.recheck.metrics, options.objective) : kInf;
+    if (options.effort_weight > 0.0 && r.recheck.ok()) {
+      // The simulator has no effort integral: a fresh smooth evaluation, without sensitivities.
+      sim::SmoothEvaluator fresh(sim_options, {}, 1);
+      const sim::SmoothResult& s = fresh.run(apply(base, options.variables, r.x), false);
+      ++r.simulations;
+      r.objective = s.ok() ? r.objective + options.effort_weight * s.effort.sum() : kInf;
+    }
   } else {
     Context again{&base, &options, &simulator, nullptr, robust, {}, {}};
     std::vector<Evaluation> scratch;
@@ -233,6 +448,20 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     const double ratio = peak[j] / options.tau_max[j];
     r.max_violation = std::max(r.max_violation, ratio - 1.0);
     if (ratio > 1.0 - 1e-2) r.active.push_back("tau_max" + std::to_string(j + 1) + " (within 1 % of its limit)");
+  }
+  for (int j = 0; j < 2; ++j) {
+    if (!std::isfinite(options.dq_max[j]) || robust != nullptr) continue;
+    const double ratio = r.recheck.metrics.peak_abs_velocity[j] / options.dq_max[j];
+    r.max_violation = std::max(r.max_violation, ratio - 1.0);
+    if (ratio > 1.0 - 1e-2) r.active.push_back(std::string("dq_max").append(std::to_string(j + 1)).append(" (within 1 % of its limit)"));
+  }
+  for (int j = 0; j < 2; ++j) {
+    if (!std::isfinite(options.overshoot_max[j]) || robust != nullptr) continue;
+    const double ratio = r.recheck.metrics.max_abs_error_phase[static_cast<int>(trajectory::Phase::hold)][j] /
+                         options.overshoot_max[j];
+    r.max_violation = std::max(r.max_violation, ratio - 1.0);
+    if (ratio > 1.0 - 1e-2)
+      r.active.push_back(std::string("overshoot_max").append(std::to_string(j + 1)).append(" (within 1 % of its limit)"));
   }
   r.feasible = r.recheck.ok() && r.max_violation <= 0.0;
   for (std::size_t i = 0; i < n; ++i) {
@@ -307,7 +536,7 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
   RobustTuning design_robust = robust;  // its alpha is the exceedance allowed on the tuning ensemble
   TuningResult r = optimize(base, sim_options, design, &design_robust);
   std::vector<Evaluation> history = std::move(r.history);
-  int evaluations = r.evaluations;
+  int evaluations = r.evaluations, simulations = r.simulations;
   for (int round = 0; round < robust.backoff_rounds; ++round) {
     BackoffRound b;
     b.design_limit = design.tau_max;
@@ -316,6 +545,7 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
     std::vector<double> peaks[2];
     b.calibration = check_on_ensemble(base, sim_options, options, robust, r.x, robust.seed + 2,
                                       robust.verification_samples, &peaks);
+    simulations += static_cast<int>(robust.verification_samples);
     b.met = true;
     Vec2 next = design.tau_max;
     for (int j = 0; j < 2; ++j) {
@@ -343,9 +573,11 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
     r.backoff = std::move(rounds);
     history.insert(history.end(), r.history.begin(), r.history.end());
     evaluations += r.evaluations;
+    simulations += r.simulations;
   }
   r.history = std::move(history);
   r.evaluations = evaluations;
+  r.simulations = simulations;
   r.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
   return r;
 }

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "robust/campaign.hpp"
+#include "tune/algorithms.hpp"
 #include "robust/statistics.hpp"
 #include "sim/result.hpp"
 #include "sim/scenario.hpp"
@@ -23,7 +24,9 @@ struct Variable {
   double lower, upper, start;
 };
 
-enum class Objective { rms_error, max_error, final_error };
+/// rms_error, max_error, final_error: sums over the joints [rad]; ise: the sum of the integrals of
+/// e_j^2 over [0, t_end] [rad^2 s]. Smooth (usable with gradients): rms_error and ise.
+enum class Objective { rms_error, max_error, final_error, ise };
 std::string_view to_string(Objective objective);
 Objective parse_objective(std::string_view text, std::string_view where);
 
@@ -31,17 +34,36 @@ struct TuningOptions {
   std::vector<Variable> variables;
   Objective objective = Objective::rms_error;       ///< the sum over the two joints [rad]
   Vec2 tau_max = Vec2::Constant(kInf);             ///< peak |tau_i| <= tau_max_i [N m]; inf = none
+  Vec2 dq_max = Vec2::Constant(kInf);              ///< peak |dq_i| <= dq_max_i [rad/s]; inf = none
+  /// max |e_i| after Tf (the overshoot past the goal) <= overshoot_max_i [rad]; derivative-free only
+  Vec2 overshoot_max = Vec2::Constant(kInf);
   int max_evaluations = 300;
   double xtol_rel = 1e-8;
+  /// NLopt algorithm (tune/algorithms.hpp); `local` refines a global one's result; "auto" picks
+  /// slsqp where gradients are available, else cobyla (and bobyqa never with constraints).
+  Algorithm algorithm = Algorithm::cobyla;
+  std::optional<Algorithm> local;       ///< empty = auto
+  int global_evaluations = 1000;        ///< evaluations of the global search
+  std::uint64_t seed = 1;               ///< nlopt::srand before each optimization
+  double effort_weight = 0.0;           ///< adds effort_weight * sum_j integral tau_j^2 dt to the objective
+  int constraint_samples = 200;         ///< smooth constraints: tau_j and dq_j at samples + 1 instants
   /// Throws InputError naming `where` and the field: known names, finite bounds with lower < upper,
-  /// start inside them, ta <= Tf / 2 of `base`, positive limits.
+  /// start inside them, ta <= Tf / 2 of `base`, positive limits; bobyqa only without limits;
+  /// gradient-based algorithms (and effort_weight > 0) only on a smooth objective and a smooth
+  /// (continuous-time, unsaturated) study.
   void validate(std::string_view where, const sim::Scenario& base) const;
+  /// True when the evaluation needs the smooth CVODES evaluator (gradients or effort).
+  bool uses_smooth_evaluator(const sim::Scenario& base) const;
+  /// The refinement algorithm of a global search (or the algorithm itself for a local one).
+  Algorithm local_algorithm(const sim::Scenario& base) const;
 };
 
 struct Evaluation {
   std::vector<double> x;
   double objective = 0.0;
   Vec2 peak_torque = Vec2::Zero();
+  Vec2 peak_velocity = Vec2::Zero();
+  Vec2 overshoot = Vec2::Zero();  ///< max |e_j| after Tf
   sim::Status status = sim::Status::success;
 };
 
@@ -91,10 +113,14 @@ struct TuningResult {
   std::vector<double> x;                 ///< the optimum, in TuningOptions::variables order
   double objective = kInf;
   bool feasible = false;                 ///< the re-check meets the torque limits
-  double max_violation = 0.0;            ///< max_i (peak |tau_i| / tau_max_i - 1), clipped at 0
+  double max_violation = 0.0;            ///< max over the limits of (peak / limit - 1), clipped at 0
   std::vector<std::string> active;       ///< torque limits within 1 % of being reached, bounds hit
   std::string algorithm, stopping_reason;
-  int evaluations = 0;
+  std::string global_stopping_reason;    ///< of the global search (mlsl, isres, direct)
+  int evaluations = 0;                   ///< objective evaluations requested by NLopt
+  int simulations = 0;                   ///< closed-loop integrations, the re-check included
+  int gradient_evaluations = 0;          ///< of them, integrations with forward sensitivities
+  int restorations = 0;                  ///< rounds with backed-off sampled limits (gradient path)
   double time_s = 0.0;
   std::vector<Evaluation> history;       ///< every evaluation, in order
   sim::SimSummary recheck;               ///< the independent simulation at the optimum
