@@ -862,3 +862,40 @@ TEST(FlgripStudy, BadInputStopsBeforeTheFirstStage) {
 }
 
 }  // namespace
+
+namespace {
+
+// Oracle for a global search: on a two-variable study with two valleys it does at least as well
+// as the best feasible point of the independent grid (the landscape), which a local search from
+// the study's gains does not reach.
+TEST(FlgripTune, GlobalSearchIsAtLeastAsGoodAsTheBestFeasibleGridPoint) {
+  const TempDir dir;
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("tune " + std::string(FLGRIP_SOURCE_DIR) + "/studies/tuning-kp-ta.ini --out " +
+                                         out.string() + " --tuning.algorithm direct --tuning.global_evaluations 300"
+                                         " --tuning.landscape_points 15 --output.plots false",
+                                     dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  std::ifstream csv(out / "landscape.csv");
+  std::string line;
+  std::getline(csv, line);  // header
+  double best_grid = 1e300;
+  int rows = 0;
+  while (std::getline(csv, line)) {
+    if (line.empty()) continue;
+    std::stringstream row(line);
+    std::string a, b, objective, feasible;
+    std::getline(row, a, ',');
+    std::getline(row, b, ',');
+    std::getline(row, objective, ',');
+    std::getline(row, feasible, ',');
+    ++rows;
+    if (feasible == "1" && !objective.empty()) best_grid = std::min(best_grid, std::stod(objective));
+  }
+  EXPECT_EQ(rows, 15 * 15);
+  const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(j["feasible"].get<bool>());
+  EXPECT_LE(j["value"].get<double>(), best_grid);
+}
+
+}  // namespace
