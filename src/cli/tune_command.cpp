@@ -1,3 +1,6 @@
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <algorithm>
@@ -30,6 +33,17 @@ tune::Variable parse_variable(const std::string& name, const std::string& text, 
   if (!(std::isfinite(lower) && std::isfinite(upper) && 0.0 < lower && lower < upper))
     throw InputError(where + ": tuning." + name + " = " + text + ": must be finite bounds with 0 < LOWER < UPPER");
   return {name, lower, upper, std::clamp(current, lower, upper)};
+}
+
+// Progress on stderr for a terminal: evaluations of the running optimization and elapsed time.
+std::chrono::steady_clock::time_point g_start;
+void print_progress(std::size_t evaluations, int max_evaluations) {
+  static std::chrono::steady_clock::time_point last;
+  const auto now = std::chrono::steady_clock::now();
+  if (now - last < std::chrono::milliseconds(250)) return;
+  last = now;
+  std::fprintf(stderr, "\r  evaluation %zu (at most %d per optimization), %.0f s   ", evaluations, max_evaluations,
+               std::chrono::duration<double>(now - g_start).count());
 }
 
 }  // namespace
@@ -86,7 +100,10 @@ int tune_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
-  const tune::TuningOptions options = tuning_options(study);
+  tune::TuningOptions options = tuning_options(study);
+  const bool terminal = ::isatty(STDERR_FILENO) != 0;
+  if (terminal) options.progress = print_progress;
+  g_start = std::chrono::steady_clock::now();
   report::OutputDir out(study.output_dir);
 
   // Robust: the [uncertainty] ensemble (common random numbers for every candidate).
@@ -113,6 +130,7 @@ int tune_command(const std::vector<std::string>& args) {
                      "cobyla) and has no effort_weight");
   const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
                                       : tune::tune(study.scenario, study.sim, options);
+  if (terminal) std::fprintf(stderr, "\r  %d evaluations in %.3g s; checking the result...%20s\n", r.evaluations, r.time_s, "");
   sim::TrajectoryLog study_log, tuned_log;
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim, study.plots ? &study_log : nullptr);
   const sim::Scenario tuned = tune::apply(study.scenario, options.variables, r.x);

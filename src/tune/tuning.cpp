@@ -210,6 +210,7 @@ const Evaluation& evaluate(Context& c, const double* u) {
     e.status = campaign.failures == 0 ? sim::Status::success : sim::Status::integrator_failure;
   }
   c.history->push_back(e);
+  if (c.options->progress != nullptr) c.options->progress(c.history->size(), c.options->max_evaluations);
   c.last_x = x;
   c.last = e;
   return c.last;
@@ -264,6 +265,7 @@ const SmoothTuning::Value& smooth_evaluate(SmoothContext& c, const double* u, bo
     e.peak_velocity = c.value->peak_velocity;
     e.status = c.value->status;
     c.history->push_back(e);
+    if (c.options->progress != nullptr) c.options->progress(c.history->size(), c.options->max_evaluations);
   }
   c.last_x = std::move(x);
   return *c.value;

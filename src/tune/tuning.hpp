@@ -47,6 +47,9 @@ struct TuningOptions {
   std::uint64_t seed = 1;               ///< nlopt::srand before each optimization
   double effort_weight = 0.0;           ///< adds effort_weight * sum_j integral tau_j^2 dt to the objective
   int constraint_samples = 200;         ///< smooth constraints: tau_j and dq_j at samples + 1 instants
+  /// Called after every simulated evaluation with the evaluations so far (of this optimization);
+  /// may be null. For progress on a terminal: no result depends on it.
+  void (*progress)(std::size_t evaluations, int max_evaluations) = nullptr;
   /// Throws InputError naming `where` and the field: known names, finite bounds with lower < upper,
   /// start inside them, ta <= Tf / 2 of `base`, positive limits; bobyqa only without limits;
   /// gradient-based algorithms (and effort_weight > 0) only on a smooth objective and a smooth
