@@ -107,7 +107,9 @@ std::string tuning_summary_json(const TuningRun& run) {
                            limit(run.options.tau_max[1] - tuned.peak_abs_torque[1])}}}},
       {"study_gains",
        {{"value", run.study_gains.ok() ? limit(objective_value(run.options.objective, before)) : nlohmann::json(nullptr)},
-        {"peak_abs_torque", {before.peak_abs_torque[0], before.peak_abs_torque[1]}}}},
+        {"peak_abs_torque", {before.peak_abs_torque[0], before.peak_abs_torque[1]}},
+        {"torque_margin", {limit(run.options.tau_max[0] - before.peak_abs_torque[0]),
+                           limit(run.options.tau_max[1] - before.peak_abs_torque[1])}}}},
   };
   nlohmann::json out = j;
   if (run.robust != nullptr && run.verified != nullptr && run.verified_study != nullptr) {
