@@ -10,9 +10,9 @@ endif()
 
 option(FLGRIP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLGRIP_BUILD_BENCH "Build the Google Benchmark suite" ON)
-option(FLGRIP_WERROR "Treat warnings as errors" OFF)
+option(FLGRIP_WERROR "Treat warnings as errors (CI turns it on; docs/reliability.md)" OFF)
 
-add_compile_options(-Wall -Wextra -Wpedantic)
+add_compile_options(-Wall -Wextra -Wpedantic -Wshadow)
 if(FLGRIP_WERROR)
   add_compile_options(-Werror)
 endif()

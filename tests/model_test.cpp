@@ -112,9 +112,9 @@ class ModelOnParameterSets : public ::testing::TestWithParam<bool> {
 };
 
 INSTANTIATE_TEST_SUITE_P(Model, ModelOnParameterSets, ::testing::Values(false, true),
-                         [](const ::testing::TestParamInfo<bool>& info) {
-                           return info.param ? std::string("PayloadAndFriction")
-                                             : std::string("PaperTable1");
+                         [](const ::testing::TestParamInfo<bool>& p) {  // not `info`: the macro's own
+                           return p.param ? std::string("PayloadAndFriction")
+                                          : std::string("PaperTable1");
                          });
 
 // ---- structure ------------------------------------------------------------------------------

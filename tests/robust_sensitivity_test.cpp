@@ -38,8 +38,9 @@ TEST(Sensitivity, ParameterThatCannotChangeTheSettledErrorHasZeroTotalIndex) {
   EXPECT_NEAR(final1->total[0], 1.0, 0.01);
   for (const auto& [name, s] : r.metrics)
     for (std::size_t i = 0; i < s.first.size(); ++i)
-      if (std::isfinite(s.first[i]) && std::isfinite(s.total_ci95[i].high))
+      if (std::isfinite(s.first[i]) && std::isfinite(s.total_ci95[i].high)) {
         EXPECT_LE(s.first[i], s.total_ci95[i].high + 0.05) << name << " " << i;
+      }
 }
 
 }  // namespace

@@ -33,7 +33,7 @@ struct IdentificationRun {
   std::vector<Prediction> predictions;
   const ident::ExcitationDesign* design = nullptr;  ///< when the excitation was designed
   /// Frequencies [Hz] at which to show the differentiating filter's bias (the excitation's).
-  std::vector<double> signal_frequencies;
+  std::vector<double> signal_frequencies{};
   Vec2 angle_noise_std = Vec2::Constant(std::nan(""));  ///< [rad] when known (simulated sensors)
 };
 

@@ -395,10 +395,10 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
   }
   if (run.envelopes != nullptr) {
     for (int j = 1; j <= 2; ++j) {
-      const std::string n = std::to_string(j), lo = std::to_string(3 * j - 1), mid = std::to_string(3 * j),
+      const std::string joint = std::to_string(j), lo = std::to_string(3 * j - 1), mid = std::to_string(3 * j),
                         hi = std::to_string(3 * j + 1);
-      figure("envelope_joint" + n,
-             "Tracking error of joint " + n + " over the ensemble: median and 5-95 % band (" +
+      figure("envelope_joint" + joint,
+             "Tracking error of joint " + joint + " over the ensemble: median and 5-95 % band (" +
                  std::to_string(run.envelopes->samples_used) + " samples)",
              "set xlabel 't [s]'\nset ylabel 'e [mrad]'\nplot 'envelopes.csv' using 1:(column(" + lo + ")*1000):(column(" +
                  hi + ")*1000) with filledcurves lc rgb '#c6dbef' title '5-95 %', 'envelopes.csv' using 1:(column(" + mid +

@@ -31,7 +31,7 @@ void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double val
 struct UncertainParameter {
   std::string name;
   Distribution distribution;
-  std::string description;  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
+  std::string description{};  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
 };
 
 /// Parameters drawn jointly from a multivariate normal, e.g. an identification's estimates and

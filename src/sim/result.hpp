@@ -21,7 +21,12 @@ struct Metrics {
   Vec2 rms_error = Vec2::Zero();           ///< sqrt(1/t_end * integral of e^2 over [0, t_end])
   Vec2 error_at_tf = Vec2::Constant(std::nan(""));  ///< |e(Tf)|; NaN if Tf > t_end
   Vec2 final_error = Vec2::Zero();         ///< |e(t_end)|
-  std::array<Vec2, trajectory::kNumPhases> max_abs_error_phase{};  ///< per Phase; 0 if empty
+  /// per Phase; 0 if empty. (Filled explicitly: `{}` leaves Eigen vectors uninitialized.)
+  std::array<Vec2, trajectory::kNumPhases> max_abs_error_phase = [] {
+    std::array<Vec2, trajectory::kNumPhases> zero;
+    zero.fill(Vec2::Zero());
+    return zero;
+  }();
   Vec2 peak_abs_torque = Vec2::Zero();
   Vec2 saturated_fraction = Vec2::Zero();  ///< fraction of [0, t_end] with |tau| at its limit
 };

@@ -218,10 +218,10 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
     Context again{&base, &options, &simulator, nullptr, robust, {}, {}};
     std::vector<Evaluation> scratch;
     again.history = &scratch;
-    std::vector<double> u(n);
+    std::vector<double> u_x(n);  // r.x in the unit cube
     for (std::size_t i = 0; i < n; ++i)
-      u[i] = (r.x[i] - options.variables[i].lower) / (options.variables[i].upper - options.variables[i].lower);
-    const Evaluation& e = evaluate(again, u.data());
+      u_x[i] = (r.x[i] - options.variables[i].lower) / (options.variables[i].upper - options.variables[i].lower);
+    const Evaluation& e = evaluate(again, u_x.data());
     r.objective = e.objective;
     peak = e.peak_torque;
   }
