@@ -11,10 +11,18 @@ endif()
 option(FLGRIP_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLGRIP_BUILD_BENCH "Build the Google Benchmark suite" ON)
 option(FLGRIP_WERROR "Treat warnings as errors (CI turns it on; docs/reliability.md)" OFF)
+set(FLGRIP_SANITIZE "" CACHE STRING
+    "Sanitizers for every target, as for -fsanitize= (e.g. address,undefined); empty = none")
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow)
 if(FLGRIP_WERROR)
   add_compile_options(-Werror)
+endif()
+
+if(FLGRIP_SANITIZE)
+  # A finding aborts the process (no recovery), so ctest sees it as a failure.
+  add_compile_options(-fsanitize=${FLGRIP_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${FLGRIP_SANITIZE} -fno-sanitize-recover=all)
 endif()
 
 # Third-party libraries; each is linked only by the module that needs it.
