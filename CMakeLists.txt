@@ -13,14 +13,25 @@ option(FLGRIP_BUILD_BENCH "Build the Google Benchmark suite" ON)
 option(FLGRIP_WERROR "Treat warnings as errors (CI turns it on; docs/reliability.md)" OFF)
 set(FLGRIP_SANITIZE "" CACHE STRING
     "Sanitizers for every target, as for -fsanitize= (e.g. address,undefined); empty = none")
+option(FLGRIP_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; implies address,undefined)" OFF)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow)
 if(FLGRIP_WERROR)
   add_compile_options(-Werror)
 endif()
 
+if(FLGRIP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "FLGRIP_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  if(NOT FLGRIP_SANITIZE)
+    set(FLGRIP_SANITIZE "address,undefined")
+  endif()
+  # Coverage instrumentation for every library; only the fuzz executables link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 if(FLGRIP_SANITIZE)
-  # A finding aborts the process (no recovery), so ctest sees it as a failure.
+  # A finding aborts the process (no recovery), so ctest and the fuzzer see it as a failure.
   add_compile_options(-fsanitize=${FLGRIP_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=${FLGRIP_SANITIZE} -fno-sanitize-recover=all)
 endif()
@@ -51,4 +62,8 @@ if(FLGRIP_BUILD_TESTS)
 endif()
 if(FLGRIP_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+# Fuzz targets (FLGRIP_FUZZ) and, with the tests, the replay of their corpus and regressions.
+if(FLGRIP_FUZZ OR FLGRIP_BUILD_TESTS)
+  add_subdirectory(fuzz)
 endif()
