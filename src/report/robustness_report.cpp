@@ -485,7 +485,13 @@ robust::CorrelatedParameters read_identification_estimates(const std::string& pa
       const std::string name = names.at(i).get<std::string>();
       bool known = false;
       for (const std::string& k : robust::uncertain_parameter_names()) known = known || k == name;
-      if (!known) throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": not a plant parameter");
+      // The name as JSON (quoted, escaped): the message stays on one line whatever the file holds.
+      if (!known)
+        throw InputError(path + ": names[" + std::to_string(i) + "] = " + json(name).dump() + ": not a plant parameter");
+      for (std::size_t k = 0; k < i; ++k)
+        if (c.names[k] == name)
+          throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": already listed as names[" +
+                           std::to_string(k) + "]; each parameter may appear once");
       c.names.push_back(name);
       const json& value = j.at("parameters").at(name).at("value");
       if (!value.is_number()) throw InputError(path + ": parameters." + name + ".value: must be a number");
