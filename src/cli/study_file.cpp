@@ -724,7 +724,12 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     if (!in_kind(k.key, kind)) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) continue;
-    const std::string value = v->as<std::string>();
+    // A study file drops what follows '#' and trims the value; hold command-line values to the
+    // same, so that resolved.ini repeats the run.
+    const std::string value = trim(v->as<std::string>());
+    if (value.find_first_of("#\n") != std::string::npos)
+      throw InputError(src.where(k.key) + ": " + k.key +
+                       ": may not contain '#' or a line break (a study file could not repeat it)");
     if (!k.choices.empty()) {
       bool ok = false;
       for (const std::string& c : k.choices) ok = ok || c == value;
