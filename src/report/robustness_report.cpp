@@ -404,10 +404,10 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
   }
   if (run.envelopes != nullptr) {
     for (int j = 1; j <= 2; ++j) {
-      const std::string n = std::to_string(j), lo = std::to_string(3 * j - 1), mid = std::to_string(3 * j),
+      const std::string joint = std::to_string(j), lo = std::to_string(3 * j - 1), mid = std::to_string(3 * j),
                         hi = std::to_string(3 * j + 1);
-      figure("envelope_joint" + n,
-             "Tracking error of joint " + n + " over the ensemble: median and 5-95 % band (" +
+      figure("envelope_joint" + joint,
+             "Tracking error of joint " + joint + " over the ensemble: median and 5-95 % band (" +
                  std::to_string(run.envelopes->samples_used) + " samples)",
              "set xlabel 't [s]'\nset ylabel 'e [mrad]'\nplot 'envelopes.csv' using 1:(column(" + lo + ")*1000):(column(" +
                  hi + ")*1000) with filledcurves lc rgb '#c6dbef' title '5-95 %', 'envelopes.csv' using 1:(column(" + mid +
@@ -494,7 +494,13 @@ robust::CorrelatedParameters read_identification_estimates(const std::string& pa
       const std::string name = names.at(i).get<std::string>();
       bool known = false;
       for (const std::string& k : robust::uncertain_parameter_names()) known = known || k == name;
-      if (!known) throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": not a plant parameter");
+      // The name as JSON (quoted, escaped): the message stays on one line whatever the file holds.
+      if (!known)
+        throw InputError(path + ": names[" + std::to_string(i) + "] = " + json(name).dump() + ": not a plant parameter");
+      for (std::size_t k = 0; k < i; ++k)
+        if (c.names[k] == name)
+          throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": already listed as names[" +
+                           std::to_string(k) + "]; each parameter may appear once");
       c.names.push_back(name);
       const json& value = j.at("parameters").at(name).at("value");
       if (!value.is_number()) throw InputError(path + ": parameters." + name + ".value: must be a number");

@@ -53,7 +53,7 @@ PhysicalRange physical_range(std::string_view name);
 struct UncertainParameter {
   std::string name;
   Distribution distribution;
-  std::string description;  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
+  std::string description{};  ///< as the user wrote it (e.g. "uniform 10%"); empty = to_string(distribution)
   NonPhysical non_physical = NonPhysical::reject;  ///< what a draw outside physical_range(name) does
 };
 
