@@ -26,7 +26,8 @@ const std::string& including_file() {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string& main_file = including_file();
   flgrip::fuzz::write_scratch("included.ini", std::string_view(reinterpret_cast<const char*>(data), size));
-  for (StudyKind kind : {StudyKind::simulation, StudyKind::identification, StudyKind::robustness, StudyKind::tuning}) {
+  for (StudyKind kind : {StudyKind::simulation, StudyKind::identification, StudyKind::robustness, StudyKind::tuning,
+                         StudyKind::study}) {
     try {
       const flgrip::cli::SimulationStudy study =
           flgrip::cli::load_study(main_file, boost::program_options::variables_map(), kind);

@@ -45,9 +45,10 @@ void load(const std::string& file, const std::vector<std::string>& args, StudyKi
   try {
     std::vector<std::string> argv{file};
     argv.insert(argv.end(), args.begin(), args.end());
-    static const std::array<po::options_description, 4> keys = {
+    static const std::array<po::options_description, 5> keys = {
         flgrip::cli::study_options(StudyKind::simulation), flgrip::cli::study_options(StudyKind::identification),
-        flgrip::cli::study_options(StudyKind::robustness), flgrip::cli::study_options(StudyKind::tuning)};
+        flgrip::cli::study_options(StudyKind::robustness), flgrip::cli::study_options(StudyKind::tuning),
+        flgrip::cli::study_options(StudyKind::study)};
     const flgrip::cli::StudyCommandLine cl =
         flgrip::cli::parse_study_command_line(argv, keys[static_cast<int>(kind)], {});
     if (cl.help) return;  // the command prints its help and reads nothing
@@ -76,7 +77,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       flgrip::fuzz::split_file_and_args(std::string_view(reinterpret_cast<const char*>(data), size));
   write_base_study();
   const std::string file = flgrip::fuzz::write_scratch("study.ini", text);
-  for (StudyKind kind : {StudyKind::simulation, StudyKind::identification, StudyKind::robustness, StudyKind::tuning})
+  for (StudyKind kind : {StudyKind::simulation, StudyKind::identification, StudyKind::robustness, StudyKind::tuning,
+                         StudyKind::study})
     load(file, args, kind);
   return 0;
 }

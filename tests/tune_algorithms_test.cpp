@@ -127,7 +127,7 @@ TEST_P(EveryAlgorithm, FindsTheClosedFormOptimumOfTheLinearizedLoop) {
 INSTANTIATE_TEST_SUITE_P(Tuning, EveryAlgorithm,
                          ::testing::Values(Algorithm::cobyla, Algorithm::bobyqa, Algorithm::slsqp, Algorithm::mma,
                                            Algorithm::mlsl, Algorithm::isres, Algorithm::direct),
-                         [](const ::testing::TestParamInfo<Algorithm>& info) { return std::string(to_string(info.param)); });
+                         [](const ::testing::TestParamInfo<Algorithm>& param_info) { return std::string(to_string(param_info.param)); });
 
 // A torque limit that binds: joint 1's peak torque (gravity at the goal plus M |qdd_max| near Tf)
 // falls as Ta grows, so below its value at the unconstrained optimum the limit pushes Ta up to
@@ -174,7 +174,7 @@ TEST_P(ConstrainedAlgorithm, EndsFeasibleOnTheBindingTorqueLimit) {
 INSTANTIATE_TEST_SUITE_P(Tuning, ConstrainedAlgorithm,
                          ::testing::Values(Algorithm::cobyla, Algorithm::slsqp, Algorithm::mma, Algorithm::mlsl,
                                            Algorithm::isres, Algorithm::direct),
-                         [](const ::testing::TestParamInfo<Algorithm>& info) { return std::string(to_string(info.param)); });
+                         [](const ::testing::TestParamInfo<Algorithm>& param_info) { return std::string(to_string(param_info.param)); });
 
 // A velocity limit that binds: the cruise velocity D / (Tf - Ta) grows with Ta, so dq_max1 below its
 // value at the unconstrained optimum caps Ta. Both the simulated (cobyla) and the smooth, sampled

@@ -993,7 +993,8 @@ std::string resolved_ini(const SimulationStudy& s_in) {
       out << name(k.key) << " = " << value << "\n";
     }
     for (const BoolKey& k : bool_keys())
-      if (in_section(k.key)) out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
+      if (in_section(k.key) && !(s.kind == StudyKind::study && k.key == "identification.design"))  // implied there
+        out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
     for (const IntegerKey& k : integer_keys())
       if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == "fourier"))
         out << name(k.key) << " = " << k.get(s) << "\n";

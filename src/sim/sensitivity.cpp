@@ -315,10 +315,10 @@ struct SmoothEvaluator::Impl {
     }
   }
 
-  void dual_state(const double* py, N_Vector* yS, Dual* yd) const {
+  void dual_state(const double* py, N_Vector* sensitivities, Dual* yd) const {
     for (int i = 0; i < kNy; ++i) {
       yd[i] = Dual(py[i]);
-      for (int k = 0; k < ns; ++k) yd[i].d[k] = N_VGetArrayPointer(yS[k])[i];
+      for (int k = 0; k < ns; ++k) yd[i].d[k] = N_VGetArrayPointer(sensitivities[k])[i];
     }
   }
 };
