@@ -286,7 +286,7 @@ std::vector<Case> catalogue() {
       {"covariance_short_row", "robustness", kFromId, "", {{"est.json", estimates("[[1e-8, 0], [1e-8]]")}}, "{dir}/est.json",
        {"covariance[1]", "2 entries"}},
       {"estimates_unknown_name", "robustness", kFromId, "", {{"est.json", estimates("[[1e-8, 0], [0, 1e-8]]", R"(["m1", "mass"])")}},
-       "{dir}/est.json", {"names[1] = mass", "not a plant parameter"}},
+       "{dir}/est.json", {"names[1] = \"mass\"", "not a plant parameter"}},
       {"estimates_no_value", "robustness", kFromId, "", {{"est.json", estimates("[[1e-8, 0], [0, 1e-8]]", R"(["m1", "l1"])")}},
        "{dir}/est.json", {"l1"}},
       {"estimates_and_own_distribution", "robustness", kFromId + "[uncertainty]\n", "--uncertainty.m2 'normal 5%'",
