@@ -305,7 +305,8 @@ std::string study_markdown(const StudyRun& run, const PlotSet& plots) {
   }
   if (run.truth_before && run.truth_after) {
     const sim::Metrics &b = run.truth_before->metrics, &a = run.truth_after->metrics;
-    md << "\nThe true gripper of this simulated study (unknown to the controller) tracks the move with RMS error "
+    md << "\nThe true gripper of this simulated study (unknown to the controller; payload "
+       << fmt(1e3 * run.truth->payload_mass) << " g) tracks the move with RMS error "
        << fmt(1e3 * a.rms_error[0]) << " / " << fmt(1e3 * a.rms_error[1]) << " mrad and final error "
        << fmt(1e3 * a.final_error[0]) << " / " << fmt(1e3 * a.final_error[1]) << " mrad (joints 1 / 2) with the chosen "
        << "gains and the identified model, against " << fmt(1e3 * b.rms_error[0]) << " / " << fmt(1e3 * b.rms_error[1])
