@@ -102,8 +102,6 @@ inline Dual tanh(const Dual& a) {
   const double t = std::tanh(a.v);
   return chain(t, 1.0 - t * t, a);
 }
-inline double value_of(double a) { return a; }
-inline double value_of(const Dual& a) { return a.v; }
 
 // ---- the closed loop on any scalar type (double, Dual) -------------------------------------------
 
