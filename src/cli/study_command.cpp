@@ -35,7 +35,9 @@ int run_stage(const char* title, int (*command)(const std::vector<std::string>&)
   }
   std::printf("\n== %s (flgrip %s %s)\n", title, command_name(stage.kind), (final_root / "stages" / (name + ".ini")).string().c_str());
   std::fflush(stdout);
-  return command({stage.file, "--out", (root / name).string()});
+  const int code = command({stage.file, "--out", (root / name).string()});
+  std::printf("  (staged: the folder becomes %s when the study completes)\n", (final_root / name).string().c_str());
+  return code;
 }
 
 // The stage's model of the gripper: the identified parameters, for the plant and the controller.
