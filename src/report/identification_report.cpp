@@ -403,12 +403,7 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
   gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
         "set datafile separator ','\nset key autotitle columnhead top right\nset grid\n";
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
-    set.figures.push_back({stem, title});
-    for (const char* term : {"png", "svg"}) {
-      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11'\n"
-                                        : "set terminal svg size 900,540 font 'sans,11' dynamic\n")
-         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
-    }
+    add_figure(gp, set, stem, title, body);
   };
   for (int j = 1; j <= 2; ++j) {
     const std::string n = std::to_string(j), m = std::to_string(1 + j), f = std::to_string(3 + j);

@@ -91,6 +91,16 @@ PlotSet make_simulation_plots(const OutputDir& dir, const SimulationRun& run) {
   return set;
 }
 
+void add_figure(std::ostream& gp, PlotSet& set, const std::string& stem, const std::string& title,
+                const std::string& body, bool enhanced) {
+  set.figures.push_back({stem, title});
+  const char* text = enhanced ? "" : " noenhanced";
+  gp << "set terminal pngcairo size 900,540 font 'sans,11'" << text << "\nset output '" << stem << ".png'\nset title \""
+     << title << "\"\n" << body << "\n";
+  gp << "set terminal svg size 900,540 font 'sans,11' dynamic" << text << "\nset output '" << stem << ".svg'\nset title \""
+     << title << "\"\n" << body << "\n";
+}
+
 void run_gnuplot_script(const OutputDir& dir, const std::string& script, PlotSet& set) {
   dir.write("plots.gp", script);
   if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {

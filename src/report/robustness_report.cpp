@@ -384,11 +384,7 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
   };
   const double n = static_cast<double>(std::max<std::size_t>(1, run.campaign.samples.size() - run.campaign.failures));
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
-    set.figures.push_back({stem, title});
-    for (const char* term : {"png", "svg"})
-      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11'\n"
-                                        : "set terminal svg size 900,540 font 'sans,11' dynamic\n")
-         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+    add_figure(gp, set, stem, title, body);
   };
   for (const char* metric : {"max_abs_error", "final_error"}) {
     const std::string name = metric;

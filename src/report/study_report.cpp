@@ -206,11 +206,7 @@ PlotSet make_study_plots(const OutputDir& dir, const StudyRun& run) {
   gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
         "set datafile separator ','\nset grid\nset key top right\nset xlabel 't [s]'\n";
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
-    set.figures.push_back({stem, title});
-    for (const char* term : {"png", "svg"})
-      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11' noenhanced\n"
-                                        : "set terminal svg size 900,540 font 'sans,11' dynamic noenhanced\n")
-         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+    add_figure(gp, set, stem, title, body, /*enhanced=*/false);
   };
   std::string body = "set ylabel 'e [mrad]'\nset logscale y\nset yrange [1e-3:*]\nplot ";
   const char* before_colour[] = {"#7f7f7f", "#000000"};

@@ -162,11 +162,7 @@ PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run) {
   gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
         "set datafile separator ','\nset datafile missing ''\nset key top right\nset grid\n";
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
-    set.figures.push_back({stem, title});
-    for (const char* term : {"png", "svg"})
-      gp << (std::string(term) == "png" ? "set terminal pngcairo size 900,540 font 'sans,11' noenhanced\n"
-                                        : "set terminal svg size 900,540 font 'sans,11' dynamic noenhanced\n")
-         << "set output '" << stem << "." << term << "'\nset title \"" << title << "\"\n" << body << "\n";
+    add_figure(gp, set, stem, title, body, /*enhanced=*/false);
   };
   const std::size_t nv = run.options.variables.size();
   const std::string c_obj = std::to_string(nv + 2), c_feasible = std::to_string(nv + 6), c_best = std::to_string(nv + 7);
