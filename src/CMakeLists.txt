@@ -40,10 +40,12 @@ target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp
   report/html.cpp report/tuning_report.cpp report/study_report.cpp)
+target_sources(flgrip_report PRIVATE report/tuning_checkpoint.cpp)
 target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust flgrip_tune PRIVATE nlohmann_json::nlohmann_json cmark_gfm)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
   cli/verify_command.cpp cli/identify_command.cpp cli/robustness_command.cpp cli/tune_command.cpp cli/study_command.cpp cli/main.cpp)
+target_sources(flgrip_cli PRIVATE cli/study_work.cpp)
 target_link_libraries(flgrip_cli PUBLIC flgrip_report flgrip_ident flgrip_robust flgrip_tune Boost::program_options)
 
 add_executable(flgrip cli/flgrip.cpp)

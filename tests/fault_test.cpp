@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -99,6 +101,7 @@ class Process {
     return WIFEXITED(status_) ? WEXITSTATUS(status_) : 128 + WTERMSIG(status_);
   }
   std::string err() const { return read(err_); }
+  std::string out() const { return read(out_); }
 
  private:
   pid_t pid_ = -1;
@@ -434,4 +437,325 @@ TEST(Faults, RobustTuningEnsembleUsesTheSamePolicy) {
   // reject: the verification ensemble's non-physical draws are failures; resample leaves none.
   EXPECT_GT(failures["reject"], 0u);
   EXPECT_EQ(failures["resample"], 0u);
+}
+
+// Resuming a killed `flgrip tune` or `flgrip study` (docs/study.md, "Interrupted runs"; docs/tuning.md,
+// "Resuming"): the rerun of the same command keeps what was finished, replays the checkpointed
+// evaluations and gives the outputs of an uninterrupted run, byte for byte, timing fields aside.
+namespace {
+
+void strip_timing(json& j) {
+  if (j.is_object()) {
+    for (const char* key : {"time_s", "wall_time_s"}) j.erase(key);
+    for (auto& [key, value] : j.items()) strip_timing(value);
+  } else if (j.is_array()) {
+    for (json& value : j) strip_timing(value);
+  }
+}
+
+// A result file with its timing aside: JSON without its time keys; text with durations and rates masked.
+std::string without_timing(const std::string& name, const std::string& text) {
+  if (fs::path(name).extension() == ".json") {
+    json j = json::parse(text);
+    strip_timing(j);
+    return j.dump(1);
+  }
+  static const std::regex timing(R"([0-9][0-9.e+-]*( ms\b| s\b| samples/s))");
+  return std::regex_replace(text, timing, "#$1");
+}
+
+// Every file under a and b, the same names and the same bytes (timing aside).
+void expect_same_result(const fs::path& a, const fs::path& b) {
+  const auto x = snapshot(a), y = snapshot(b);
+  std::vector<std::string> names_x, names_y;
+  for (const auto& [name, text] : x) names_x.push_back(name);
+  for (const auto& [name, text] : y) names_y.push_back(name);
+  ASSERT_EQ(names_x, names_y);
+  ASSERT_GT(names_x.size(), 3u);
+  for (const auto& [name, text] : x) EXPECT_EQ(without_timing(name, text), without_timing(name, y.at(name))) << name;
+}
+
+std::uintmax_t size_of(const fs::path& p) {
+  std::error_code ec;
+  const std::uintmax_t n = fs::file_size(p, ec);
+  return ec ? 0 : n;
+}
+
+bool has_entry(const fs::path& dir, const std::string& prefix) {
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) return true;
+  return false;
+}
+
+std::size_t count(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+struct Finished {
+  int code;
+  std::string out, err;
+};
+Finished finish(const std::vector<std::string>& args, const fs::path& log_dir) {
+  Process p(args, log_dir);
+  const int code = p.wait();
+  return {code, p.out(), p.err()};
+}
+
+// A digital tuning problem under torque limits (COBYLA), small.
+const char* kTuning =
+    "[controller]\nsample_period = 0.001\ndelay_samples = 1\n[tuning]\nomega0_1 = 3 30\nomega0_2 = 3 30\nzeta1 = 0.4 1.6\n"
+    "ta = 0.8 3\ntau_max1 = 0.006\ntau_max2 = 0.002\nmax_evaluations = 40\n[sim]\nt_end = 7\n[output]\nplots = false\n";
+
+}  // namespace
+
+TEST(StudyResumeTune, KilledAfterSomeEvaluationsReplaysThemToIdenticalOutputs) {
+  const TempDir dir;
+  const fs::path nominal = dir.write("n.ini", kTuning);
+  // Robust over an ensemble (killed in its second back-off round, after 10 + 4 evaluations), and the smooth evaluator with exact gradients.
+  std::string robust_text = kTuning;
+  robust_text.replace(robust_text.find("max_evaluations = 40"), 20, "max_evaluations = 10");
+  const fs::path robust = dir.write("r.ini", robust_text +
+                                                 "[uncertainty]\nm1 = uniform 10%\npayload_mass = uniform 0 0.002\n"
+                                                 "[tuning]\nrobust = true\nensemble_samples = 8\n"
+                                                 "verification_samples = 60\nbackoff_rounds = 2\n");
+  const fs::path smooth = dir.write("g.ini", "[tuning]\nalgorithm = slsqp\nomega0_1 = 5 20\nta = 0.8 3\n"
+                                             "tau_max1 = 0.0048065\nmax_evaluations = 20\n[output]\nplots = false\n");
+  const fs::path out = dir.path() / "out", reference = dir.path() / "reference";
+  const fs::path checkpoint = dir.path() / ".out.tune-checkpoint";
+  for (const auto& [study, abort_after] : {std::pair{nominal, 7}, std::pair{robust, 14}, std::pair{smooth, 4}}) {
+    SCOPED_TRACE(study.filename().string());
+    const Finished fresh = finish({"tune", study.string(), "--out", out.string()}, dir.path());
+    ASSERT_TRUE(fresh.code == 0 || fresh.code == 3) << fresh.err;
+    EXPECT_FALSE(fs::exists(checkpoint)) << "a finished tuning removes its checkpoint";
+    fs::remove_all(reference);
+    fs::rename(out, reference);
+    const int killed = finish({"tune", study.string(), "--out", out.string(), "--abort-after-evaluations",
+                               std::to_string(abort_after)}, dir.path()).code;
+    ASSERT_EQ(killed, 137);
+    EXPECT_FALSE(fs::exists(out));
+    ASSERT_TRUE(fs::exists(checkpoint));
+    const Finished again = finish({"tune", study.string(), "--out", out.string()}, dir.path());
+    EXPECT_EQ(again.code, fresh.code) << again.err;
+    EXPECT_NE(again.err.find("resuming: " + std::to_string(abort_after) + " checkpointed evaluations"), std::string::npos)
+        << again.err;
+    expect_same_result(reference, out);
+    EXPECT_FALSE(fs::exists(checkpoint));
+    fs::remove_all(out);
+  }
+}
+
+TEST(TuneResume, ACorruptRecordIsDroppedAndRecomputedAndAForeignCheckpointRefused) {
+  const TempDir dir;
+  const fs::path study = dir.write("n.ini", kTuning), out = dir.path() / "out", reference = dir.path() / "reference";
+  const fs::path checkpoint = dir.path() / ".out.tune-checkpoint";
+  ASSERT_EQ(finish({"tune", study.string(), "--out", reference.string()}, dir.path()).code, 0);
+  ASSERT_EQ(finish({"tune", study.string(), "--out", out.string(), "--abort-after-evaluations", "9"}, dir.path()).code, 137);
+  // Zero-fill a record in the middle (as a crash of the file system might): it and all after it go.
+  const std::uintmax_t size = size_of(checkpoint);
+  ASSERT_GT(size, 1000u);
+  {
+    std::fstream f(checkpoint, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(size / 2));
+    const std::string zeros(64, '\0');
+    f.write(zeros.data(), static_cast<std::streamsize>(zeros.size()));
+  }
+  const fs::path kept = dir.path() / "kept";
+  fs::copy_file(checkpoint, kept);
+  // Another configuration into the same output: refused, one line, exit 2, the checkpoint untouched.
+  const Finished other = finish({"tune", study.string(), "--out", out.string(), "--tuning.seed", "7"}, dir.path());
+  EXPECT_EQ(other.code, 2) << other.err;
+  EXPECT_EQ(std::count(other.err.begin(), other.err.end(), '\n'), 1) << other.err;
+  EXPECT_NE(other.err.find("another configuration"), std::string::npos) << other.err;
+  EXPECT_EQ(read(checkpoint), read(kept));
+  EXPECT_FALSE(fs::exists(out));
+  const Finished again = finish({"tune", study.string(), "--out", out.string()}, dir.path());
+  EXPECT_EQ(again.code, 0) << again.err;
+  EXPECT_NE(again.err.find("corrupt record"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("resuming: "), std::string::npos) << again.err;
+  EXPECT_EQ(again.err.find("resuming: 9 "), std::string::npos) << "the corrupt record must not be replayed";
+  EXPECT_EQ(read(out / "history.csv"), read(reference / "history.csv"));
+  EXPECT_EQ(read(out / "tuned.ini"), read(reference / "tuned.ini"));
+  // A symlink planted as the checkpoint: refused, its target untouched.
+  const fs::path target = dir.write("target.txt", "precious\n");
+  fs::create_symlink(target, dir.path() / ".linked.tune-checkpoint");
+  const Finished linked = finish({"tune", study.string(), "--out", (dir.path() / "linked").string()}, dir.path());
+  EXPECT_EQ(linked.code, 2) << linked.err;
+  EXPECT_NE(linked.err.find("symbolic link"), std::string::npos) << linked.err;
+  EXPECT_EQ(read(target), "precious\n");
+  EXPECT_FALSE(fs::exists(dir.path() / "linked"));
+}
+
+namespace {
+
+// The flagship on a reduced size (as in cli_test), its robustness stage in 3 chunks (256, 256, 8).
+std::vector<std::string> small_study(const fs::path& out, const std::vector<std::string>& more = {}) {
+  std::vector<std::string> args = {"study", std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini", "--out", out.string(),
+                                   "--identification.repetitions", "0", "--identification.design_evaluations", "60",
+                                   "--tuning.max_evaluations", "15", "--tuning.ensemble_samples", "8",
+                                   "--tuning.verification_samples", "60", "--tuning.backoff_rounds", "1",
+                                   "--robustness.samples", "520", "--robustness.envelope_samples", "0",
+                                   "--robustness.sweeps", "false", "--output.plots", "false"};
+  args.insert(args.end(), more.begin(), more.end());
+  return args;
+}
+
+// One uninterrupted run of the reduced flagship for the suite, made under the name the tests use.
+class StudyResume : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    const Finished r = finish(small_study(dir_->path() / "out"), dir_->path());
+    code_ = r.code;
+    fs::rename(dir_->path() / "out", dir_->path() / "reference");
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  void SetUp() override { ASSERT_TRUE(code_ == 0 || code_ == 3) << "the reference run failed"; }
+  void TearDown() override {
+    fs::remove_all(out());
+    fs::remove_all(work());
+  }
+  static fs::path dir() { return dir_->path(); }
+  static fs::path out() { return dir() / "out"; }
+  static fs::path work() { return dir() / ".out.work"; }
+  static fs::path reference() { return dir() / "reference"; }
+  // Starts the study and sends `sig` as soon as `ready` holds; the test fails unless it landed.
+  template <class Ready>
+  static Finished signal_when(const std::vector<std::string>& args, int sig, Ready ready) {
+    Process p(args, dir());
+    wait_until(p, ready);
+    const bool landed = p.running();
+    p.signal(sig);
+    const int code = p.wait();
+    EXPECT_TRUE(landed) << "the study ended before the signal: " << p.err();
+    return {code, p.out(), p.err()};
+  }
+  static inline TempDir* dir_ = nullptr;
+  static inline int code_ = -1;
+};
+
+}  // namespace
+
+TEST_F(StudyResume, KilledInEveryStageAndBetweenStagesResumesToIdenticalOutputs) {
+  const std::vector<std::string> args = small_study(out());
+  // 1. kill -9 during the identification.
+  Finished r = signal_when(args, SIGKILL, [&] { return has_entry(work(), ".identify.staging-"); });
+  EXPECT_EQ(r.code, 128 + SIGKILL);
+  EXPECT_FALSE(fs::exists(out()));
+  EXPECT_FALSE(fs::exists(work() / "identify.done"));
+  // 2. killed between stages: right after the identification is marked done.
+  std::vector<std::string> between = args;
+  between.insert(between.end(), {"--abort-after-stage", "identify"});
+  r = finish(between, dir());
+  EXPECT_EQ(r.code, 137) << r.err;
+  EXPECT_NE(r.err.find("resuming in"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::exists(work() / "identify.done"));
+  // 3. Ctrl-C during the nominal tuning, once a few evaluations are checkpointed.
+  r = signal_when(args, SIGINT, [&] { return size_of(work() / ".tune-nominal.tune-checkpoint") > 300; });
+  EXPECT_EQ(r.code, 130) << r.err;
+  EXPECT_NE(r.err.find("interrupted; the finished stages and the checkpoints are kept"), std::string::npos) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 1u) << r.out;  // the identification is kept
+  EXPECT_FALSE(fs::exists(work() / "tune-nominal.done"));
+  // 4. kill -9 during the robust tuning: the nominal one replayed its checkpoint first.
+  r = signal_when(args, SIGKILL, [&] { return size_of(work() / ".tune-robust.tune-checkpoint") > 300; });
+  EXPECT_EQ(r.code, 128 + SIGKILL);
+  EXPECT_NE(r.err.find("flgrip tune: resuming: "), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::exists(work() / "tune-nominal.done"));
+  EXPECT_FALSE(fs::exists(work() / "tune-robust.done"));
+  // 5. kill -9 during the robustness campaign, after its first chunk is checkpointed.
+  const fs::path campaign = work() / ".robustness.checkpoint";
+  std::uintmax_t first = 0;
+  r = signal_when(args, SIGKILL, [&] {
+    const std::uintmax_t n = size_of(campaign);
+    if (first == 0) first = n;
+    return first > 0 && n > first;
+  });
+  EXPECT_EQ(r.code, 128 + SIGKILL);
+  EXPECT_NE(r.err.find("flgrip tune: resuming: "), std::string::npos) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 2u) << r.out;
+  EXPECT_FALSE(fs::exists(out()));
+  // 6. The same command completes it, from the campaign's checkpoint.
+  r = finish(args, dir());
+  EXPECT_EQ(r.code, code_) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 3u) << r.out;
+  EXPECT_NE(r.err.find("flgrip robustness: resuming after"), std::string::npos) << r.err;
+  expect_same_result(reference(), out());
+  EXPECT_FALSE(fs::exists(work())) << "a completed study removes its work folder";
+  EXPECT_TRUE(leftovers(dir()).empty());
+}
+
+TEST_F(StudyResume, SigintInTheRobustnessStageKeepsAResumableStateAndARerunAfterCompletionStartsAfresh) {
+  const std::vector<std::string> args = small_study(out());
+  const fs::path campaign = work() / ".robustness.checkpoint";
+  std::uintmax_t first = 0;
+  Finished r = signal_when(args, SIGINT, [&] {
+    const std::uintmax_t n = size_of(campaign);
+    if (first == 0) first = n;
+    return first > 0 && n > first;
+  });
+  ASSERT_EQ(r.code, 130) << r.err;
+  EXPECT_NE(r.err.find("interrupted in the robustness stage"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out())) << "an interrupted study commits nothing under its name";
+  // What the message promises: the finished stages, the campaign's partial result and checkpoint.
+  for (const char* stage : {"identify.done", "tune-nominal.done", "tune-robust.done"}) EXPECT_TRUE(fs::exists(work() / stage)) << stage;
+  EXPECT_FALSE(fs::exists(work() / "robustness.done"));
+  EXPECT_TRUE(json::parse(read(work() / "robustness" / "summary.json"))["partial"].get<bool>());
+  EXPECT_TRUE(fs::exists(campaign));
+  r = finish(args, dir());
+  EXPECT_EQ(r.code, code_) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 3u) << r.out;
+  EXPECT_NE(r.err.find("flgrip robustness: resuming after"), std::string::npos) << r.err;
+  expect_same_result(reference(), out());
+  EXPECT_FALSE(fs::exists(work()));
+  // A rerun after completion runs every stage again and replaces the study's folder.
+  r = finish(small_study(out(), {"--robustness.seed", "2028"}), dir());
+  EXPECT_EQ(r.code, code_) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 0u) << r.out;
+  EXPECT_NE(read(out() / "robustness" / "samples.csv"), read(reference() / "robustness" / "samples.csv"));
+  EXPECT_EQ(without_timing("x.json", read(out() / "tune-robust" / "summary.json")),
+            without_timing("x.json", read(reference() / "tune-robust" / "summary.json")));
+  EXPECT_FALSE(fs::exists(work()));
+  EXPECT_TRUE(leftovers(dir()).empty());
+}
+
+TEST_F(StudyResume, AWorkFolderOfAnotherConfigurationOrInUseIsRefused) {
+  std::vector<std::string> args = small_study(out());
+  args.insert(args.end(), {"--abort-after-stage", "identify"});
+  ASSERT_EQ(finish(args, dir()).code, 137);
+  const auto before = snapshot(work());
+  // Another configuration into the same output: refused before any work, exit 2, one line.
+  Finished r = finish(small_study(out(), {"--robustness.seed", "9"}), dir());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find(".out.work"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("another configuration"), std::string::npos) << r.err;
+  EXPECT_EQ(r.out.find("== 1/4"), std::string::npos) << "no stage may start";
+  EXPECT_EQ(snapshot(work()), before);
+  // A running study holds the work folder's lock: a second one is refused.
+  const int fd = ::open(work().c_str(), O_RDONLY | O_DIRECTORY);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  r = finish(small_study(out()), dir());
+  ::close(fd);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("locked"), std::string::npos) << r.err;
+  EXPECT_EQ(snapshot(work()), before);
+  // A symlink planted as the work folder: refused, its target untouched.
+  fs::remove_all(work());
+  const fs::path target = dir() / "elsewhere";
+  fs::create_directory(target);
+  std::ofstream(target / "notes.txt") << "mine\n";
+  fs::create_directory_symlink(target, work());
+  r = finish(small_study(out()), dir());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("symbolic link"), std::string::npos) << r.err;
+  EXPECT_EQ(read(target / "notes.txt"), "mine\n");
+  EXPECT_EQ(std::distance(fs::directory_iterator(target), fs::directory_iterator()), 1);
+  fs::remove(work());
+  fs::remove_all(target);
 }

@@ -1,15 +1,24 @@
 // `flgrip study`: identify -> tune (nominal and robust) -> robustness on one gripper, each stage run
 // by its own subcommand on a stage study file derived from the pipeline's, into one output folder.
+#include <unistd.h>
+
+#include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include "cli/command_line.hpp"
 #include "cli/commands.hpp"
 #include "cli/stages.hpp"
 #include "cli/study_file.hpp"
+#include "cli/study_work.hpp"
 #include "core/error.hpp"
+#include "core/version.hpp"
+#include "report/checkpoint.hpp"
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/robustness_report.hpp"
@@ -22,9 +31,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Writes the stage's study file and runs its subcommand into `root`/`name`; returns its exit code.
+// Writes the stage's study file and runs its subcommand into `work`/`name`, unless an earlier run of
+// the same study finished it (marked done: its folder is kept); returns its exit code. A stage that
+// ran to its end is marked done, an interrupted one (or one refused as bad input) is not.
 int run_stage(const char* title, int (*command)(const std::vector<std::string>&), SimulationStudy stage,
-              const fs::path& root, const fs::path& final_root, const std::string& name) {
+              StudyWork& work, const fs::path& final_root, const std::string& name, const std::string& abort_after) {
+  const fs::path& root = work.path();
   stage.file = (root / "stages" / (name + ".ini")).string();
   stage.name = name;
   stage.output_dir = final_root / name;  // what stages/NAME.ini repeats
@@ -35,9 +47,37 @@ int run_stage(const char* title, int (*command)(const std::vector<std::string>&)
   }
   std::printf("\n== %s (flgrip %s %s)\n", title, command_name(stage.kind), (final_root / "stages" / (name + ".ini")).string().c_str());
   std::fflush(stdout);
+  if (const std::optional<int> done = work.done(name)) {
+    std::printf("  (finished by an earlier run of this study with exit %d: kept)\n", *done);
+    return *done;
+  }
   const int code = command({stage.file, "--out", (root / name).string()});
+  if (code != kExitInterrupted && code != kExitBadInput) work.mark_done(name, code);
+  if (name == abort_after) std::_Exit(137);  // the hidden fault option: killed between stages
   std::printf("  (staged: the folder becomes %s when the study completes)\n", (final_root / name).string().c_str());
   return code;
+}
+
+// Ctrl-C outside the robustness campaign (which stops after its running chunk by itself): say what
+// is kept and exit; the work folder and the stages' checkpoints stay for the same command.
+char g_interrupt_message[4096];
+std::size_t g_interrupt_length = 0;
+extern "C" void on_study_interrupt(int) {
+  [[maybe_unused]] const ssize_t n = ::write(STDERR_FILENO, g_interrupt_message, g_interrupt_length);
+  std::_Exit(kExitInterrupted);
+}
+
+// The study's identity for its work folder: the flgrip version, the resolved study and the bytes of
+// measured data it names.
+std::uint64_t study_key(const SimulationStudy& study) {
+  std::string identity = std::string("flgrip ") + std::string(version()) + "\n" + resolved_ini(study);
+  if (!study.identification.data.empty()) {
+    std::ifstream in(study.identification.data, std::ios::binary);
+    std::stringstream bytes;
+    bytes << in.rdbuf();
+    identity += "\n[data]\n" + bytes.str();
+  }
+  return report::hash_text(identity);
 }
 
 // The stage's model of the gripper: the identified parameters, for the plant and the controller.
@@ -64,29 +104,14 @@ void use_gains(SimulationStudy& s, const Vec2& kp, const Vec2& kd, double ta) {
   s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, tr.Tf(), ta);
 }
 
-// Replaces every occurrence of `from` by `to` in the text files under `dir` named *.ini: the stage
-// files were written while the results sat in the staging folder.
-void relocate_paths(const fs::path& dir, const std::string& from, const std::string& to) {
-  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file() || e.path().extension() != ".ini") continue;
-    std::ifstream in(e.path());
-    std::stringstream buffer;
-    buffer << in.rdbuf();
-    std::string text = buffer.str();
-    bool changed = false;
-    for (std::size_t at = text.find(from); at != std::string::npos; at = text.find(from, at + to.size())) {
-      text.replace(at, from.size(), to);
-      changed = true;
-    }
-    if (changed) std::ofstream(e.path()) << text;
-  }
-}
-
 }  // namespace
 
 int study_command(const std::vector<std::string>& args) {
   const po::options_description keys = study_options(StudyKind::study);
-  const StudyCommandLine cl = parse_study_command_line(args, keys, po::options_description(""));
+  // Hidden, for fault tests: exit abruptly (as if killed) right after this stage is marked done.
+  po::options_description hidden("");
+  hidden.add_options()("abort-after-stage", po::value<std::string>(), "");
+  const StudyCommandLine cl = parse_study_command_line(args, keys, hidden);
   if (cl.help) {
     print_study_help(
         "flgrip study STUDY.ini [--out DIR] [--section.key value ...]",
@@ -111,18 +136,36 @@ int study_command(const std::vector<std::string>& args) {
     throw InputError(study.file + ": uncertainty.from_identification = " + study.uncertainty_from_identification +
                      ": not a key of a study (the identify stage provides the covariance)");
   study.tuning.robust = false;
+  const std::string abort_after = cl.overrides.count("abort-after-stage") ? cl.overrides["abort-after-stage"].as<std::string>() : "";
   report::OutputDir out(study.output_dir);
-  const fs::path root = out.staging(), final_root = out.final_dir();
+  // The stages run in a work folder that survives a kill; the commit places its results in `out`.
+  StudyWork work(out.final_dir(), study_key(study));
+  const fs::path root = work.path(), final_root = out.final_dir();
   fs::create_directories(root / "stages");
+  if (work.resumed())
+    std::fprintf(stderr, "flgrip study: resuming in %s: the stages an earlier run finished are kept\n", root.string().c_str());
+  const int kept = std::snprintf(g_interrupt_message, sizeof g_interrupt_message,
+                                 "\nflgrip study: interrupted; the finished stages and the checkpoints are kept in %s: "
+                                 "the same command resumes\n", root.string().c_str());
+  g_interrupt_length = std::min(sizeof g_interrupt_message - 1, static_cast<std::size_t>(std::max(kept, 0)));
+  std::signal(SIGINT, on_study_interrupt);
+  struct RestoreSigint {
+    ~RestoreSigint() { std::signal(SIGINT, SIG_DFL); }
+  } restore_sigint;
+  // Into place: the work folder's results join what the study wrote into `out`, then it goes.
+  const auto commit = [&] {
+    work.export_to(out.staging(), root.string(), final_root.string());
+    out.commit();
+    work.remove();
+  };
 
   // 1. Identification of the true gripper from the designed experiment.
-  int rc = run_stage("1/4 identification", identify_command, stage_study(study, StudyKind::identification), root,
-                     final_root, "identify");
+  int rc = run_stage("1/4 identification", identify_command, stage_study(study, StudyKind::identification), work,
+                     final_root, "identify", abort_after);
   if (rc != kExitOk) {
     std::fprintf(stderr, "flgrip study: the identification stage failed (exit %d); stopping\n", rc);
     out.write("resolved.ini", resolved_ini(study));
-    relocate_paths(root, root.string(), final_root.string());
-    out.commit();
+    commit();
     std::printf("report: %s\n", (final_root / "identify" / "report.md").string().c_str());
     return rc;
   }
@@ -131,13 +174,15 @@ int study_command(const std::vector<std::string>& args) {
   // 2. Nominal tuning on the identified model.
   SimulationStudy nominal = stage_study(study, StudyKind::tuning);
   use_identified(nominal, identified);
-  const int rc_nominal = run_stage("2/4 nominal tuning", tune_command, nominal, root, final_root, "tune-nominal");
+  const int rc_nominal = run_stage("2/4 nominal tuning", tune_command, nominal, work, final_root, "tune-nominal",
+                                   abort_after);
 
   // 3. Robust tuning over the identified covariance (and [uncertainty]).
   SimulationStudy robust_stage = nominal;
   robust_stage.tuning.robust = true;
   robust_stage.uncertainty_from_identification = "../identify/estimates.json";
-  const int rc_robust = run_stage("3/4 robust tuning", tune_command, robust_stage, root, final_root, "tune-robust");
+  const int rc_robust = run_stage("3/4 robust tuning", tune_command, robust_stage, work, final_root, "tune-robust",
+                                  abort_after);
   if (rc_nominal == kExitBadInput || rc_robust == kExitBadInput) return kExitBadInput;
 
   report::StudyRun run;
@@ -174,8 +219,14 @@ int study_command(const std::vector<std::string>& args) {
   use_identified(campaign, identified);
   use_gains(campaign, chosen.kp, chosen.kd, chosen.ta);
   campaign.uncertainty_from_identification = "../identify/estimates.json";
-  rc = run_stage("4/4 robustness", robustness_command, campaign, root, final_root, "robustness");
-  if (rc == kExitBadInput || rc == kExitInterrupted) return rc;
+  rc = run_stage("4/4 robustness", robustness_command, campaign, work, final_root, "robustness", abort_after);
+  if (rc == kExitInterrupted) {  // the campaign's partial result and checkpoint stay in the work folder
+    work.keep();
+    std::fprintf(stderr, "flgrip study: interrupted in the robustness stage; the finished stages and the campaign's "
+                 "checkpoint are kept in %s: the same command resumes\n", root.string().c_str());
+    return rc;
+  }
+  if (rc == kExitBadInput) return rc;
 
   // The true gripper (known in a simulated study): before, and with the chosen gains and model.
   sim::TrajectoryLog before_log, after_log;
@@ -207,8 +258,7 @@ int study_command(const std::vector<std::string>& args) {
   report::PlotSet plots;
   if (study.plots) plots = report::make_study_plots(out, run);
   report::write_reports(out, report::study_markdown(run, plots), "flgrip study: " + study.name);
-  relocate_paths(root, root.string(), final_root.string());
-  out.commit();
+  commit();
 
   std::printf("\nstudy %s: identified", study.name.c_str());
   for (std::size_t d = 0; d < identified.names.size(); ++d)

@@ -13,8 +13,11 @@
 #include "cli/stages.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "core/version.hpp"
 #include "report/html.hpp"
+#include "report/checkpoint.hpp"
 #include "report/output_dir.hpp"
+#include "report/tuning_checkpoint.hpp"
 #include "report/tuning_report.hpp"
 #include "robust/sampling.hpp"
 #include "sim/simulate.hpp"
@@ -45,6 +48,22 @@ void print_progress(std::size_t evaluations, int max_evaluations) {
   std::fprintf(stderr, "\r  evaluation %zu (at most %d per optimization), %.0f s   ", evaluations, max_evaluations,
                std::chrono::duration<double>(now - g_start).count());
 }
+
+// The hidden fault option --abort-after-evaluations: the journal exits abruptly (as if killed)
+// once it has appended that many live evaluations.
+class AbortingJournal final : public tune::EvaluationJournal {
+ public:
+  AbortingJournal(tune::EvaluationJournal& inner, int abort_after) : inner_(inner), abort_after_(abort_after) {}
+  const std::vector<double>* replay(Kind kind, const std::vector<double>& x) override { return inner_.replay(kind, x); }
+  void record(Kind kind, const std::vector<double>& x, const std::vector<double>& values) override {
+    inner_.record(kind, x, values);
+    if (++recorded_ == abort_after_) std::_Exit(137);
+  }
+
+ private:
+  tune::EvaluationJournal& inner_;
+  int abort_after_, recorded_ = 0;
+};
 
 }  // namespace
 
@@ -85,7 +104,10 @@ tune::TuningOptions tuning_options(const SimulationStudy& study) {
 int tune_command(const std::vector<std::string>& args) {
   const po::options_description keys = study_options(StudyKind::tuning);
   const po::options_description extra("");
-  const StudyCommandLine cl = parse_study_command_line(args, keys, extra);
+  // Hidden, for fault tests: exit abruptly (as if killed) after this many checkpointed evaluations.
+  po::options_description hidden("");
+  hidden.add_options()("abort-after-evaluations", po::value<int>(), "");
+  const StudyCommandLine cl = parse_study_command_line(args, keys, hidden);
   if (cl.help) {
     print_study_help("flgrip tune STUDY.ini [--out DIR] [--section.key value ...]",
                      "Tunes the FL-PD gains (omega0, zeta per joint; Kp = omega0^2, Kd = 2 zeta omega0) and the\n"
@@ -128,8 +150,37 @@ int tune_command(const std::vector<std::string>& args) {
     throw InputError(study.file + ": tuning.algorithm = " + study.tuning.algorithm +
                      ": robust tuning is derivative-free (cobyla, bobyqa, or a global search with local_algorithm = "
                      "cobyla) and has no effort_weight");
-  const tune::TuningResult r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust)
-                                      : tune::tune(study.scenario, study.sim, options);
+
+  // Every evaluation is appended to a checkpoint next to the output folder; a restart of the same
+  // configuration replays the optimizer's path from it (docs/tuning.md, "Resuming").
+  std::string identity = std::string("flgrip ") + std::string(version()) + "\n" + resolved_ini(study);
+  if (robust && robust->correlated) {
+    std::ostringstream extra_identity;
+    extra_identity.precision(17);
+    extra_identity << robust->correlated->mean.transpose() << "\n" << robust->correlated->covariance << "\n";
+    identity += extra_identity.str();
+  }
+  report::TuningCheckpoint checkpoint(
+      out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".tune-checkpoint"),
+      report::hash_text(identity));
+  if (checkpoint.loaded() > 0)
+    std::fprintf(stderr, "flgrip tune: resuming: %zu checkpointed evaluations replay without simulating\n",
+                 checkpoint.loaded());
+  if (checkpoint.dropped_corrupt())
+    std::fprintf(stderr, "flgrip tune: checkpoint %s: a corrupt record (bad checksum) and all after it were dropped; "
+                 "they are recomputed\n", checkpoint.path().string().c_str());
+  std::optional<AbortingJournal> aborting;
+  if (cl.overrides.count("abort-after-evaluations"))
+    aborting.emplace(checkpoint, cl.overrides["abort-after-evaluations"].as<int>());
+  options.journal = aborting ? static_cast<tune::EvaluationJournal*>(&*aborting) : &checkpoint;
+  tune::TuningResult r;
+  try {
+    r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust) : tune::tune(study.scenario, study.sim, options);
+  } catch (const InputError&) {
+    if (checkpoint.loaded() == 0 && checkpoint.recorded() == 0) checkpoint.remove();  // bad input: nothing written
+    throw;
+  }
+  options.journal = nullptr;
   if (terminal) std::fprintf(stderr, "\r  %d evaluations in %.3g s; checking the result...%20s\n", r.evaluations, r.time_s, "");
   sim::TrajectoryLog study_log, tuned_log;
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim, study.plots ? &study_log : nullptr);
@@ -166,6 +217,7 @@ int tune_command(const std::vector<std::string>& args) {
   else plots.message = "output.plots = false";
   report::write_reports(out, report::tuning_markdown(run, plots), "flgrip tuning: " + study.name);
   out.commit();
+  checkpoint.remove();
   std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\nreport: %s\n", study.name.c_str(),
               std::string(tune::to_string(options.objective)).c_str(), r.objective,
               report::objective_value(options.objective, study_gains.metrics),

@@ -1,5 +1,6 @@
 #include "tune/gradient.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.hpp"
@@ -96,6 +97,35 @@ const SmoothTuning::Value& SmoothTuning::evaluate(const std::vector<double>& x, 
         for (std::size_t k = 0; k < n; ++k)
           v.jacobian[row * n + k] = 2.0 * y[at] * dy[at * sim::kMaxParameters + k] * inv2;
     }
+  }
+  return v;
+}
+
+std::vector<double> SmoothTuning::pack() const {
+  const Value& v = value_;
+  std::vector<double> p = {static_cast<double>(static_cast<int>(v.status)), v.objective};
+  p.insert(p.end(), v.gradient.begin(), v.gradient.end());
+  p.insert(p.end(), v.constraints.begin(), v.constraints.end());
+  p.insert(p.end(), v.jacobian.begin(), v.jacobian.end());
+  for (const Vec2* w : {&v.peak_torque, &v.peak_velocity, &v.effort}) p.insert(p.end(), {(*w)[0], (*w)[1]});
+  return p;
+}
+
+const SmoothTuning::Value& SmoothTuning::restore(const std::vector<double>& p, bool gradient) {
+  Value& v = value_;
+  FLGRIP_DEMAND(p.size() == 2 + v.gradient.size() + v.constraints.size() + v.jacobian.size() + 6);
+  ++runs_;
+  if (gradient) ++gradient_runs_;
+  auto at = p.begin();
+  v.status = static_cast<sim::Status>(static_cast<int>(*at++));
+  v.objective = *at++;
+  for (std::vector<double>* w : {&v.gradient, &v.constraints, &v.jacobian}) {
+    std::copy(at, at + static_cast<std::ptrdiff_t>(w->size()), w->begin());
+    at += static_cast<std::ptrdiff_t>(w->size());
+  }
+  for (Vec2* w : {&v.peak_torque, &v.peak_velocity, &v.effort}) {
+    (*w)[0] = *at++;
+    (*w)[1] = *at++;
   }
   return v;
 }

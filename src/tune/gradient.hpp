@@ -33,6 +33,11 @@ class SmoothTuning {
   /// Evaluates at x (TuningOptions::variables order, unscaled); gradients when `gradient`.
   const Value& evaluate(const std::vector<double>& x, bool gradient);
 
+  /// The whole state of the last value as numbers, and the value restored from them (a replayed
+  /// evaluation: counted as a run, as the live one was).
+  std::vector<double> pack() const;
+  const Value& restore(const std::vector<double>& packed, bool gradient);
+
   int runs() const { return runs_; }
   int gradient_runs() const { return gradient_runs_; }
 

@@ -171,12 +171,33 @@ std::vector<double> unscale(const std::vector<Variable>& v, const double* u) {
   return x;
 }
 
+// An Evaluation as the numbers a journal keeps (x aside), and back.
+std::vector<double> pack(const Evaluation& e) {
+  return {e.objective,     e.peak_torque[0], e.peak_torque[1], e.peak_velocity[0],
+          e.peak_velocity[1], e.overshoot[0], e.overshoot[1],  static_cast<double>(static_cast<int>(e.status))};
+}
+bool unpack(const std::vector<double>& v, Evaluation& e) {
+  if (v.size() != 8) return false;
+  e.objective = v[0];
+  e.peak_torque = Vec2(v[1], v[2]);
+  e.peak_velocity = Vec2(v[3], v[4]);
+  e.overshoot = Vec2(v[5], v[6]);
+  e.status = static_cast<sim::Status>(static_cast<int>(v[7]));
+  return true;
+}
+
 const Evaluation& evaluate(Context& c, const double* u) {
   std::vector<double> x = unscale(c.options->variables, u);
   if (x == c.last_x && !c.history->empty()) return c.last;
   Evaluation e;
   e.x = x;
-  if (c.robust == nullptr) {
+  EvaluationJournal* journal = c.options->journal;
+  const EvaluationJournal::Kind kind = c.robust == nullptr ? EvaluationJournal::simulation : EvaluationJournal::ensemble;
+  const std::vector<double>* saved = journal != nullptr ? journal->replay(kind, x) : nullptr;
+  const bool replayed = saved != nullptr && unpack(*saved, e);
+  if (replayed) {
+    // Replayed from the checkpoint: exactly what the live evaluation returned.
+  } else if (c.robust == nullptr) {
     const sim::SimSummary s = c.simulator->run(apply(*c.base, c.options->variables, x));
     e.status = s.status;
     e.peak_torque = s.metrics.peak_abs_torque;
@@ -209,6 +230,7 @@ const Evaluation& evaluate(Context& c, const double* u) {
     e.peak_torque = Vec2(quantile(peak1, 1.0 - c.robust->alpha), quantile(peak2, 1.0 - c.robust->alpha));
     e.status = campaign.failures == 0 ? sim::Status::success : sim::Status::integrator_failure;
   }
+  if (journal != nullptr && !replayed) journal->record(kind, x, pack(e));
   c.history->push_back(e);
   if (c.options->progress != nullptr) c.options->progress(c.history->size(), c.options->max_evaluations);
   c.last_x = x;
@@ -255,7 +277,19 @@ const SmoothTuning::Value& smooth_evaluate(SmoothContext& c, const double* u, bo
   std::vector<double> x = unscale(c.options->variables, u);
   if (c.value != nullptr && x == c.last_x && (c.last_gradient || !gradient)) return *c.value;
   const bool new_point = c.value == nullptr || x != c.last_x;
-  c.value = &c.smooth->evaluate(x, gradient);
+  EvaluationJournal* journal = c.options->journal;
+  if (journal == nullptr) {
+    c.value = &c.smooth->evaluate(x, gradient);
+  } else {
+    const EvaluationJournal::Kind kind = gradient ? EvaluationJournal::smooth_gradient : EvaluationJournal::smooth;
+    const std::vector<double>* saved = journal->replay(kind, x);
+    if (saved != nullptr && saved->size() == c.smooth->pack().size()) {
+      c.value = &c.smooth->restore(*saved, gradient);
+    } else {
+      c.value = &c.smooth->evaluate(x, gradient);
+      journal->record(kind, x, c.smooth->pack());
+    }
+  }
   c.last_gradient = gradient;
   if (new_point) {
     Evaluation e;

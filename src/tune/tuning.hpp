@@ -30,6 +30,21 @@ enum class Objective { rms_error, max_error, final_error, ise };
 std::string_view to_string(Objective objective);
 Objective parse_objective(std::string_view text, std::string_view where);
 
+/// The evaluations of a tuning run in the order the optimizer asked for them, so that a restarted
+/// run replays them without simulating (report/tuning_checkpoint.hpp keeps one on disk). The
+/// optimizer is re-run from the start; NLopt is deterministic, so it asks for the same points again.
+class EvaluationJournal {
+ public:
+  /// What was evaluated: a simulation, an ensemble, a smooth evaluation without or with gradients.
+  enum Kind : std::uint32_t { simulation = 1, ensemble = 2, smooth = 3, smooth_gradient = 4 };
+  virtual ~EvaluationJournal() = default;
+  /// The values of the next recorded evaluation when it is of `kind` at x (bit for bit), else
+  /// nullptr; from the first mismatch on nothing more is replayed (the rest of the record goes).
+  virtual const std::vector<double>* replay(Kind kind, const std::vector<double>& x) = 0;
+  /// Appends a live evaluation.
+  virtual void record(Kind kind, const std::vector<double>& x, const std::vector<double>& values) = 0;
+};
+
 struct TuningOptions {
   std::vector<Variable> variables;
   Objective objective = Objective::rms_error;       ///< the sum over the two joints [rad]
@@ -50,6 +65,8 @@ struct TuningOptions {
   /// Called after every simulated evaluation with the evaluations so far (of this optimization);
   /// may be null. For progress on a terminal: no result depends on it.
   void (*progress)(std::size_t evaluations, int max_evaluations) = nullptr;
+  /// Where evaluations are recorded and replayed from (a checkpoint); null = none, and no I/O.
+  EvaluationJournal* journal = nullptr;
   /// Throws InputError naming `where` and the field: known names, finite bounds with lower < upper,
   /// start inside them, ta <= Tf / 2 of `base`, positive limits; bobyqa only without limits;
   /// gradient-based algorithms (and effort_weight > 0) only on a smooth objective and a smooth

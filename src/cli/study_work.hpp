@@ -1,0 +1,51 @@
+#pragma once
+// The work folder of `flgrip study` (docs/study.md, "Interrupted runs"): `.<name>.work` next to the
+// final folder, bound to one resolved configuration, locked against a concurrent run, that survives
+// a kill. Each stage runs into its own folder in it and is marked done (a marker written and renamed
+// into place after the stage's own atomic commit); a rerun of the same command keeps the stages
+// marked done and resumes the others from their checkpoints, which live in the work folder too.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+namespace flgrip::cli {
+
+class StudyWork {
+ public:
+  /// Creates, or adopts after a killed or interrupted run, the work folder of the output `final_dir`
+  /// for the study identified by `key`, and locks it. Throws InputError naming the folder when it
+  /// is a symbolic link or not a directory, is not flgrip's, belongs to another configuration, or
+  /// is locked by a running study; std::runtime_error on I/O errors.
+  StudyWork(const std::filesystem::path& final_dir, std::uint64_t key);
+  /// Removes the folder unless keep() or remove() was called (a kill leaves it, by design).
+  ~StudyWork();
+  StudyWork(const StudyWork&) = delete;
+  StudyWork& operator=(const StudyWork&) = delete;
+
+  const std::filesystem::path& path() const { return path_; }
+  bool resumed() const { return resumed_; }  ///< the folder was there, of this configuration
+
+  /// The exit code that stage `name` finished with in an earlier run, when it is marked done.
+  std::optional<int> done(const std::string& name) const;
+  /// Marks stage `name` (its folder complete) done with its exit code.
+  void mark_done(const std::string& name, int code);
+
+  /// Places the study's results (every entry but the folder's bookkeeping and hidden entries) into
+  /// `destination`: files as hard links (copies where links fail), text files (.ini, .md, .html,
+  /// .json) rewritten with every `from` replaced by `to` (so that they name the final folder, not
+  /// the work folder). Symbolic links are skipped.
+  void export_to(const std::filesystem::path& destination, const std::string& from, const std::string& to) const;
+
+  /// Leaves the folder for the same command to resume (an interrupted run).
+  void keep() { kept_ = true; }
+  /// Deletes the folder (after the commit).
+  void remove();
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+  bool resumed_ = false, kept_ = false, removed_ = false;
+};
+
+}  // namespace flgrip::cli
