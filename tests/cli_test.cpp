@@ -839,6 +839,9 @@ TEST(FlgripStudy, PipelineRunsEndToEndAndItsStagesRepeatAlone) {
   EXPECT_EQ(repeated["tuned"]["kp"], nominal["tuned"]["kp"]);
   EXPECT_EQ(repeated["value"], nominal["value"]);
   EXPECT_EQ(read(out / "stages" / "robustness.ini").find(".staging"), std::string::npos);
+  for (const char* f : {"stages/robustness.ini", "robustness/report.md", "tune-robust/resolved.ini"})
+    EXPECT_EQ(read(out / f).find(".gripper.work"), std::string::npos) << f << " names the work folder";
+  EXPECT_FALSE(fs::exists(dir.path() / ".gripper.work")) << "a completed study removes its work folder";
   // The first screen answers the three questions.
   const std::string md = read(out / "report.md");
   for (const char* h : {"## What we identified, and how sure we are", "## The gains we chose, and why",

@@ -541,6 +541,8 @@ TEST(StudyResumeTune, KilledAfterSomeEvaluationsReplaysThemToIdenticalOutputs) {
     EXPECT_EQ(again.code, fresh.code) << again.err;
     EXPECT_NE(again.err.find("resuming: " + std::to_string(abort_after) + " checkpointed evaluations"), std::string::npos)
         << again.err;
+    EXPECT_NE(again.err.find(std::to_string(abort_after) + " evaluations replayed from the checkpoint"), std::string::npos)
+        << again.err;
     expect_same_result(reference, out);
     EXPECT_FALSE(fs::exists(checkpoint));
     fs::remove_all(out);
@@ -576,6 +578,7 @@ TEST(TuneResume, ACorruptRecordIsDroppedAndRecomputedAndAForeignCheckpointRefuse
   EXPECT_NE(again.err.find("corrupt record"), std::string::npos) << again.err;
   EXPECT_NE(again.err.find("resuming: "), std::string::npos) << again.err;
   EXPECT_EQ(again.err.find("resuming: 9 "), std::string::npos) << "the corrupt record must not be replayed";
+  EXPECT_EQ(again.err.find(" 0 evaluations replayed"), std::string::npos) << again.err;
   EXPECT_EQ(read(out / "history.csv"), read(reference / "history.csv"));
   EXPECT_EQ(read(out / "tuned.ini"), read(reference / "tuned.ini"));
   // A symlink planted as the checkpoint: refused, its target untouched.

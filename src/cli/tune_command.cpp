@@ -181,6 +181,9 @@ int tune_command(const std::vector<std::string>& args) {
     throw;
   }
   options.journal = nullptr;
+  if (checkpoint.loaded() > 0)
+    std::fprintf(stderr, "flgrip tune: %zu evaluations replayed from the checkpoint, %zu evaluated live\n",
+                 checkpoint.replayed(), checkpoint.recorded());
   if (terminal) std::fprintf(stderr, "\r  %d evaluations in %.3g s; checking the result...%20s\n", r.evaluations, r.time_s, "");
   sim::TrajectoryLog study_log, tuned_log;
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim, study.plots ? &study_log : nullptr);
