@@ -549,12 +549,18 @@ TEST(StudyResumeTune, KilledAfterSomeEvaluationsReplaysThemToIdenticalOutputs) {
   }
 }
 
-TEST(TuneResume, ACorruptRecordIsDroppedAndRecomputedAndAForeignCheckpointRefused) {
+TEST(TuneResume, TornAndCorruptRecordsAreDroppedAndRecomputedAndAForeignCheckpointRefused) {
   const TempDir dir;
   const fs::path study = dir.write("n.ini", kTuning), out = dir.path() / "out", reference = dir.path() / "reference";
   const fs::path checkpoint = dir.path() / ".out.tune-checkpoint";
   ASSERT_EQ(finish({"tune", study.string(), "--out", reference.string()}, dir.path()).code, 0);
   ASSERT_EQ(finish({"tune", study.string(), "--out", out.string(), "--abort-after-evaluations", "9"}, dir.path()).code, 137);
+  // A torn last record (killed mid-write): dropped, the 8 before it replay.
+  fs::resize_file(checkpoint, size_of(checkpoint) - 10);
+  const Finished torn = finish({"tune", study.string(), "--out", out.string(), "--abort-after-evaluations", "1"}, dir.path());
+  EXPECT_EQ(torn.code, 137);
+  EXPECT_NE(torn.err.find("resuming: 8 checkpointed evaluations"), std::string::npos) << torn.err;
+  EXPECT_EQ(torn.err.find("corrupt"), std::string::npos) << torn.err;
   // Zero-fill a record in the middle (as a crash of the file system might): it and all after it go.
   const std::uintmax_t size = size_of(checkpoint);
   ASSERT_GT(size, 1000u);
@@ -761,4 +767,22 @@ TEST_F(StudyResume, AWorkFolderOfAnotherConfigurationOrInUseIsRefused) {
   EXPECT_EQ(std::distance(fs::directory_iterator(target), fs::directory_iterator()), 1);
   fs::remove(work());
   fs::remove_all(target);
+}
+
+TEST_F(StudyResume, AnIoErrorInAStageLeavesTheWorkFolderForTheSameCommand) {
+  std::vector<std::string> args = small_study(out());
+  std::vector<std::string> tuned = args;
+  tuned.insert(tuned.end(), {"--abort-after-stage", "tune-robust"});
+  ASSERT_EQ(finish(tuned, dir()).code, 137);
+  // Files may not grow beyond 32 KiB, as on a full disk: the campaign's first chunk cannot be written.
+  std::string err;
+  EXPECT_EQ(run(args, dir(), &err, 32768), 1) << err;
+  EXPECT_NE(err.find("flgrip study: failed: "), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(out()));
+  for (const char* stage : {"identify.done", "tune-nominal.done", "tune-robust.done"}) EXPECT_TRUE(fs::exists(work() / stage)) << stage;
+  const Finished r = finish(args, dir());
+  EXPECT_EQ(r.code, code_) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 3u) << r.out;
+  expect_same_result(reference(), out());
+  EXPECT_FALSE(fs::exists(work()));
 }

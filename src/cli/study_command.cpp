@@ -51,7 +51,14 @@ int run_stage(const char* title, int (*command)(const std::vector<std::string>&)
     std::printf("  (finished by an earlier run of this study with exit %d: kept)\n", *done);
     return *done;
   }
-  const int code = command({stage.file, "--out", (root / name).string()});
+  int code = kExitBadInput;
+  try {
+    code = command({stage.file, "--out", (root / name).string()});
+  } catch (const InputError&) {
+    work.discard();
+    throw;
+  }
+  if (code == kExitBadInput) work.discard();
   if (code != kExitInterrupted && code != kExitBadInput) work.mark_done(name, code);
   if (name == abort_after) std::_Exit(137);  // the hidden fault option: killed between stages
   std::printf("  (staged: the folder becomes %s when the study completes)\n", (final_root / name).string().c_str());
@@ -152,7 +159,8 @@ int study_command(const std::vector<std::string>& args) {
   struct RestoreSigint {
     ~RestoreSigint() { std::signal(SIGINT, SIG_DFL); }
   } restore_sigint;
-  // Into place: the work folder's results join what the study wrote into `out`, then it goes.
+  // Into place: the work folder's results join what the study wrote into `out`, then it goes (a
+  // failed commit leaves it: the same command commits again).
   const auto commit = [&] {
     work.export_to(out.staging(), root.string(), final_root.string());
     out.commit();
@@ -221,7 +229,6 @@ int study_command(const std::vector<std::string>& args) {
   campaign.uncertainty_from_identification = "../identify/estimates.json";
   rc = run_stage("4/4 robustness", robustness_command, campaign, work, final_root, "robustness", abort_after);
   if (rc == kExitInterrupted) {  // the campaign's partial result and checkpoint stay in the work folder
-    work.keep();
     std::fprintf(stderr, "flgrip study: interrupted in the robustness stage; the finished stages and the campaign's "
                  "checkpoint are kept in %s: the same command resumes\n", root.string().c_str());
     return rc;

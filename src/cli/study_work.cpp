@@ -127,7 +127,7 @@ StudyWork::StudyWork(const fs::path& final_dir, std::uint64_t key)
 }
 
 StudyWork::~StudyWork() {
-  if (!kept_ && !removed_) remove();
+  if (discard_ && !removed_) remove();
   if (fd_ >= 0) ::close(fd_);
 }
 

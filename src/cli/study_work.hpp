@@ -18,7 +18,8 @@ class StudyWork {
   /// is a symbolic link or not a directory, is not flgrip's, belongs to another configuration, or
   /// is locked by a running study; std::runtime_error on I/O errors.
   StudyWork(const std::filesystem::path& final_dir, std::uint64_t key);
-  /// Removes the folder unless keep() or remove() was called (a kill leaves it, by design).
+  /// Releases the lock; removes the folder only after discard(). A kill, Ctrl-C or an error leaves
+  /// it for the same command to resume.
   ~StudyWork();
   StudyWork(const StudyWork&) = delete;
   StudyWork& operator=(const StudyWork&) = delete;
@@ -37,15 +38,16 @@ class StudyWork {
   /// the work folder). Symbolic links are skipped.
   void export_to(const std::filesystem::path& destination, const std::string& from, const std::string& to) const;
 
-  /// Leaves the folder for the same command to resume (an interrupted run).
-  void keep() { kept_ = true; }
+  /// The folder is of no use to a rerun (a stage refused its input: the study must change): it
+  /// goes when this object does.
+  void discard() { discard_ = true; }
   /// Deletes the folder (after the commit).
   void remove();
 
  private:
   std::filesystem::path path_;
   int fd_ = -1;
-  bool resumed_ = false, kept_ = false, removed_ = false;
+  bool resumed_ = false, discard_ = false, removed_ = false;
 };
 
 }  // namespace flgrip::cli
