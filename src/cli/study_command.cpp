@@ -130,7 +130,9 @@ int study_command(const std::vector<std::string>& args) {
         "run by its own subcommand into a folder of the output (identify/, tune-nominal/, tune-robust/,\n"
         "robustness/; stages/*.ini repeat one alone); report.md/html and summary.json answer what was identified\n"
         "and how sure, which gains and why, and how well the gripper will track. Written atomically.\n"
-        "Exit codes: 0 ok, 2 bad input (nothing written), 3 a stage failed numerically (its result is written).",
+        "Killed or interrupted (130), the same command resumes: finished stages are kept in .NAME.work next to\n"
+        "the output. Exit codes: 0 ok, 2 bad input (nothing written), 3 a stage failed numerically (its result is\n"
+        "written), 130 interrupted.",
         keys, po::options_description(""));
     return kExitOk;
   }

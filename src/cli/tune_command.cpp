@@ -116,7 +116,8 @@ int tune_command(const std::vector<std::string>& args) {
                      "to minimize [tuning] objective under the torque limits; every evaluation is one simulation of the\n"
                      "study, and the result is re-checked by an independent one. Writes tuned.ini\n"
                      "(a [controller] and [trajectory] section to include), summary.json, history.csv, resolved.ini and\n"
-                     "report.md/html atomically. Exit codes: 0 ok, 2 bad input, 3 no feasible point found.",
+                     "report.md/html atomically; killed, the same command resumes from the checkpoint of its\n"
+                     "evaluations. Exit codes: 0 ok, 2 bad input, 3 no feasible point found.",
                      keys, extra);
     return kExitOk;
   }
