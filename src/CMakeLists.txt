@@ -1,7 +1,7 @@
 # One library per module; each lists the modules it may use (those to its left in
 # core -> model -> trajectory -> control -> sim -> ident, robust, tune -> report -> cli), so the build enforces the direction.
 
-add_library(flgrip_core STATIC core/error.cpp core/version.cpp)
+add_library(flgrip_core STATIC core/error.cpp core/version.cpp core/user_file.cpp)
 target_include_directories(flgrip_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flgrip_core PUBLIC Eigen3::Eigen)
 target_compile_features(flgrip_core PUBLIC cxx_std_20)
@@ -40,7 +40,7 @@ target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp
   report/html.cpp report/tuning_report.cpp report/study_report.cpp)
-target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust flgrip_tune PRIVATE nlohmann_json::nlohmann_json cmark_gfm)
+target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust flgrip_tune PRIVATE nlohmann_json::nlohmann_json cmark_gfm Boost::headers)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp
   cli/verify_command.cpp cli/identify_command.cpp cli/robustness_command.cpp cli/tune_command.cpp cli/study_command.cpp cli/main.cpp)

@@ -24,6 +24,9 @@ endforeach()
 flgrip_add_test(tune_test flgrip_tune)
 flgrip_add_test(tune_algorithms_test flgrip_tune)
 
+# Output folders: what is replaced, what is refused (links, a user's files, another study's result).
+flgrip_add_test(report_output_test flgrip_report)
+
 # The study-file loader and the flgrip executable end to end (exit codes, messages, outputs).
 flgrip_add_test(cli_test flgrip_cli)
 target_link_libraries(cli_test PRIVATE nlohmann_json::nlohmann_json)

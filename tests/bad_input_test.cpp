@@ -4,6 +4,7 @@
 // the key / option) and states the rule, and leave nothing behind: no output directory, no staging
 // directory, no checkpoint (the case's directory holds only the files the case wrote).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -347,6 +348,74 @@ std::vector<Case> catalogue() {
        "uncertainty.payload_mass", {"uncertainty.payload_mass"}},
       {"study_out_under_a_file", "study", kPipeline, "--out {dir}/blocker/out", {{"blocker", "a file"}},
        "{dir}/blocker/out", {"output dir"}},
+      // ---- output folders: only a folder flgrip made is replaced (issue 10) ------------------------
+      {"out_users_folder", "simulate", kSim, "", {{"out/notes.txt", "my notes\n"}}, "output dir {dir}/out",
+       {"holds no .flgrip-result marker", "another --out"}},
+      {"out_is_the_study_folder", "simulate", kSim, "--out {dir}", {}, "output dir {dir}:", {"holds no .flgrip-result marker"}},
+      {"output_dir_key_users_folder", "simulate", kSim + "[output]\ndir = mine\n", "--output.plots false",
+       {{"mine/data.csv", "1,2\n"}}, "output dir mine", {"holds no .flgrip-result marker"}},
+      {"output_dir_override_users_folder", "robustness", kRobust, "--output.dir {dir}/mine", {{"mine/a", "x"}},
+       "output dir {dir}/mine", {"holds no .flgrip-result marker"}},
+      {"out_another_studys_result", "simulate", kSim, "",
+       {{"out/.flgrip-result", R"({"command": "simulate", "study": "other", "configuration_hash": "0", "study_file_hash": "0"})"},
+        {"out/trajectory.csv", "t\n"}},
+       "output dir {dir}/out", {"holds the result of study \"other\"", "another study file", "another --out"}},
+      {"out_unreadable_marker", "tune", kTune, "", {{"out/.flgrip-result", "<dir>"}, {"out/x", "y"}}, "output dir {dir}/out",
+       {"unreadable .flgrip-result marker"}},
+      {"out_symlink", "simulate", kSim, "--out {dir}/link", {{"real", "<dir>"}, {"link", "<symlink:real>"}},
+       "output dir {dir}/link", {"is a symbolic link"}},
+      {"out_dangling_symlink", "identify", kIdent, "--data {dir}/data.csv --out {dir}/link",
+       {{"data.csv", csv_rows(50)}, {"link", "<symlink:nowhere>"}}, "output dir {dir}/link", {"is a symbolic link"}},
+      {"out_empty", "simulate", kSim, "--out ''", {}, "output dir ''", {"must name a folder"}},
+      {"out_dot", "robustness", kRobust, "--out .", {}, "output dir .", {"ends in '.'"}},
+      {"out_dotdot", "study", kPipeline, "--out ..", {}, "output dir ..", {"ends in '..'"}},
+      {"out_ends_in_dotdot", "tune", kTune, "--out {dir}/sub/..", {}, "output dir {dir}/sub/..", {"ends in '..'"}},
+      {"out_ends_in_dot_slash", "simulate", kSim, "--out {dir}/sub/./", {}, "output dir {dir}/sub/./", {"ends in '.'"}},
+      {"name_dotdot", "simulate", kSim + "[study]\nname = ..\n", "", {}, kStudy + ":6", {"study.name = ..", "not empty, '.' or '..'"}},
+      {"name_dot", "robustness", kRobust + "[study]\nname = .\n", "", {}, kStudy + ":10", {"study.name = .", "'.'"}},
+      {"name_empty", "simulate", "[study]\nname =\n" + kSim, "", {}, kStudy + ":2", {"study.name = ''", "not empty"}},
+      {"name_control_character", "simulate", "[study]\nname = a\x01" "b\n" + kSim, "", {}, kStudy + ":2",
+       {"study.name", "may contain only"}},
+      // ---- odd files: refused before they are read --------------------------------------------------
+      {"study_is_a_fifo", "simulate", "<fifo>", "", {}, kStudy, {"study file is a FIFO", "regular files"}},
+      {"study_is_a_directory", "robustness", "<dir>", "", {}, kStudy, {"study file is a directory"}},
+      {"include_dev_zero", "simulate", "[study]\ninclude = /dev/zero\n" + kSim, "", {}, "/dev/zero",
+       {"character device", "regular files"}},
+      {"include_fifo", "tune", "[study]\ninclude = part.ini\n" + kTune, "", {{"part.ini", "<fifo>"}}, "{dir}/part.ini",
+       {"is a FIFO"}},
+      {"study_too_big", "simulate", kSim + std::string(1100000, '#') + "\n", "", {}, kStudy, {"at most 1 MiB"}},
+      {"include_too_big", "study", "[study]\ninclude = big.ini\n" + kPipeline,
+       "", {{"big.ini", "[sim]\nt_end = 1\n" + std::string(2 << 20, ';')}}, "{dir}/big.ini", {"at most 1 MiB"}},
+      {"csv_is_a_fifo", "identify", kIdent, "--data {dir}/data.csv", {{"data.csv", "<fifo>"}}, "{dir}/data.csv", {"is a FIFO"}},
+      {"csv_is_a_directory", "identify", kIdent + "[identification]\n", "--identification.data {dir}/d", {{"d", "<dir>"}},
+       "{dir}/d", {"is a directory"}},
+      {"estimates_dev_zero", "robustness", "[uncertainty]\nfrom_identification = /dev/zero\n[robustness]\nsamples = 20\n",
+       "", {}, "/dev/zero", {"identification estimates is a character device"}},
+      {"estimates_fifo", "robustness", kFromId, "", {{"est.json", "<fifo>"}}, "{dir}/est.json", {"is a FIFO"}},
+      // ---- bytes that are not UTF-8 -------------------------------------------------------------------
+      {"study_latin1_byte", "simulate", kSim + "[study]\ndescription = caf\xe9 au lait\n", "", {}, kStudy + ":6",
+       {"byte 0xE9 at offset", "not UTF-8"}},
+      {"study_overlong_utf8", "robustness", "[study]\ndescription = \xc0\xaf\n" + kRobust, "", {}, kStudy + ":2",
+       {"byte 0xC0", "not UTF-8"}},
+      {"include_latin1_byte", "tune", "[study]\ninclude = part.ini\n" + kTune, "", {{"part.ini", "[study]\ndescription = \xff\n"}},
+       "{dir}/part.ini:2", {"byte 0xFF", "not UTF-8"}},
+      {"override_latin1_byte", "simulate", kSim, "--study.description \"$(printf 'caf\\351')\"", {}, "command line",
+       {"--study.description", "byte 0xE9", "not UTF-8"}},
+      {"out_latin1_byte", "robustness", kRobust, "--out \"{dir}/$(printf 'r\\351sultats')\"", {}, "command line",
+       {"--out", "byte 0xE9"}},
+      {"data_path_latin1_byte", "identify", kIdent, "--data \"{dir}/$(printf '\\351').csv\"", {}, "--data", {"byte 0xE9"}},
+      // ---- campaign checkpoints -----------------------------------------------------------------------
+      {"checkpoint_symlink", "robustness", kRobust, "", {{"victim", "precious\n"}, {".out.checkpoint", "<symlink:victim>"}},
+       "{dir}/.out.checkpoint", {"checkpoint is a symbolic link"}},
+      {"checkpoint_dangling_symlink", "robustness", kRobust, "", {{".out.checkpoint", "<symlink:created-through-the-link>"}},
+       "{dir}/.out.checkpoint", {"checkpoint is a symbolic link"}},
+      {"checkpoint_of_another_configuration", "robustness", kRobust, "",
+       {{".out.checkpoint", std::string("FLGCKPT2") + std::string(24, '\x01')}}, "{dir}/.out.checkpoint",
+       {"belongs to another configuration", "another --out"}},
+      {"checkpoint_not_a_checkpoint", "robustness", kRobust, "", {{".out.checkpoint", "notes of mine, not a checkpoint\n"}},
+       "{dir}/.out.checkpoint", {"not a campaign checkpoint"}},
+      {"checkpoint_is_a_directory", "robustness", kRobust, "", {{".out.checkpoint", "<dir>"}}, "{dir}/.out.checkpoint",
+       {"not a regular file"}},
   };
   return c;
 }
@@ -370,6 +439,16 @@ std::set<std::string> listing(const fs::path& dir) {
   for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir))
     names.insert(fs::relative(e.path(), dir).string());
   return names;
+}
+
+// Writes a case's file (creating its folders): "<fifo>", "<dir>" and "<symlink:TARGET>" make a
+// FIFO, a folder or a symbolic link instead.
+void make_file(const fs::path& p, const std::string& content) {
+  fs::create_directories(p.parent_path());
+  if (content == "<fifo>") ASSERT_EQ(::mkfifo(p.c_str(), 0644), 0);
+  else if (content == "<dir>") fs::create_directories(p);
+  else if (content.rfind("<symlink:", 0) == 0) fs::create_symlink(content.substr(9, content.size() - 10), p);
+  else std::ofstream(p, std::ios::binary) << content;
 }
 
 class TempRoot {
@@ -411,8 +490,8 @@ TEST(BadInputCatalogue, EveryCaseExitsTwoWithOneLineNamingWhereAndTheRuleAndLeav
     const fs::path dir = root.path() / c.name, capture = root.path() / (c.name + ".capture");
     fs::create_directories(dir);
     fs::create_directories(capture);
-    if (c.study != "<none>") std::ofstream(dir / "study.ini", std::ios::binary) << c.study;
-    for (const auto& [name, content] : c.files) std::ofstream(dir / name, std::ios::binary) << content;
+    if (c.study != "<none>") make_file(dir / "study.ini", c.study);
+    for (const auto& [name, content] : c.files) make_file(dir / name, content);
     const std::set<std::string> before = listing(dir);
 
     std::string args = c.command + " ";

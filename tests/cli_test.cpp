@@ -638,15 +638,24 @@ TEST(FlgripRobustness, InterruptedCampaignResumesToIdenticalResults) {
             nlohmann::json::parse(read(fresh / "summary.json"))["metrics"]);
   EXPECT_FALSE(fs::exists(checkpoint));  // removed once the results are committed
 
-  // A checkpoint of another configuration is not used.
+  // A checkpoint of another configuration is refused (exit 2, naming it), neither used nor overwritten.
   ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --abort-after-chunks 2 --out " + resumed.string(), dir.path()).code,
             137);
   const fs::path other = dir.path() / "other";
   ASSERT_EQ(run_flgrip("robustness " + file.string() + big + " --robustness.seed 10 --out " + other.string(), dir.path()).code, 0);
+  const std::string kept = read(checkpoint);
   const CommandResult changed =
       run_flgrip("robustness " + file.string() + big + " --robustness.seed 10 --out " + resumed.string(), dir.path());
-  ASSERT_EQ(changed.code, 0);
-  EXPECT_EQ(changed.err.find("resuming"), std::string::npos) << changed.err;
+  ASSERT_EQ(changed.code, 2) << changed.err;
+  EXPECT_NE(changed.err.find(checkpoint.string() + ": the campaign checkpoint belongs to another configuration"),
+            std::string::npos) << changed.err;
+  EXPECT_EQ(read(checkpoint), kept);
+  // Once the user removes it, the other configuration runs from the start.
+  fs::remove(checkpoint);
+  const CommandResult fresh_start =
+      run_flgrip("robustness " + file.string() + big + " --robustness.seed 10 --out " + resumed.string(), dir.path());
+  ASSERT_EQ(fresh_start.code, 0) << fresh_start.err;
+  EXPECT_EQ(fresh_start.err.find("resuming"), std::string::npos) << fresh_start.err;
   EXPECT_EQ(read(resumed / "samples.csv"), read(other / "samples.csv"));
 }
 

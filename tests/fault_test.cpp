@@ -435,3 +435,178 @@ TEST(Faults, RobustTuningEnsembleUsesTheSamePolicy) {
   EXPECT_GT(failures["reject"], 0u);
   EXPECT_EQ(failures["resample"], 0u);
 }
+
+// ---- data loss (issue 10): flgrip replaces only a folder it made ---------------------------------
+
+namespace {
+
+const char* kShortSim = "[sim]\nt_end = 1\n[output]\nplots = false\n";
+
+// Every entry under `dir` (links not followed): a regular file's bytes, else its kind.
+std::map<std::string, std::string> entries(const fs::path& dir) {
+  std::map<std::string, std::string> files;
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {
+    const fs::file_status s = e.symlink_status();
+    files[fs::relative(e.path(), dir).string()] =
+        fs::is_regular_file(s) ? read(e.path()) : fs::is_symlink(s) ? "-> " + fs::read_symlink(e.path()).string() : "<dir>";
+  }
+  return files;
+}
+
+}  // namespace
+
+TEST(Faults, OutputFoldersWithTheUsersFilesAreLeftByteIdentical) {
+  const TempDir dir;
+  const fs::path myexp = dir.path() / "myexp";
+  fs::create_directories(myexp / "raw");
+  std::ofstream(myexp / "study.ini") << kShortSim;
+  std::ofstream(myexp / "notes.txt") << "what I did on Monday\n";
+  std::ofstream(myexp / "raw" / "run1.csv") << "t,q1\n0,1\n";
+  // [output] dir in an included file names the user's folder too.
+  dir.write("part.ini", "[output]\ndir = " + myexp.string() + "\n");
+  const fs::path with_include = dir.write("inc.ini", "[study]\ninclude = part.ini\n[sim]\nt_end = 1\n");
+  const fs::path robust = dir.write("r.ini", "[uncertainty]\nm1 = uniform 10%\n[robustness]\nsamples = 20\n[sim]\nt_end = 1\n");
+  const fs::path tune = dir.write("t.ini", "[tuning]\nomega0_1 = 5 15\nmax_evaluations = 3\n[sim]\nt_end = 1\n");
+  const auto before = entries(myexp);
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"simulate", (myexp / "study.ini").string(), "--out", myexp.string()},
+        {"simulate", with_include.string()},
+        {"robustness", robust.string(), "--out", myexp.string() + "/"},
+        {"tune", tune.string(), "--out", myexp.string()},
+        {"study", tune.string(), "--out", myexp.string()},
+        {"identify", with_include.string()}}) {
+    SCOPED_TRACE(args[0] + " " + args[1]);
+    std::string err;
+    EXPECT_EQ(run(args, dir.path(), &err), 2) << err;
+    EXPECT_NE(err.find("output dir " + myexp.string()), std::string::npos) << err;
+    EXPECT_NE(err.find("holds no .flgrip-result marker"), std::string::npos) << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_EQ(entries(myexp), before) << "the user's folder changed";
+    EXPECT_TRUE(leftovers(dir.path()).empty());
+  }
+}
+
+TEST(Faults, OutputFolderThatIsASymlinkIsRefusedAndKept) {
+  const TempDir dir;
+  const fs::path study = dir.write("s.ini", kShortSim), real = dir.path() / "real";
+  fs::create_directory(real);
+  std::ofstream(real / "keep.txt") << "keep\n";
+  fs::create_directory_symlink(real, dir.path() / "link");
+  std::string err;
+  EXPECT_EQ(run({"simulate", study.string(), "--out", (dir.path() / "link").string()}, dir.path(), &err), 2) << err;
+  EXPECT_NE(err.find("is a symbolic link"), std::string::npos) << err;
+  EXPECT_TRUE(fs::is_symlink(dir.path() / "link"));
+  EXPECT_EQ(entries(real), (std::map<std::string, std::string>{{"keep.txt", "keep\n"}}));
+  // A folder above the output may be a link.
+  ASSERT_EQ(run({"simulate", study.string(), "--out", (dir.path() / "link" / "out").string()}, dir.path(), &err), 0) << err;
+  EXPECT_TRUE(fs::exists(real / "out" / "trajectory.csv"));
+}
+
+TEST(Faults, RerunOfAStudyReplacesItsOwnFolderAndAVariantStudyIsRefused) {
+  const TempDir dir;
+  const fs::path study = dir.write("s.ini", kShortSim), out = dir.path() / "res";
+  std::string err;
+  ASSERT_EQ(run({"simulate", study.string(), "--out", out.string()}, dir.path(), &err), 0) << err;
+  ASSERT_TRUE(fs::exists(out / ".flgrip-result"));
+  EXPECT_EQ(read(out / ".flgrip-result").find(dir.path().string()), std::string::npos) << "a path in the marker";
+  // The same study file again, with a changed key: its own folder is replaced.
+  ASSERT_EQ(run({"simulate", study.string(), "--sim.t_end", "2", "--out", out.string()}, dir.path(), &err), 0) << err;
+  EXPECT_NE(read(out / "resolved.ini").find("t_end = 2"), std::string::npos);
+  // resolved.ini repeats the run: the same configuration, so it may replace the folder it lies in.
+  ASSERT_EQ(run({"simulate", (out / "resolved.ini").string()}, dir.path(), &err), 0) << err;
+  // A variant that includes the earlier resolved.ini inherits its name and [output] dir: refused.
+  const auto before = entries(out);
+  const fs::path variant = dir.write("variant.ini", "[study]\ninclude = res/resolved.ini\n[controller]\nomega0_1 = 12\n");
+  EXPECT_EQ(run({"simulate", variant.string()}, dir.path(), &err), 2) << err;
+  EXPECT_NE(err.find("output dir " + out.string()), std::string::npos) << err;
+  EXPECT_NE(err.find("another study file with another configuration"), std::string::npos) << err;
+  EXPECT_NE(err.find("another --out"), std::string::npos) << err;
+  EXPECT_EQ(entries(out), before) << "the earlier result changed";
+  // With its own output folder the variant runs.
+  ASSERT_EQ(run({"simulate", variant.string(), "--out", (dir.path() / "variant").string()}, dir.path(), &err), 0) << err;
+  EXPECT_TRUE(leftovers(dir.path()).empty());
+}
+
+TEST(Faults, StudyFileNamesWithSpacesWork) {
+  const TempDir dir;
+  const fs::path study = dir.write("my study.ini", kShortSim);
+  std::string err;
+  ASSERT_EQ(run({"simulate", study.string(), "--out", (dir.path() / "my results").string()}, dir.path(), &err), 0) << err;
+  EXPECT_EQ(json::parse(read(dir.path() / "my results" / "summary.json"))["study"], "my_study");
+}
+
+// ---- campaign checkpoints (issue 10) ------------------------------------------------------------------
+
+TEST(Faults, SymlinkPlantedAsTheCheckpointNeverHasItsTargetWritten) {
+  const TempDir dir;
+  const fs::path study = dir.write("c.ini", kCampaign), victim = dir.write("victim", "precious\n");
+  fs::create_symlink(victim, dir.path() / ".out.checkpoint");
+  std::string err;
+  EXPECT_EQ(run({"robustness", study.string(), "--out", (dir.path() / "out").string()}, dir.path(), &err), 2) << err;
+  EXPECT_NE(err.find((dir.path() / ".out.checkpoint").string() + ": the campaign checkpoint is a symbolic link"),
+            std::string::npos) << err;
+  EXPECT_EQ(read(victim), "precious\n");
+  EXPECT_TRUE(fs::is_symlink(dir.path() / ".out.checkpoint"));
+  EXPECT_FALSE(fs::exists(dir.path() / "out"));
+  EXPECT_TRUE(leftovers(dir.path()).empty());
+}
+
+TEST(Faults, CheckpointOfAnotherSeedIsRefusedAndAConcurrentRunIsLockedOut) {
+  const TempDir dir;
+  const fs::path study = dir.write("c.ini", kCampaign), out = dir.path() / "out", fresh = dir.path() / "fresh";
+  const fs::path checkpoint = dir.path() / ".out.checkpoint";
+  ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
+  // Campaign A (the study's seed 4) is killed after 2 chunks; campaign B (seed 5) into the same output.
+  ASSERT_EQ(run({"robustness", study.string(), "--abort-after-chunks", "2", "--out", out.string()}, dir.path()), 137);
+  const std::string kept = read(checkpoint);
+  std::string err;
+  EXPECT_EQ(run({"robustness", study.string(), "--robustness.seed", "5", "--out", out.string()}, dir.path(), &err), 2);
+  EXPECT_NE(err.find(checkpoint.string() + ": the campaign checkpoint belongs to another configuration"), std::string::npos)
+      << err;
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_EQ(read(checkpoint), kept) << "the other campaign's checkpoint was touched";
+  // While A resumes, a second run into the same output (even the same campaign) is refused.
+  Process a({"robustness", study.string(), "--out", out.string()}, dir.path());
+  wait_until(a, [&] { return a.err().find("resuming after") != std::string::npos; });  // A holds the checkpoint
+  const bool a_running = a.running();
+  const fs::path logs = dir.path() / "second";
+  fs::create_directory(logs);
+  const int second = run({"robustness", study.string(), "--out", out.string()}, logs, &err);
+  ASSERT_EQ(a.wait(), 0) << a.err();
+  if (a_running) {  // (if A had already finished, there was nothing to lock out)
+    EXPECT_EQ(second, 2) << err;
+    EXPECT_NE(err.find("locked by another flgrip run"), std::string::npos) << err;
+  }
+  EXPECT_NE(a.err().find("resuming after 512 completed samples"), std::string::npos) << a.err();
+  // A ends with its own samples only.
+  EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
+  EXPECT_FALSE(fs::exists(checkpoint));
+}
+
+TEST(Faults, ZeroFilledCheckpointRecordsAreRecomputedAndSaid) {
+  const TempDir dir;
+  const fs::path study = dir.write("c.ini", kCampaign), out = dir.path() / "out", fresh = dir.path() / "fresh";
+  const fs::path checkpoint = dir.path() / ".out.checkpoint";
+  ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
+  ASSERT_EQ(run({"robustness", study.string(), "--abort-after-chunks", "4", "--out", out.string()}, dir.path()), 137);
+  const std::size_t header = 32, records = 1024, size = fs::file_size(checkpoint);
+  ASSERT_EQ((size - header) % records, 0u);
+  const std::size_t record = (size - header) / records;
+  {  // zero-fill records 100..109 and 700, as a lost disk block would
+    std::fstream f(checkpoint, std::ios::in | std::ios::out | std::ios::binary);
+    const std::string zeros(10 * record, '\0');
+    f.seekp(static_cast<std::streamoff>(header + 100 * record));
+    f.write(zeros.data(), static_cast<std::streamsize>(zeros.size()));
+    f.seekp(static_cast<std::streamoff>(header + 700 * record));
+    f.write(zeros.data(), static_cast<std::streamsize>(record));
+  }
+  std::string err;
+  ASSERT_EQ(run({"robustness", study.string(), "--out", out.string()}, dir.path(), &err), 0) << err;
+  EXPECT_NE(err.find("11 corrupt record(s) (bad checksum, first: sample 100) dropped; recomputing them"), std::string::npos)
+      << err;
+  const json summary = json::parse(read(out / "summary.json"));
+  EXPECT_EQ(summary["checkpoint"]["resumed_samples"], 1024);
+  EXPECT_EQ(summary["checkpoint"]["corrupt_records_recomputed"], 11);
+  EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
+  EXPECT_EQ(json::parse(read(fresh / "summary.json"))["checkpoint"]["corrupt_records_recomputed"], 0);
+}

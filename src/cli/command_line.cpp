@@ -1,8 +1,14 @@
 #include "cli/command_line.hpp"
 
+#include <cstdio>
+#include <filesystem>
 #include <iostream>
+#include <sstream>
 
+#include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "core/user_file.hpp"
+#include "report/checkpoint.hpp"
 
 namespace flgrip::cli {
 
@@ -24,6 +30,14 @@ StudyCommandLine parse_study_command_line(const std::vector<std::string>& args,
   all.add_options()("study", po::value<std::string>(), "study file");
   po::positional_options_description positional;
   positional.add("study", 1);
+  // Non-UTF-8 bytes would reach the reports (JSON, HTML) after all the work: refuse them first.
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    std::string where = "command line: argument " + std::to_string(i + 1);
+    if (args[i].rfind("--", 0) == 0) where += " (" + args[i].substr(0, args[i].find('=')) + ")";
+    else if (i > 0 && args[i - 1].rfind("--", 0) == 0) where += " (the value of " + args[i - 1] + ")";
+    else where += " (the study file)";
+    require_utf8(args[i], where, "an argument");
+  }
   StudyCommandLine cl;
   try {
     po::store(po::command_line_parser(args).options(all).positional(positional).run(), cl.overrides);
@@ -35,6 +49,34 @@ StudyCommandLine parse_study_command_line(const std::vector<std::string>& args,
   if (cl.overrides.count("out")) cl.out_dir = cl.overrides["out"].as<std::string>();
   if (!cl.help && cl.study_file.empty()) throw InputError("command line: missing STUDY.ini (see --help)");
   return cl;
+}
+
+std::string configuration_text(const SimulationStudy& study) {
+  SimulationStudy s = study;
+  s.file.clear();
+  s.output_dir.clear();
+  s.include.clear();
+  std::istringstream in(resolved_ini(s));
+  std::string text, line;
+  while (std::getline(in, line))
+    if (line.rfind("#", 0) != 0) text += line + "\n";
+  return text;
+}
+
+namespace {
+std::string hex(std::uint64_t h) {
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
+  return b;
+}
+}  // namespace
+
+report::OutputOwner output_owner(const SimulationStudy& study) {
+  std::error_code ec;
+  std::filesystem::path file = std::filesystem::weakly_canonical(std::filesystem::absolute(study.file, ec), ec);
+  if (ec) file = std::filesystem::absolute(study.file, ec).lexically_normal();
+  return {command_name(study.kind), study.name, hex(report::hash_text(configuration_text(study))),
+          hex(report::hash_text(file.string()))};
 }
 
 void print_study_help(const std::string& usage, const std::string& about,

@@ -5,7 +5,11 @@
 #include <string>
 #include <vector>
 
+#include "report/output_dir.hpp"
+
 namespace flgrip::cli {
+
+struct SimulationStudy;
 
 namespace po = boost::program_options;
 
@@ -22,6 +26,14 @@ struct StudyCommandLine {
 StudyCommandLine parse_study_command_line(const std::vector<std::string>& args,
                                           const po::options_description& study_keys,
                                           const po::options_description& extra);
+
+/// The resolved configuration that decides a run's results: resolved.ini without its comments, its
+/// study file and its output folder (so the same study named by another path has the same text).
+std::string configuration_text(const SimulationStudy& study);
+
+/// Who makes `study`'s output folder (its marker): the subcommand, the study name, a hash of
+/// configuration_text and a hash of the study file's canonical path.
+report::OutputOwner output_owner(const SimulationStudy& study);
 
 /// Prints usage, the description and all options to stdout.
 void print_study_help(const std::string& usage, const std::string& about,

@@ -80,20 +80,16 @@ int identify_command(const std::vector<std::string>& args) {
   limits.tau_max = spec.tau_max;
   std::optional<ident::ExcitationDesign> design;
   const model::Parameters& nominal = study.scenario.controller.model;
+  ident::ExcitationDesignOptions d;
   if (spec.design) {
     limits.validate("identification");
-    ident::ExcitationDesignOptions d;
     d.harmonics = study.trajectory.harmonics;
     d.base_frequency = study.trajectory.base_frequency;
     d.criterion = ident::parse_design_criterion(spec.design_criterion, "identification");
     d.max_evaluations = spec.design_evaluations;
     d.seed = study.experiment.seed;
     d.validate("identification");
-    if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
-    design = ident::design_excitation(nominal, options.unknowns, options.noise, limits, d);
-    study.scenario.reference = design->excitation;
   }
-
   // The data: measured, or a simulated experiment whose truth is known.
   ident::Dataset measured;
   std::optional<ident::Experiment> experiment;
@@ -102,7 +98,12 @@ int identify_command(const std::vector<std::string>& args) {
     measured = ident::load_dataset_csv(study.identification.data);
     source = study.identification.data;
   }
-  report::OutputDir out(study.output_dir);  // bad output directory: exit 2 before any work
+  report::OutputDir out(study.output_dir, output_owner(study));  // bad output directory: exit 2 before any work
+  if (spec.design) {
+    if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
+    design = ident::design_excitation(nominal, options.unknowns, options.noise, limits, d);
+    study.scenario.reference = design->excitation;
+  }
   if (study.identification.data.empty()) {
     experiment = ident::simulate_experiment(study.scenario, study.sim, study.experiment);
     if (!experiment->summary.ok()) {

@@ -14,6 +14,7 @@
 #include "cli/commands.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "core/version.hpp"
 #include "report/checkpoint.hpp"
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
@@ -107,7 +108,7 @@ int robustness_command(const std::vector<std::string>& args) {
       return kExitNumerical;
     }
     if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
-    report::OutputDir out(study.output_dir);
+    report::OutputDir out(study.output_dir, output_owner(study));
     sim::TrajectoryLog log;
     const sim::SimSummary s = sim::simulate(sc, study.sim, &log);
     const report::SimulationRun run{study.name + " sample " + std::to_string(index), study.file, sc, study.sim, s, log};
@@ -126,13 +127,15 @@ int robustness_command(const std::vector<std::string>& args) {
   // Every rank validates and stages alike (so no rank waits in a collective for one that failed);
   // rank 0 alone writes, checkpoints and commits.
   const robust::Ranks& ranks = robust::Ranks::world();
-  report::OutputDir out(study.output_dir);
+  report::OutputDir out(study.output_dir, output_owner(study));
   const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
   g_start = std::chrono::steady_clock::now();
 
   // The campaign runs in chunks, each appended to a checkpoint next to the output directory; a
   // restart of the same configuration resumes after the last complete chunk.
-  std::string identity = resolved_ini(study);
+  // The checkpoint's key: everything that changes a sample (the resolved configuration, the joint
+  // covariance read from a file, the flgrip version), not where the study file or output lies.
+  std::string identity = configuration_text(study) + "flgrip " + std::string(version()) + "\n";
   if (joint != nullptr) {
     std::ostringstream extra_identity;
     extra_identity.precision(17);
@@ -148,11 +151,25 @@ int robustness_command(const std::vector<std::string>& args) {
   robust::Campaign campaign;
   campaign.samples.resize(options.samples);
   std::size_t resumed = 0;
+  report::CheckpointCounts checkpoint_counts;
   if (ranks.is_root()) {
     checkpoint.emplace(checkpoint_path, report::hash_text(identity), options.samples,
                        robust::design_dimensions(uncertain, joint));
     resumed = checkpoint->load(campaign);
     if (resumed > 0) std::fprintf(stderr, "flgrip robustness: resuming after %zu completed samples\n", resumed);
+    // Records whose checksum fails are recomputed here (samples are deterministic) and rewritten.
+    const std::vector<std::size_t>& bad = checkpoint->corrupt();
+    if (!bad.empty())
+      std::fprintf(stderr, "flgrip robustness: %s: %zu corrupt record(s) (bad checksum, first: sample %zu) dropped; "
+                   "recomputing them\n", checkpoint_path.string().c_str(), bad.size(), bad.front());
+    for (std::size_t k = 0; k < bad.size();) {
+      std::size_t n = 1;
+      while (k + n < bad.size() && bad[k + n] == bad[k] + n) ++n;
+      robust::run_campaign_range(campaign, bad[k], n, study.scenario, study.sim, uncertain, options, nullptr, joint);
+      checkpoint->rewrite(campaign, bad[k], n);
+      k += n;
+    }
+    checkpoint_counts = {resumed, bad.size()};
   }
   resumed = ranks.broadcast(resumed);
   const std::size_t chunk = std::max<std::size_t>(256, options.samples / 50);
@@ -209,7 +226,7 @@ int robustness_command(const std::vector<std::string>& args) {
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
                                   sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
                                   box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr,
-                                  partial ? options.samples : 0};
+                                  partial ? options.samples : 0, checkpoint_counts};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   if (!sweep.empty()) out.write("oat.csv", report::sweep_csv(run, sweep, false));

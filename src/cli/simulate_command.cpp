@@ -28,7 +28,7 @@ int simulate_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_simulation_study(cl.study_file, cl.overrides);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
-  report::OutputDir out(study.output_dir);  // fails (exit 2) before any simulation work
+  report::OutputDir out(study.output_dir, output_owner(study));  // fails (exit 2) before any simulation work
 
   sim::TrajectoryLog log;
   sim::Simulator simulator(study.sim);

@@ -28,11 +28,7 @@ int run_stage(const char* title, int (*command)(const std::vector<std::string>&)
   stage.file = (root / "stages" / (name + ".ini")).string();
   stage.name = name;
   stage.output_dir = final_root / name;  // what stages/NAME.ini repeats
-  {
-    std::ofstream ini(stage.file);
-    ini << resolved_ini(stage);
-    if (!ini) throw std::runtime_error("cannot write " + stage.file);
-  }
+  report::write_file_nofollow(stage.file, resolved_ini(stage));  // inside the study's own staging folder
   std::printf("\n== %s (flgrip %s %s)\n", title, command_name(stage.kind), (final_root / "stages" / (name + ".ini")).string().c_str());
   std::fflush(stdout);
   const int code = command({stage.file, "--out", (root / name).string()});
@@ -67,8 +63,9 @@ void use_gains(SimulationStudy& s, const Vec2& kp, const Vec2& kd, double ta) {
 // Replaces every occurrence of `from` by `to` in the text files under `dir` named *.ini: the stage
 // files were written while the results sat in the staging folder.
 void relocate_paths(const fs::path& dir, const std::string& from, const std::string& to) {
-  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file() || e.path().extension() != ".ini") continue;
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir)) {  // does not enter linked folders
+    // Regular files only: a link is neither read nor written through.
+    if (!fs::is_regular_file(e.symlink_status()) || e.path().extension() != ".ini") continue;
     std::ifstream in(e.path());
     std::stringstream buffer;
     buffer << in.rdbuf();
@@ -78,7 +75,7 @@ void relocate_paths(const fs::path& dir, const std::string& from, const std::str
       text.replace(at, from.size(), to);
       changed = true;
     }
-    if (changed) std::ofstream(e.path()) << text;
+    if (changed) report::write_file_nofollow(e.path(), text);
   }
 }
 
@@ -111,7 +108,7 @@ int study_command(const std::vector<std::string>& args) {
     throw InputError(study.file + ": uncertainty.from_identification = " + study.uncertainty_from_identification +
                      ": not a key of a study (the identify stage provides the covariance)");
   study.tuning.robust = false;
-  report::OutputDir out(study.output_dir);
+  report::OutputDir out(study.output_dir, output_owner(study));
   const fs::path root = out.staging(), final_root = out.final_dir();
   fs::create_directories(root / "stages");
 

@@ -1,5 +1,6 @@
 #include "cli/study_file.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -14,6 +15,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/user_file.hpp"
 #include "report/robustness_report.hpp"
 #include "robust/campaign.hpp"
 #include "robust/sampling.hpp"
@@ -22,6 +24,8 @@ namespace flgrip::cli {
 namespace {
 
 using S = SimulationStudy;
+
+constexpr std::size_t kMaxStudyFileBytes = kMiB;  // study files and includes
 
 enum class Rule { finite, non_negative, positive, positive_or_inf };
 // Keys that only apply in one mode of the study.
@@ -717,11 +721,12 @@ struct ParsedFile {
 };
 
 ParsedFile parse_study_file(const std::string& file, StudyKind kind, const po::options_description& desc) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw InputError(file + ": cannot open study file: " + std::strerror(errno));
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  const std::string text = buffer.str();
+  // A regular file of at most 1 MiB (a FIFO or /dev/zero is refused before it is read), all UTF-8.
+  const std::string text = read_user_file(file, "study file", kMaxStudyFileBytes);
+  if (const std::optional<std::size_t> at = invalid_utf8_offset(text)) {
+    const long line = 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(*at), '\n');
+    require_utf8(text, file + ":" + std::to_string(line), "a study file");
+  }
   ParsedFile parsed{index_file(file, text, kind), {}};
   const FileIndex& idx = parsed.index;
   if (idx.key_lines == 0)
@@ -807,10 +812,21 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     if (value != "true" && value != "false") fail(src, k.key, value, "must be one of true, false");
     k.ref(s) = value == "true";
   }
-  if (s.name.empty()) s.name = std::filesystem::path(file).stem().string();
+  const auto name_char = [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.';
+  };
+  if (src.find("study.name") == nullptr) {
+    // The default: the file name without .ini, every other character than a name's made '_'
+    // ("my study.ini" -> my_study); "study" if nothing usable is left.
+    s.name = std::filesystem::path(file).stem().string();
+    for (char& c : s.name)
+      if (!name_char(c)) c = '_';
+    if (s.name.empty() || s.name == "." || s.name == "..") s.name = "study";
+  }
   for (char c : s.name)
-    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.'))
-      fail(src, "study.name", s.name, "may contain only letters, digits, '-', '_' and '.'");
+    if (!name_char(c)) fail(src, "study.name", s.name, "may contain only letters, digits, '-', '_' and '.'");
+  if (s.name.empty() || s.name == "." || s.name == "..")
+    fail(src, "study.name", s.name.empty() ? "''" : s.name, "must be a folder name: not empty, '.' or '..'");
   s.output_dir = output_dir.empty() ? std::filesystem::path("results") / s.name : std::filesystem::path(output_dir);
 
   for (const IntegerKey& k : integer_keys()) {

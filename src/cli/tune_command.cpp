@@ -104,7 +104,7 @@ int tune_command(const std::vector<std::string>& args) {
   const bool terminal = ::isatty(STDERR_FILENO) != 0;
   if (terminal) options.progress = print_progress;
   g_start = std::chrono::steady_clock::now();
-  report::OutputDir out(study.output_dir);
+  report::OutputDir out(study.output_dir, output_owner(study));
 
   // Robust: the [uncertainty] ensemble (common random numbers for every candidate).
   std::optional<tune::RobustTuning> robust;

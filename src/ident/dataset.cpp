@@ -10,9 +10,12 @@
 #include <system_error>
 
 #include "core/error.hpp"
+#include "core/user_file.hpp"
 
 namespace flgrip::ident {
 namespace {
+
+constexpr std::size_t kMaxDatasetBytes = 1024 * kMiB;  // hours of 1 kHz data; a bound on what is read
 
 // Column indices, in the order dataset_csv writes them.
 enum Column : int { kT, kQ1, kQ2, kTau1, kTau2, kDq1, kDq2, kDdq1, kDdq2, kNumColumns };
@@ -214,19 +217,8 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::siz
 }
 
 Dataset load_dataset_csv(const std::string& path, std::size_t min_samples) {
-  std::FILE* file = std::fopen(path.c_str(), "rb");
-  if (file == nullptr) {
-    throw InputError(path + ": cannot open: " + std::strerror(errno));
-  }
-  std::string text;
-  char buffer[1 << 16];
-  std::size_t n = 0;
-  while ((n = std::fread(buffer, 1, sizeof buffer, file)) > 0) text.append(buffer, n);
-  const bool failed = std::ferror(file) != 0;
-  const int error = errno;
-  std::fclose(file);
-  if (failed) throw InputError(path + ": cannot read: " + std::strerror(error));
-  return parse_dataset_csv(text, path, min_samples);
+  // A regular file only: a FIFO or a device such as /dev/zero is refused before it is read.
+  return parse_dataset_csv(read_user_file(path, "data file", kMaxDatasetBytes), path, min_samples);
 }
 
 std::string dataset_csv(const Dataset& d) {

@@ -45,7 +45,8 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name,
                           std::size_t min_samples = 20);
 
 /// Loads a CSV file in the format above (angles in radians); throws InputError as
-/// parse_dataset_csv does, or "<path>: cannot open: <reason>" when the file cannot be read.
+/// parse_dataset_csv does, or "<path>: cannot open data file: <reason>" when the file cannot be
+/// read, is not a regular file (a FIFO, a device, a folder) or exceeds 1 GiB.
 Dataset load_dataset_csv(const std::string& path, std::size_t min_samples = 20);
 
 /// Writes `d` as CSV in the format above (a comment line, then the header t,q1,q2,tau1,tau2

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/user_file.hpp"
 #include "core/version.hpp"
 #include "report/plots.hpp"
 #include "robust/metrics.hpp"
@@ -222,6 +223,8 @@ std::string robustness_summary_json(const RobustnessRun& run) {
   }
   const json j = {
       {"partial", run.planned_samples > 0},
+      {"checkpoint", {{"resumed_samples", run.checkpoint.resumed_samples},
+                      {"corrupt_records_recomputed", run.checkpoint.corrupt_records_recomputed}}},
       {"samples_planned", run.planned_samples > 0 ? run.planned_samples : c.samples.size()},
       {"worst_corner", worst_corner},
       {"convergence", convergence},
@@ -468,11 +471,11 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
 }
 
 robust::CorrelatedParameters read_identification_estimates(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path + ": cannot open identification estimates: " + std::strerror(errno));
+  // A regular file only (a FIFO or /dev/zero is refused before it is read), of at most 16 MiB.
+  const std::string text = read_user_file(path, "identification estimates", 16 * kMiB);
   json j;
   try {
-    in >> j;
+    j = json::parse(text);
   } catch (const json::exception& e) {
     throw InputError(path + ": not valid JSON: " + e.what());
   }

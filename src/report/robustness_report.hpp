@@ -12,6 +12,12 @@
 
 namespace flgrip::report {
 
+/// What a campaign took from its checkpoint: samples resumed, and records among them whose checksum
+/// failed and that were recomputed.
+struct CheckpointCounts {
+  std::size_t resumed_samples = 0, corrupt_records_recomputed = 0;
+};
+
 /// Everything a robustness report shows; references stay owned by the caller.
 struct RobustnessRun {
   std::string study_name, study_file;
@@ -28,6 +34,7 @@ struct RobustnessRun {
   const std::vector<robust::SweepPoint>* corners = nullptr;    ///< worst-case corners, if run
   const robust::Envelopes* envelopes = nullptr;                ///< e(t) bands, if computed
   std::size_t planned_samples = 0;  ///< > 0: interrupted, campaign holds only the completed samples
+  CheckpointCounts checkpoint;      ///< summary.json "checkpoint"
 };
 
 /// envelopes.csv: t, then P5, P50, P95 of e1 and of e2 [rad].
