@@ -610,3 +610,33 @@ TEST(Faults, ZeroFilledCheckpointRecordsAreRecomputedAndSaid) {
   EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
   EXPECT_EQ(json::parse(read(fresh / "summary.json"))["checkpoint"]["corrupt_records_recomputed"], 0);
 }
+
+// ---- resources (issue 10) --------------------------------------------------------------------------
+
+TEST(Faults, CampaignThatCannotFitInMemoryIsRefusedBeforeItStarts) {
+  const TempDir dir;
+  const fs::path study = dir.write("m.ini",
+                                   "[uncertainty]\nm1 = uniform 10%\n[robustness]\nsweeps = false\nenvelope_samples = 0\n"
+                                   "[sim]\nt_end = 0.05\n[output]\nplots = false\n");
+  const fs::path pipeline = dir.write("p.ini", "[tuning]\nomega0_1 = 5 15\nmax_evaluations = 3\n[sim]\nt_end = 1\n");
+  // Under a 2 GB address-space limit (ulimit -v): 1e7 samples need about 5.8 GB.
+  const auto limited = [&](const std::string& args, const std::string& log) {
+    const std::string cmd = "ulimit -v 2000000; " + std::string(FLGRIP_EXE) + " " + args + " > " +
+                            (dir.path() / (log + ".out")).string() + " 2> " + (dir.path() / (log + ".err")).string();
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  for (const std::string& command : {"robustness " + study.string(), "study " + pipeline.string()}) {
+    SCOPED_TRACE(command);
+    EXPECT_EQ(limited(command + " --robustness.samples 10000000 --out " + (dir.path() / "out").string(), "big"), 2);
+    const std::string err = read(dir.path() / "big.err");
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_NE(err.find("robustness.samples = 10000000: the campaign needs about"), std::string::npos) << err;
+    EXPECT_NE(err.find("GB are available"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(dir.path() / "out"));
+    EXPECT_TRUE(leftovers(dir.path()).empty());
+  }
+  // A campaign that fits runs under the same limit.
+  EXPECT_EQ(limited("robustness " + study.string() + " --robustness.samples 2000 --out " + (dir.path() / "ok").string(), "ok"), 0)
+      << read(dir.path() / "ok.err");
+}

@@ -1,8 +1,15 @@
 #include "cli/command_line.hpp"
 
+#include <sys/resource.h>
+
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <limits>
+#include <optional>
 #include <sstream>
 
 #include "cli/study_file.hpp"
@@ -77,6 +84,47 @@ report::OutputOwner output_owner(const SimulationStudy& study) {
   if (ec) file = std::filesystem::absolute(study.file, ec).lexically_normal();
   return {command_name(study.kind), study.name, hex(report::hash_text(configuration_text(study))),
           hex(report::hash_text(file.string()))};
+}
+
+namespace {
+// Bytes readable as one number from `path` (a /proc or /sys file); nullopt if absent or "max".
+std::optional<double> number_in(const char* path, const char* key = nullptr) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (key != nullptr && line.rfind(key, 0) != 0) continue;
+    const std::string value = key != nullptr ? line.substr(std::string(key).size()) : line;
+    char* end = nullptr;
+    const double v = std::strtod(value.c_str(), &end);
+    if (end == value.c_str()) return std::nullopt;
+    return key != nullptr ? v * 1024.0 : v;  // /proc lines are in kB
+  }
+  return std::nullopt;
+}
+std::string gigabytes(double bytes) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g GB", bytes / 1e9);
+  return b;
+}
+}  // namespace
+
+void check_campaign_memory(long long samples, int dimensions, const std::string& where) {
+  // Measured: 0.57 KB per sample with one uncertain parameter (peak RSS of 2e4 and 2e5 samples).
+  const double per_sample = 512.0 + 64.0 * std::max(dimensions, 1);
+  const double need = per_sample * static_cast<double>(samples);
+  double available = number_in("/proc/meminfo", "MemAvailable:").value_or(std::numeric_limits<double>::infinity());
+  if (const auto limit = number_in("/sys/fs/cgroup/memory.max"))
+    available = std::min(available, *limit - number_in("/sys/fs/cgroup/memory.current").value_or(0.0));
+  rlimit as{};
+  if (::getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY)
+    available = std::min(available, static_cast<double>(as.rlim_cur) -
+                                        number_in("/proc/self/status", "VmSize:").value_or(0.0));
+  if (need <= available) return;
+  const long long fit = available > 0 ? static_cast<long long>(available / per_sample) : 0;
+  throw InputError(where + ": robustness.samples = " + std::to_string(samples) + ": the campaign needs about " +
+                   gigabytes(need) + " of memory (" + std::to_string(static_cast<int>(per_sample)) +
+                   " bytes per sample), " + gigabytes(std::max(available, 0.0)) +
+                   " are available: at most about " + std::to_string(fit) + " samples fit");
 }
 
 void print_study_help(const std::string& usage, const std::string& about,

@@ -35,6 +35,11 @@ std::string configuration_text(const SimulationStudy& study);
 /// configuration_text and a hash of the study file's canonical path.
 report::OutputOwner output_owner(const SimulationStudy& study);
 
+/// Refuses (InputError "<where>: robustness.samples = N: ...") a campaign whose samples would not
+/// fit in the memory this process may use (MemAvailable, the cgroup's limit, RLIMIT_AS), before it
+/// starts: about 0.5 KB plus 64 bytes per parameter per sample are kept until the statistics.
+void check_campaign_memory(long long samples, int dimensions, const std::string& where);
+
 /// Prints usage, the description and all options to stdout.
 void print_study_help(const std::string& usage, const std::string& about,
                       const po::options_description& study_keys, const po::options_description& extra);

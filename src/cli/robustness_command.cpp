@@ -92,6 +92,9 @@ int robustness_command(const std::vector<std::string>& args) {
   options.seed = study.robustness.seed;
   options.threads = study.robustness.threads;
   options.validate("robustness");
+  // The samples are kept in memory until the statistics: refuse before the run what cannot fit.
+  if (!cl.overrides.count("replay"))
+    check_campaign_memory(study.robustness.samples, robust::design_dimensions(uncertain, joint), study.file);
 
   if (cl.overrides.count("replay")) {
     const long long index = cl.overrides["replay"].as<long long>();

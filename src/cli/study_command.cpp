@@ -107,6 +107,8 @@ int study_command(const std::vector<std::string>& args) {
   if (!study.uncertainty_from_identification.empty())
     throw InputError(study.file + ": uncertainty.from_identification = " + study.uncertainty_from_identification +
                      ": not a key of a study (the identify stage provides the covariance)");
+  // The robustness stage keeps its samples in memory (its dimension: at most every plant parameter).
+  check_campaign_memory(study.robustness.samples, kNumUncertain, study.file);
   study.tuning.robust = false;
   report::OutputDir out(study.output_dir, output_owner(study));
   const fs::path root = out.staging(), final_root = out.final_dir();
