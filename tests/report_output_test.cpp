@@ -159,6 +159,8 @@ TEST(OutputDir, RefusesAtCommitATargetThatChangedMeanwhile) {
     EXPECT_NE(refusal([&] { out.commit(); }).find("is now a symbolic link"), std::string::npos);
   }
   EXPECT_TRUE(fs::is_symlink(link_path));
+  for (const fs::directory_entry& e : fs::directory_iterator(t.path()))
+    EXPECT_EQ(e.path().filename().string().find(".staging-"), std::string::npos) << "left behind: " << e.path();
 }
 
 TEST(OutputDir, WriteDoesNotFollowALinkInsideItsFolder) {

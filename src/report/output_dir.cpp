@@ -203,7 +203,7 @@ OutputDir::OutputDir(fs::path final_dir, OutputOwner owner) : final_(std::move(f
 }
 
 OutputDir::~OutputDir() {
-  if (!committed_ && is_own_staging(staging_)) {
+  if (!committed_ && S_ISDIR(lstat_mode(staging_))) {  // the folder this object made (a link is left alone)
     std::error_code ec;
     fs::remove_all(staging_, ec);
   }
