@@ -1,8 +1,21 @@
 #include "cli/command_line.hpp"
 
-#include <iostream>
+#include <sys/resource.h>
 
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <optional>
+#include <sstream>
+
+#include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "core/user_file.hpp"
+#include "report/checkpoint.hpp"
 
 namespace flgrip::cli {
 
@@ -24,6 +37,14 @@ StudyCommandLine parse_study_command_line(const std::vector<std::string>& args,
   all.add_options()("study", po::value<std::string>(), "study file");
   po::positional_options_description positional;
   positional.add("study", 1);
+  // Non-UTF-8 bytes would reach the reports (JSON, HTML) after all the work: refuse them first.
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    std::string where = "command line: argument " + std::to_string(i + 1);
+    if (args[i].rfind("--", 0) == 0) where += " (" + args[i].substr(0, args[i].find('=')) + ")";
+    else if (i > 0 && args[i - 1].rfind("--", 0) == 0) where += " (the value of " + args[i - 1] + ")";
+    else where += " (the study file)";
+    require_utf8(args[i], where, "an argument");
+  }
   StudyCommandLine cl;
   try {
     po::store(po::command_line_parser(args).options(all).positional(positional).run(), cl.overrides);
@@ -35,6 +56,75 @@ StudyCommandLine parse_study_command_line(const std::vector<std::string>& args,
   if (cl.overrides.count("out")) cl.out_dir = cl.overrides["out"].as<std::string>();
   if (!cl.help && cl.study_file.empty()) throw InputError("command line: missing STUDY.ini (see --help)");
   return cl;
+}
+
+std::string configuration_text(const SimulationStudy& study) {
+  SimulationStudy s = study;
+  s.file.clear();
+  s.output_dir.clear();
+  s.include.clear();
+  std::istringstream in(resolved_ini(s));
+  std::string text, line;
+  while (std::getline(in, line))
+    if (line.rfind("#", 0) != 0) text += line + "\n";
+  return text;
+}
+
+namespace {
+std::string hex(std::uint64_t h) {
+  char b[17];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
+  return b;
+}
+}  // namespace
+
+report::OutputOwner output_owner(const SimulationStudy& study) {
+  std::error_code ec;
+  std::filesystem::path file = std::filesystem::weakly_canonical(std::filesystem::absolute(study.file, ec), ec);
+  if (ec) file = std::filesystem::absolute(study.file, ec).lexically_normal();
+  return {command_name(study.kind), study.name, hex(report::hash_text(configuration_text(study))),
+          hex(report::hash_text(file.string()))};
+}
+
+namespace {
+// Bytes readable as one number from `path` (a /proc or /sys file); nullopt if absent or "max".
+std::optional<double> number_in(const char* path, const char* key = nullptr) {
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (key != nullptr && line.rfind(key, 0) != 0) continue;
+    const std::string value = key != nullptr ? line.substr(std::string(key).size()) : line;
+    char* end = nullptr;
+    const double v = std::strtod(value.c_str(), &end);
+    if (end == value.c_str()) return std::nullopt;
+    return key != nullptr ? v * 1024.0 : v;  // /proc lines are in kB
+  }
+  return std::nullopt;
+}
+std::string gigabytes(double bytes) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g GB", bytes / 1e9);
+  return b;
+}
+}  // namespace
+
+void check_campaign_memory(long long samples, int dimensions, const std::string& where) {
+  // Measured: 0.57 KB per sample with one uncertain parameter (peak RSS of 2e4 and 2e5 samples).
+  const double per_sample = 512.0 + 64.0 * std::max(dimensions, 1);
+  const double need = per_sample * static_cast<double>(samples);
+  double available = number_in("/proc/meminfo", "MemAvailable:").value_or(std::numeric_limits<double>::infinity());
+  if (const auto limit = number_in("/sys/fs/cgroup/memory.max"))
+    available = std::min(available, *limit - number_in("/sys/fs/cgroup/memory.current").value_or(0.0));
+  rlimit as{};
+  if (::getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY)
+    available = std::min(available, static_cast<double>(as.rlim_cur) -
+                                        number_in("/proc/self/status", "VmSize:").value_or(0.0));
+  if (need <= available) return;
+  const long long fit = available > 0 ? static_cast<long long>(available / per_sample) : 0;
+  throw InputError(where + ": robustness.samples = " + std::to_string(samples) + ": the campaign needs about " +
+                   gigabytes(need) + " of memory (" + std::to_string(static_cast<int>(per_sample)) +
+                   " bytes per sample), " + gigabytes(std::max(available, 0.0)) +
+                   " are available: at most about " + std::to_string(fit) + " samples fit");
 }
 
 void print_study_help(const std::string& usage, const std::string& about,

@@ -40,11 +40,7 @@ int run_stage(const char* title, int (*command)(const std::vector<std::string>&)
   stage.file = (root / "stages" / (name + ".ini")).string();
   stage.name = name;
   stage.output_dir = final_root / name;  // what stages/NAME.ini repeats
-  {
-    std::ofstream ini(stage.file);
-    ini << resolved_ini(stage);
-    if (!ini) throw std::runtime_error("cannot write " + stage.file);
-  }
+  report::write_file_nofollow(stage.file, resolved_ini(stage));  // inside the study's own staging folder
   std::printf("\n== %s (flgrip %s %s)\n", title, command_name(stage.kind), (final_root / "stages" / (name + ".ini")).string().c_str());
   std::fflush(stdout);
   if (const std::optional<int> done = work.done(name)) {
@@ -144,9 +140,11 @@ int study_command(const std::vector<std::string>& args) {
   if (!study.uncertainty_from_identification.empty())
     throw InputError(study.file + ": uncertainty.from_identification = " + study.uncertainty_from_identification +
                      ": not a key of a study (the identify stage provides the covariance)");
+  // The robustness stage keeps its samples in memory (its dimension: at most every plant parameter).
+  check_campaign_memory(study.robustness.samples, kNumUncertain, study.file);
   study.tuning.robust = false;
   const std::string abort_after = cl.overrides.count("abort-after-stage") ? cl.overrides["abort-after-stage"].as<std::string>() : "";
-  report::OutputDir out(study.output_dir);
+  report::OutputDir out(study.output_dir, output_owner(study));
   // The stages run in a work folder that survives a kill; the commit places its results in `out`.
   StudyWork work(out.final_dir(), study_key(study));
   const fs::path root = work.path(), final_root = out.final_dir();
