@@ -42,3 +42,6 @@ foreach(name IN ITEMS bad_input_test fault_test)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
   add_dependencies(${name} flgrip)
 endforeach()
+
+# gnuplot figures: the quoting rule against a real gnuplot, columns by name.
+flgrip_add_test(report_plots_test flgrip_report)

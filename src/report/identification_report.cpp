@@ -199,9 +199,12 @@ std::string identified_ini(const IdentificationRun& run) {
   return out.str();
 }
 
+// The header line of fit.csv (no newline): the one place its columns are named.
+constexpr const char* kFitHeader = "t,tau1,tau2,tau1_fit,tau2_fit,r1,r2";
+
 std::string fit_csv(const IdentificationRun& run) {
   const ident::IdentificationResult& r = run.result;
-  std::string out = "t,tau1,tau2,tau1_fit,tau2_fit,r1,r2\n";
+  std::string out = std::string(kFitHeader) + "\n";
   for (std::size_t k = 0; k < r.t.size() && k < r.tau_predicted.size(); ++k) {
     const Vec2& m = r.fit.tau[k];
     const Vec2& f = r.tau_predicted[k];
@@ -406,32 +409,36 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
     add_figure(gp, set, stem, title, body);
   };
   for (int j = 1; j <= 2; ++j) {
-    const std::string n = std::to_string(j), m = std::to_string(1 + j), f = std::to_string(3 + j);
+    const std::string n = std::to_string(j), m = std::to_string(csv_column(kFitHeader, "tau" + n)),
+                      f = std::to_string(csv_column(kFitHeader, "tau" + n + "_fit"));
     figure("torque_fit_joint" + n, "Measured and predicted torque, joint " + n,
            "set xlabel 't [s]'\nset ylabel 'tau [mN m]'\nplot 'fit.csv' using 1:(column(" + m +
                ")*1000) with points pt 7 ps 0.2 lc rgb '#999999' title 'measured', 'fit.csv' using 1:(column(" + f +
                ")*1000) with lines lw 2 lc rgb '#d62728' title 'identified model'");
   }
   figure("torque_residuals", "Torque residuals (measured - identified model)",
-         "set xlabel 't [s]'\nset ylabel 'residual [mN m]'\nplot 'fit.csv' using 1:(column(6)*1000) with points pt 7 "
-         "ps 0.2 title 'joint 1', 'fit.csv' using 1:(column(7)*1000) with points pt 7 ps 0.2 title 'joint 2'");
+         "set xlabel 't [s]'\nset ylabel 'residual [mN m]'\nplot 'fit.csv' using 1:(column(" +
+             std::to_string(csv_column(kFitHeader, "r1")) + ")*1000) with points pt 7 ps 0.2 title 'joint 1', 'fit.csv' using "
+             "1:(column(" + std::to_string(csv_column(kFitHeader, "r2")) + ")*1000) with points pt 7 ps 0.2 title 'joint 2'");
   // Estimates with their 95 % intervals relative to the truth (or to the estimate itself).
   {
     std::ostringstream block;
-    block << "$est << EOD\nindex deviation lower upper name\n";  // a header: the script reads column heads
+    block << "$est << EOD\nindex deviation lower upper\n";  // a header: the script reads column heads
     const auto& est = run.result.nls.estimates;
+    std::string tics = "set xtics (";
     for (std::size_t i = 0; i < est.size(); ++i) {
       const double truth = truth_of(run, static_cast<int>(i));
       const double ref = std::isfinite(truth) && truth != 0.0 ? truth : est[i].value;
       block << i << " " << 100.0 * (est[i].value / ref - 1.0) << " " << 100.0 * (est[i].lower95 / ref - 1.0) << " "
-            << 100.0 * (est[i].upper95 / ref - 1.0) << " " << est[i].name << "\n";
+            << 100.0 * (est[i].upper95 / ref - 1.0) << "\n";
+      tics += (i ? ", " : "") + gnuplot_quote(est[i].name) + " " + std::to_string(i);  // labels, not data
     }
     block << "EOD\n";
     gp << block.str();
     figure("estimates", std::string("Estimates with 95 % intervals, relative to ") + (run.truth ? "the truth" : "the estimate"),
            "set datafile separator whitespace\nset xlabel ''\nset ylabel 'deviation [%]'\nset xrange [-0.5:" +
-               std::to_string(est.size()) + "-0.5]\nplot $est using 1:2:3:4:xtic(5) with yerrorbars pt 7 lw 2 notitle, 0 "
-               "with lines lc rgb '#999999' notitle\nset datafile separator ','\nunset xrange");
+               std::to_string(est.size()) + "-0.5]\n" + tics + ")\nplot $est using 1:2:3:4 with yerrorbars pt 7 lw 2 notitle, 0 "
+               "with lines lc rgb '#999999' notitle\nset datafile separator ','\nunset xrange\nset xtics autofreq");
   }
   if (run.repetitions != nullptr && !run.repetitions->estimates.empty()) {
     const auto& params = run.repetitions->parameters;
@@ -444,7 +451,7 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
       // Tics about two standard deviations apart, on a 1-2-5 grid.
       const double raw = std::max(1e-6, 2.0 * spread), decade = std::pow(10.0, std::floor(std::log10(raw)));
       const double step = raw / decade < 2.0 ? decade : raw / decade < 5.0 ? 2.0 * decade : 5.0 * decade;
-      body << "set xtics " << format_number(step) << "\nset title '" << params[i].name << "'\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
+      body << "set xtics " << format_number(step) << "\nset title " << gnuplot_quote(params[i].name) << "\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
            << format_number(params[i].truth) << "-1), " << format_number(width)
            << ")):(1.0) smooth frequency with boxes notitle\n";
     }

@@ -1,33 +1,109 @@
 #include "report/plots.hpp"
 
-#include <cstdio>
-#include <cstdlib>
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <sstream>
 
 #include "core/error.hpp"
 #include "core/types.hpp"
 
+extern char** environ;
+
 namespace flgrip::report {
 namespace {
 
-struct Curve {
-  std::string desired, simulated;  // gnuplot using-expressions on trajectory.csv columns
-};
-
-// Column numbers in trajectory.csv (1-based for gnuplot).
-constexpr int kT = 1;
-int col_q(int j) { return 2 + j; }
-int col_dq(int j) { return 4 + j; }
-int col_ddq(int j) { return 6 + j; }
-int col_qd(int j) { return 8 + j; }
-int col_dqd(int j) { return 10 + j; }
-int col_ddqd(int j) { return 12 + j; }
-int col_tau(int j) { return 14 + j; }
-int col_e(int j) { return 16 + j; }
+// Column numbers in trajectory.csv (1-based for gnuplot), from the header trajectory_csv writes.
+int col(const std::string& name) { return static_cast<int>(csv_column(trajectory_csv_header(), name)); }
+// Column `stem` of joint j (0-based), e.g. "q" and 0 -> q1.
+int col(const char* stem, int j) {
+  std::string name = stem;
+  name += static_cast<char>('1' + j);
+  return col(name);
+}
+int col_q(int j) { return col("q", j); }
+int col_dq(int j) { return col("dq", j); }
+int col_ddq(int j) { return col("ddq", j); }
+int col_qd(int j) { return col("qd", j); }
+int col_dqd(int j) { return col("dqd", j); }
+int col_ddqd(int j) { return col("ddqd", j); }
+int col_tau(int j) { return col("tau", j); }
+int col_e(int j) { return col("e", j); }
 
 std::string deg(int c) { return "(column(" + std::to_string(c) + ")*180/pi)"; }
 
+// The length of the valid UTF-8 sequence at s[i] (1-4), or 0 if the bytes there are not one
+// (overlong forms, surrogates and code points above U+10FFFF included).
+std::size_t utf8_length(std::string_view s, std::size_t i) {
+  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = b(i);
+  std::size_t n = 0;
+  unsigned lo = 0x80, hi = 0xBF;  // the range of the second byte
+  if (c < 0x80) return 1;
+  if (c >= 0xC2 && c <= 0xDF) n = 2;
+  else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    if (c == 0xE0) lo = 0xA0;
+    if (c == 0xED) hi = 0x9F;
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    if (c == 0xF0) lo = 0x90;
+    if (c == 0xF4) hi = 0x8F;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  if (b(i + 1) < lo || b(i + 1) > hi) return 0;
+  for (std::size_t k = 2; k < n; ++k)
+    if (b(i + k) < 0x80 || b(i + k) > 0xBF) return 0;
+  return n;
+}
+
 }  // namespace
+
+std::string gnuplot_quote(std::string_view text) {
+  static constexpr const char* kReplacement = "\xEF\xBF\xBD";  // U+FFFD
+  std::string out = "'";
+  for (std::size_t i = 0; i < text.size();) {
+    const std::size_t n = utf8_length(text, i);
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if (n == 0) {
+      out += kReplacement;
+      ++i;
+      continue;
+    }
+    if (n == 1) {
+      if (c == '\'') out += "''";
+      else if (c == '\t' || c == '\n' || c == '\r') out += ' ';
+      else if (c < 0x20 || c == 0x7F) out += kReplacement;
+      else out += static_cast<char>(c);
+    } else if (n == 2 && c == 0xC2 && static_cast<unsigned char>(text[i + 1]) < 0xA0) {
+      out += kReplacement;  // C1 control characters U+0080..U+009F
+    } else {
+      out.append(text.substr(i, n));
+    }
+    i += n;
+  }
+  return out + "'";
+}
+
+std::size_t csv_column(std::string_view header, std::string_view name) {
+  std::size_t column = 1, begin = 0;
+  for (;;) {
+    const std::size_t end = std::min(header.find_first_of(",\n", begin), header.size());
+    if (header.substr(begin, end - begin) == name) return column;
+    if (end >= header.size() || header[end] == '\n') break;
+    begin = end + 1;
+    ++column;
+  }
+  FLGRIP_DEMAND(!"csv_column: the header lacks the named column");
+  return 0;
+}
 
 PlotSet make_simulation_plots(const OutputDir& dir, const SimulationRun& run) {
   PlotSet set;
@@ -39,22 +115,15 @@ PlotSet make_simulation_plots(const OutputDir& dir, const SimulationRun& run) {
         "data = 'trajectory.csv'\n";
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& ylabel,
                           const std::string& body, const std::string& extra = "") {
-    set.figures.push_back({stem, title});
-    for (const char* term : {"png", "svg"}) {
-      if (std::string(term) == "png")
-        gp << "set terminal pngcairo size 900,540 font 'sans,11'\n";
-      else
-        gp << "set terminal svg size 900,540 font 'sans,11' dynamic\n";
-      gp << "set output '" << stem << "." << term << "'\n"
-         << "set title \"" << title << "\"\nset ylabel '" << ylabel << "'\n"
-         << extra << "plot " << body << "\n" << (extra.empty() ? "" : "unset xrange\nunset yrange\n");
-    }
+    add_figure(gp, set, stem, title,
+               "set ylabel " + gnuplot_quote(ylabel) + "\n" + extra + "plot " + body +
+                   (extra.empty() ? "" : "\nunset xrange\nunset yrange"));
   };
   const auto pair_plot = [&](int c_des, int c_sim, bool in_deg) {
     const std::string d = in_deg ? deg(c_des) : "" + std::to_string(c_des);
     const std::string s = in_deg ? deg(c_sim) : "" + std::to_string(c_sim);
-    return "data using " + std::to_string(kT) + ":" + d + " with lines lw 2 lc rgb '#1f77b4' title 'desired', " +
-           "data using " + std::to_string(kT) + ":" + s + " with lines lw 2 dt 2 lc rgb '#d62728' title 'simulated'";
+    return "data using " + std::to_string(col("t")) + ":" + d + " with lines lw 2 lc rgb '#1f77b4' title 'desired', " +
+           "data using " + std::to_string(col("t")) + ":" + s + " with lines lw 2 dt 2 lc rgb '#d62728' title 'simulated'";
   };
   // Detail window (paper Fig. 5): the arrival at the goal, tall enough to show the lag of q1.
   const trajectory::Trajectory& ref = run.scenario.reference;
@@ -95,20 +164,43 @@ void add_figure(std::ostream& gp, PlotSet& set, const std::string& stem, const s
                 const std::string& body, bool enhanced) {
   set.figures.push_back({stem, title});
   const char* text = enhanced ? "" : " noenhanced";
-  gp << "set terminal pngcairo size 900,540 font 'sans,11'" << text << "\nset output '" << stem << ".png'\nset title \""
-     << title << "\"\n" << body << "\n";
-  gp << "set terminal svg size 900,540 font 'sans,11' dynamic" << text << "\nset output '" << stem << ".svg'\nset title \""
-     << title << "\"\n" << body << "\n";
+  const std::string quoted = gnuplot_quote(title);
+  gp << "set terminal pngcairo size 900,540 font 'sans,11'" << text << "\nset output " << gnuplot_quote(stem + ".png")
+     << "\nset title " << quoted << "\n" << body << "\n";
+  gp << "set terminal svg size 900,540 font 'sans,11' dynamic" << text << "\nset output " << gnuplot_quote(stem + ".svg")
+     << "\nset title " << quoted << "\n" << body << "\n";
 }
 
 void run_gnuplot_script(const OutputDir& dir, const std::string& script, PlotSet& set) {
   dir.write("plots.gp", script);
-  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
+  // `gnuplot plots.gp` in the staging folder, exec'd without a shell: no path reaches a command line.
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  int rc = posix_spawn_file_actions_addchdir_np(&actions, dir.staging().c_str());
+  if (rc == 0) rc = posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  if (rc == 0)  // relative to the staging folder: the chdir comes first
+    rc = posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "gnuplot.log", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (rc == 0) rc = posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
+  pid_t pid = -1;
+  std::string arg0 = "gnuplot", arg1 = "plots.gp";
+  char* argv[] = {arg0.data(), arg1.data(), nullptr};
+  if (rc == 0) rc = posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc == ENOENT) {
     set.message = "gnuplot not found: figures skipped (plots.gp is written; install gnuplot-nox)";
     return;
   }
-  const std::string cmd = "cd '" + dir.staging().string() + "' && gnuplot plots.gp > gnuplot.log 2>&1";
-  if (std::system(cmd.c_str()) != 0) {
+  if (rc != 0) {
+    set.message = std::string("gnuplot could not be started: ") + std::strerror(rc);
+    return;
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) {
+      set.message = std::string("gnuplot: waitpid failed: ") + std::strerror(errno);
+      return;
+    }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     set.message = "gnuplot failed: see gnuplot.log";
     return;
   }

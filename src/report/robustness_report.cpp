@@ -83,13 +83,19 @@ std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& 
 
 }  // namespace
 
-std::string samples_csv(const RobustnessRun& run) {
+std::string samples_csv_header(const RobustnessRun& run) {
   std::string out = "index,status";
   for (const robust::UncertainParameter& p : run.uncertain) out.append(",").append(p.name);
   if (run.correlated != nullptr)
     for (const std::string& name : run.correlated->names) out.append(",").append(name);
   for (const MetricColumn& m : metric_columns()) out.append(",").append(m.name);
-  out += "\n";
+  return out;
+}
+
+const char* envelopes_csv_header() { return "t,e1_p05,e1_p50,e1_p95,e2_p05,e2_p50,e2_p95"; }
+
+std::string samples_csv(const RobustnessRun& run) {
+  std::string out = samples_csv_header(run) + "\n";
   for (std::size_t i = 0; i < run.campaign.samples.size(); ++i) {
     const robust::SampleResult& s = run.campaign.samples[i];
     out.append(std::to_string(i)).append(",").append(sim::to_string(s.status));
@@ -121,7 +127,7 @@ std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepP
 }
 
 std::string envelopes_csv(const robust::Envelopes& env) {
-  std::string out = "t,e1_p05,e1_p50,e1_p95,e2_p05,e2_p50,e2_p95\n";
+  std::string out = std::string(envelopes_csv_header()) + "\n";
   for (std::size_t k = 0; k < env.t.size(); ++k) {
     out.append(format_number(env.t[k]));
     for (int j = 0; j < 2; ++j)
@@ -221,7 +227,8 @@ std::string robustness_summary_json(const RobustnessRun& run) {
     }
   }
   const json j = {
-      {"partial", run.planned_samples > 0},
+      {"partial", run.planned_samples > 0 || run.interrupted_in != nullptr},
+      {"interrupted_in", run.interrupted_in != nullptr ? json(run.interrupted_in) : json(nullptr)},
       {"samples_planned", run.planned_samples > 0 ? run.planned_samples : c.samples.size()},
       {"worst_corner", worst_corner},
       {"convergence", convergence},
@@ -238,9 +245,14 @@ std::string robustness_summary_json(const RobustnessRun& run) {
                         {"rejected", c.non_physical.rejected},
                         {"resampled", c.non_physical.resampled},
                         {"truncated", c.non_physical.truncated}}},
-      {"threads", c.threads_used},
+      {"threads", c.threads_used},  // of the samples computed in this run (0: all resumed)
       {"ranks", c.ranks},
       {"time_s", c.time_s},
+      {"samples_resumed", run.resumed_samples},
+      {"samples_computed", c.samples.size() - run.resumed_samples},
+      {"samples_per_s", c.samples.size() > run.resumed_samples
+                            ? number(static_cast<double>(c.samples.size() - run.resumed_samples) / std::max(c.time_s, 1e-9))
+                            : json(nullptr)},
       {"uncertain", uncertain},
       {"units", {{"angle", "rad"}, {"torque", "N m"}, {"saturated_fraction", "fraction"}}},
       {"nominal", {{"max_abs_error", json::array({run.nominal.metrics.max_abs_error[0], run.nominal.metrics.max_abs_error[1]})},
@@ -257,12 +269,18 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
   md << "# Robustness report: " << run.study_name << "\n\n"
      << "Study file `" << run.study_file << "`, flgrip " << version() << "; " << c.samples.size() << " samples ("
      << robust::to_string(run.options.design) << " design, seed " << run.options.seed << "), " << c.failures
-     << " failed, " << fmt(c.time_s, "%.3g") << " s on " << c.ranks << " rank(s) x " << c.threads_used << " threads ("
-     << fmt(c.samples.size() / std::max(c.time_s, 1e-9), "%.0f") << " samples/s). The controller keeps its nominal "
+     << " failed; " << c.samples.size() - run.resumed_samples << " computed in " << fmt(c.time_s, "%.3g") << " s on "
+     << c.ranks << " rank(s) x " << c.threads_used << " threads ("
+     << fmt((c.samples.size() - run.resumed_samples) / std::max(c.time_s, 1e-9), "%.0f") << " samples/s)"
+     << (run.resumed_samples > 0 ? ", " + std::to_string(run.resumed_samples) + " resumed from a checkpoint" : std::string())
+     << ". The controller keeps its nominal "
      << "model; `resolved.ini` repeats the run; `samples.csv` has one row per sample.\n\n";
   if (run.planned_samples > 0)
     md << "**Partial result: the campaign was interrupted after " << c.samples.size() << " of " << run.planned_samples
        << " samples. Run the same command again to resume it from its checkpoint.**\n\n";
+  if (run.interrupted_in != nullptr)
+    md << "**Partial result: every sample is here, but the run was interrupted during " << run.interrupted_in
+       << ", which this report lacks. Run the same command again to complete it (the samples are checkpointed).**\n\n";
   // Headline.
   const robust::SummaryStatistics fin = robust::summarize(worse_joint(c, "final_error"));
   const robust::SummaryStatistics max = robust::summarize(worse_joint(c, "max_abs_error"));
@@ -373,15 +391,10 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
   std::ostringstream gp;
   gp << "# gnuplot script written by flgrip; rerun with: gnuplot plots.gp\n"
         "set datafile separator ','\nset datafile missing ''\nset key autotitle columnhead top left\nset grid\n";
-  const std::size_t params = run.uncertain.size();
-  const auto column_of = [&](const std::string& metric) {
-    std::size_t k = 0;
-    for (const MetricColumn& m : metric_columns()) {
-      if (m.name == metric) return 3 + params + k;
-      ++k;
-    }
-    return std::size_t{0};
-  };
+  // Columns by name from the headers the files are written with (samples.csv holds the correlated
+  // parameters too, after the independent ones).
+  const std::string samples_header = samples_csv_header(run);
+  const auto column_of = [&](const std::string& metric) { return csv_column(samples_header, metric); };
   const double n = static_cast<double>(std::max<std::size_t>(1, run.campaign.samples.size() - run.campaign.failures));
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
     add_figure(gp, set, stem, title, body);
@@ -393,15 +406,16 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
       if (ch == '_') ch = ' ';
     const std::size_t c1 = column_of(name + "1"), c2 = column_of(name + "2");
     figure(name + "_ecdf", "Empirical distribution of the " + words + " over the samples",
-           "set xlabel '" + words + " [mrad]'\nset ylabel 'fraction of samples'\nset logscale x\n"
+           "set xlabel " + gnuplot_quote(words + " [mrad]") + "\nset ylabel 'fraction of samples'\nset logscale x\n"
            "plot 'samples.csv' using (column(" + std::to_string(c1) + ")*1000):(1.0/" + format_number(n) +
                ") smooth cumulative lw 2 title 'joint 1', 'samples.csv' using (column(" + std::to_string(c2) +
                ")*1000):(1.0/" + format_number(n) + ") smooth cumulative lw 2 title 'joint 2'\nunset logscale x");
   }
   if (run.envelopes != nullptr) {
     for (int j = 1; j <= 2; ++j) {
-      const std::string joint = std::to_string(j), lo = std::to_string(3 * j - 1), mid = std::to_string(3 * j),
-                        hi = std::to_string(3 * j + 1);
+      const std::string joint = std::to_string(j);
+      const auto band = [&](const char* p) { return std::to_string(csv_column(envelopes_csv_header(), "e" + joint + "_" + p)); };
+      const std::string lo = band("p05"), mid = band("p50"), hi = band("p95");
       figure("envelope_joint" + joint,
              "Tracking error of joint " + joint + " over the ensemble: median and 5-95 % band (" +
                  std::to_string(run.envelopes->samples_used) + " samples)",
@@ -419,16 +433,20 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
       if (metric == "final_error1") f1 = &idx;
       if (metric == "final_error2") f2 = &idx;
     }
-    for (std::size_t i = 0; f1 != nullptr && f2 != nullptr && i < run.sensitivity->parameters.size(); ++i)
-      block << run.sensitivity->parameters[i] << " " << f1->first[i] << " " << f1->total[i] << " " << f2->first[i] << " "
-            << f2->total[i] << "\n";
+    // The names label the bars as quoted tic labels (row i sits at x = i), not as data.
+    std::string tics = "set xtics (";
+    for (std::size_t i = 0; f1 != nullptr && f2 != nullptr && i < run.sensitivity->parameters.size(); ++i) {
+      block << i << " " << f1->first[i] << " " << f1->total[i] << " " << f2->first[i] << " " << f2->total[i] << "\n";
+      tics += (i ? ", " : "") + gnuplot_quote(run.sensitivity->parameters[i]) + " " + std::to_string(i);
+    }
     block << "EOD\n";
     gp << block.str();
     figure("sobol_indices", "Sobol indices of the final error: first order and total",
            "set datafile separator whitespace\nset style data histograms\nset style histogram clustered gap 1\n"
-           "set style fill solid 0.8 border -1\nset yrange [0:1.05]\nset xlabel ''\nset ylabel 'index'\n"
-           "plot $sobol using 2:xtic(1) title 'first order, joint 1', '' using 3 title 'total, joint 1', '' using 4 "
-           "title 'first order, joint 2', '' using 5 title 'total, joint 2'\nunset yrange\nset datafile separator ','");
+           "set style fill solid 0.8 border -1\nset yrange [0:1.05]\nset xlabel ''\nset ylabel 'index'\n" + tics +
+               ")\nplot $sobol using 2 title 'first order, joint 1', '' using 3 title 'total, joint 1', '' using 4 "
+           "title 'first order, joint 2', '' using 5 title 'total, joint 2'\nunset yrange\nset xtics autofreq\n"
+               "set datafile separator ','");
   }
   if (run.sweep != nullptr && !run.sweep->empty()) {
     // Final error of the worse joint against the relative change of each swept parameter.
@@ -442,8 +460,8 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
           block << (nominal != 0.0 ? 100.0 * (p.values[d] / nominal - 1.0) : p.values[d]) << " "
                 << 1e3 * p.metrics.final_error.maxCoeff() << "\n";
       block << "EOD\n";
-      plot += std::string(d ? ", " : "") + "$oat" + std::to_string(d) + " using 1:2 with linespoints lw 2 title '" +
-              run.uncertain[d].name + "'";
+      plot += std::string(d ? ", " : "") + "$oat" + std::to_string(d) + " using 1:2 with linespoints lw 2 title " +
+              gnuplot_quote(run.uncertain[d].name);
     }
     gp << block.str();
     figure("one_at_a_time", "Final error (worse joint) when one parameter changes, the others nominal",

@@ -28,6 +28,8 @@ struct RobustnessRun {
   const std::vector<robust::SweepPoint>* corners = nullptr;    ///< worst-case corners, if run
   const robust::Envelopes* envelopes = nullptr;                ///< e(t) bands, if computed
   std::size_t planned_samples = 0;  ///< > 0: interrupted, campaign holds only the completed samples
+  std::size_t resumed_samples = 0;  ///< samples loaded from a checkpoint (not computed in this run)
+  const char* interrupted_in = nullptr;  ///< the phase after the campaign that Ctrl-C stopped, if any
 };
 
 /// envelopes.csv: t, then P5, P50, P95 of e1 and of e2 [rad].
@@ -41,6 +43,10 @@ std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepP
 /// covariance of matching sizes, finite numbers and names flgrip knows.
 robust::CorrelatedParameters read_identification_estimates(const std::string& path);
 
+/// The header line of samples.csv (no newline): the one place its columns are named.
+std::string samples_csv_header(const RobustnessRun& run);
+/// The header line of envelopes.csv (no newline).
+const char* envelopes_csv_header();
 /// samples.csv: index, status, the drawn parameters, then every metric per joint (SI units).
 std::string samples_csv(const RobustnessRun& run);
 /// summary.json: per metric the statistics with their intervals, exceedance of the specs with

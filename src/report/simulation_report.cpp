@@ -37,8 +37,10 @@ void append_row(std::string& out, double t, std::initializer_list<Vec2> cols) {
 
 }  // namespace
 
+const char* trajectory_csv_header() { return "t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2"; }
+
 std::string trajectory_csv(const sim::TrajectoryLog& log) {
-  std::string out = "t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2\n";
+  std::string out = std::string(trajectory_csv_header()) + "\n";
   out.reserve(out.size() + log.rows.size() * 17 * 22);
   for (const sim::LogRow& r : log.rows)
     append_row(out, r.t, {r.q, r.dq, r.ddq, r.qd, r.dqd, r.ddqd, r.tau, r.e});

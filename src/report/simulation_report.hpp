@@ -29,6 +29,8 @@ struct PlotSet {
   std::vector<Figure> figures;  ///< each as <stem>.png and <stem>.svg
 };
 
+/// The header line of trajectory_csv (no newline): the one place its columns are named.
+const char* trajectory_csv_header();
 /// CSV with header t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2 (SI, rad).
 std::string trajectory_csv(const sim::TrajectoryLog& log);
 /// summary.json: status, metrics (2-element arrays, joint 1 then joint 2; NaN as null), solver,

@@ -212,7 +212,7 @@ PlotSet make_study_plots(const OutputDir& dir, const StudyRun& run) {
   const char* before_colour[] = {"#7f7f7f", "#000000"};
   const char* after_colour[] = {"#1f77b4", "#ff7f0e"};
   for (int j = 1; j <= 2; ++j) {
-    const std::string c = std::to_string(15 + j), n = std::to_string(j);
+    const std::string n = std::to_string(j), c = std::to_string(csv_column(trajectory_csv_header(), "e" + n));
     body += std::string(j > 1 ? ", " : "") + "'true_before.csv' using 1:(abs(column(" + c + "))*1000) with lines lw 2 lc rgb '" +
             before_colour[j - 1] + "' title '|e" + n + "|, study gains, prior model', " +
             "'true_after.csv' using 1:(abs(column(" + c + "))*1000) with lines lw 1 lc rgb '" + after_colour[j - 1] +

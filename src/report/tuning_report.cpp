@@ -46,10 +46,17 @@ std::string tuned_ini(const TuningRun& run) {
   return ini.str();
 }
 
-std::string tuning_history_csv(const TuningRun& run) {
+namespace {
+// The header line of history.csv (no newline): the one place its columns are named.
+std::string history_header(const TuningRun& run) {
   std::string history = "evaluation";
   for (const tune::Variable& v : run.options.variables) history.append(",").append(v.name);
-  history += ",objective,peak_abs_torque1,peak_abs_torque2,status,feasible,best_feasible\n";
+  return history + ",objective,peak_abs_torque1,peak_abs_torque2,status,feasible,best_feasible";
+}
+}  // namespace
+
+std::string tuning_history_csv(const TuningRun& run) {
+  std::string history = history_header(run) + "\n";
   double best = kInf;
   for (std::size_t k = 0; k < run.result.history.size(); ++k) {
     const tune::Evaluation& e = run.result.history[k];
@@ -164,13 +171,14 @@ PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run) {
   const auto figure = [&](const std::string& stem, const std::string& title, const std::string& body) {
     add_figure(gp, set, stem, title, body, /*enhanced=*/false);
   };
-  const std::size_t nv = run.options.variables.size();
-  const std::string c_obj = std::to_string(nv + 2), c_feasible = std::to_string(nv + 6), c_best = std::to_string(nv + 7);
+  const std::string header = history_header(run);
+  const auto column = [&](const std::string& name) { return std::to_string(csv_column(header, name)); };
+  const std::string c_obj = column("objective"), c_feasible = column("feasible"), c_best = column("best_feasible");
   std::string words = std::string(tune::to_string(run.options.objective));
   for (char& ch : words)
     if (ch == '_') ch = ' ';
   figure("convergence", "Convergence: every evaluation and the best feasible one so far",
-         "set xlabel 'evaluation'\nset ylabel '" + words + " [mrad]'\nset logscale y\n"
+         "set xlabel 'evaluation'\nset ylabel " + gnuplot_quote(words + " [mrad]") + "\nset logscale y\n"
          "plot 'history.csv' using 1:(column(" + c_feasible + ") == 1 ? column(" + c_obj + ")*1000 : 1/0) with points pt 7 ps 0.6 "
          "lc rgb '#1f77b4' title 'feasible', 'history.csv' using 1:(column(" + c_feasible + ") == 0 ? column(" + c_obj +
              ")*1000 : 1/0) with points pt 6 ps 0.6 lc rgb '#d62728' title 'infeasible', 'history.csv' using 1:(column(" +
@@ -179,7 +187,8 @@ PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run) {
     dir.write("study.csv", trajectory_csv(*run.study_log));
     dir.write("tuned.csv", trajectory_csv(*run.tuned_log));
     for (int j = 1; j <= 2; ++j) {
-      const std::string n = std::to_string(j), e = std::to_string(15 + j), tau = std::to_string(13 + j);
+      const std::string n = std::to_string(j), e = std::to_string(csv_column(trajectory_csv_header(), "e" + n)),
+                        tau = std::to_string(csv_column(trajectory_csv_header(), "tau" + n));
       figure("errors_joint" + n, "Tracking error of joint " + n + ": study's gains and tuned gains",
              "set xlabel 't [s]'\nset ylabel 'e" + n + " [mrad]'\nplot 'study.csv' using 1:(column(" + e +
                  ")*1000) with lines lw 2 lc rgb '#7f7f7f' title \"study's gains\", 'tuned.csv' using 1:(column(" + e +
@@ -201,12 +210,12 @@ PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run) {
     const std::string a = run.options.variables[0].name, b = run.options.variables[1].name;
     gp << "$optimum << EOD\n" << format_number(run.result.x[0]) << "," << format_number(run.result.x[1]) << ",0\nEOD\n";
     figure("landscape", "Objective landscape (log10 of " + words + " [rad]; infeasible points crossed) and the optimizer's path",
-           "set xlabel '" + a + "'\nset ylabel '" + b + "'\nset view map\nset palette rgbformulae 33,13,10\n"
+           "set xlabel " + gnuplot_quote(a) + "\nset ylabel " + gnuplot_quote(b) + "\nset view map\nset palette rgbformulae 33,13,10\n"
            "set key opaque box top right\n"
-           "set cblabel 'log10 " + words + "'\n"
+           "set cblabel " + gnuplot_quote("log10 " + words) + "\n"
            "splot 'landscape.csv' using 1:2:(log10(column(3))) with pm3d notitle, "
            "'landscape.csv' using 1:2:(column(4) == 0 ? log10(column(3)) : 1/0) with points pt 1 ps 0.4 lc rgb 'black' "
-           "title 'infeasible (torque limit exceeded)', 'history.csv' using 2:3:(log10(column(4))) with linespoints pt 7 ps 0.4 lc rgb 'white' "
+           "title 'infeasible (torque limit exceeded)', 'history.csv' using " + column(a) + ":" + column(b) + ":(log10(column(" + c_obj + "))) with linespoints pt 7 ps 0.4 lc rgb 'white' "
            "title 'evaluations', $optimum using 1:2:3 with points pt 3 ps 2.5 lc rgb 'magenta' title 'optimum'\n"
            "unset view\nset key top right\n");
   }
