@@ -16,6 +16,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -434,4 +435,222 @@ TEST(Faults, RobustTuningEnsembleUsesTheSamePolicy) {
   // reject: the verification ensemble's non-physical draws are failures; resample leaves none.
   EXPECT_GT(failures["reject"], 0u);
   EXPECT_EQ(failures["resample"], 0u);
+}
+
+// ---- Paths never executed; Ctrl-C in every phase; the memory bound; resumed runs' figures ----
+namespace {
+
+// Like Process, with a working directory, an address-space limit (RLIMIT_AS, as `ulimit -v`) and
+// any program (looked up on PATH), e.g. mpirun.
+class Child {
+ public:
+  Child(const std::vector<std::string>& argv, const fs::path& log_dir, const fs::path& cwd = {}, rlim_t address_space = 0)
+      : out_(log_dir / "stdout"), err_(log_dir / "stderr") {
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::setpgid(0, 0);  // its own process group: the test signals only what it started
+      const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      const int e = ::open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(o, STDOUT_FILENO);
+      ::dup2(e, STDERR_FILENO);
+      if (!cwd.empty() && ::chdir(cwd.c_str()) != 0) ::_exit(126);
+      if (address_space > 0) {
+        const rlimit limit{address_space, address_space};
+        ::setrlimit(RLIMIT_AS, &limit);
+      }
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+      std::vector<std::string> args = argv;
+      std::vector<char*> c;
+      for (std::string& a : args) c.push_back(a.data());
+      c.push_back(nullptr);
+      ::execvp(c[0], c.data());
+      ::_exit(127);
+    }
+  }
+  void signal(int sig) const { ::kill(pid_, sig); }
+  bool running() {
+    if (done_) return false;
+    if (::waitpid(pid_, &status_, WNOHANG) == pid_) done_ = true;
+    return !done_;
+  }
+  int wait() {
+    if (!done_) {
+      ::waitpid(pid_, &status_, 0);
+      done_ = true;
+    }
+    return WIFEXITED(status_) ? WEXITSTATUS(status_) : 128 + WTERMSIG(status_);
+  }
+  std::string out() const { return read(out_); }
+  std::string err() const { return read(err_); }
+
+ private:
+  pid_t pid_ = -1;
+  int status_ = 0;
+  bool done_ = false;
+  fs::path out_, err_;
+};
+
+bool on_path(const std::string& program) {
+  const char* path = std::getenv("PATH");
+  std::stringstream dirs(path != nullptr ? path : "");
+  for (std::string d; std::getline(dirs, d, ':');)
+    if (!d.empty() && ::access((fs::path(d) / program).c_str(), X_OK) == 0) return true;
+  return false;
+}
+
+std::vector<std::string> files_starting_with(const fs::path& dir, const std::string& prefix) {
+  std::vector<std::string> names;
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) names.push_back(e.path().string());
+  return names;
+}
+
+// The size of the checkpoint that a campaign of `study` leaves once its every chunk is in: taken
+// from a twin run killed after its last chunk (--abort-after-chunks), whatever the format.
+std::uintmax_t full_checkpoint_size(const TempDir& dir, const fs::path& study, const std::string& twin, int chunks) {
+  Child p({FLGRIP_EXE, "robustness", study.string(), "--out", (dir.path() / twin).string(), "--abort-after-chunks",
+           std::to_string(chunks)},
+          dir.path());
+  EXPECT_EQ(p.wait(), 137) << p.err();
+  const fs::path checkpoint = dir.path() / ("." + twin + ".checkpoint");
+  const std::uintmax_t size = fs::file_size(checkpoint);
+  fs::remove(checkpoint);
+  for (const std::string& name : leftovers(dir.path()))  // the killed twin's staging folder
+    if (name.rfind("." + twin + ".", 0) == 0) fs::remove_all(dir.path() / name);
+  return size;
+}
+
+// Ctrl-C once the campaign's samples are all checkpointed, i.e. in the phase after it: the result
+// is partial (every sample, without the phase), exit 130, and the same command completes it.
+// `has_phase(out)`: whether the result in `out` holds what the phase computes.
+void expect_interrupt_in_phase(const std::string& config, const std::string& phase,
+                               const std::function<bool(const fs::path&)>& has_phase) {
+  const TempDir dir;
+  const fs::path study = dir.write("c.ini", config), out = dir.path() / "out1";
+  const std::uintmax_t full = full_checkpoint_size(dir, study, "out0", 1);  // same length of name, same identity size
+  Child p({FLGRIP_EXE, "robustness", study.string(), "--out", out.string()}, dir.path());
+  const fs::path checkpoint = dir.path() / ".out1.checkpoint";
+  while (p.running() && !(fs::exists(checkpoint) && fs::file_size(checkpoint) >= full))
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  p.signal(SIGINT);
+  ASSERT_EQ(p.wait(), 130) << "the phase must still be running when Ctrl-C comes: " << p.err();
+  EXPECT_NE(p.err().find("interrupted during " + phase), std::string::npos) << p.err();
+  const json partial = json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(partial["partial"].get<bool>());
+  EXPECT_EQ(partial["interrupted_in"], phase);
+  EXPECT_EQ(partial["samples"], 256);
+  EXPECT_FALSE(has_phase(out)) << "a partial result without " << phase;
+  EXPECT_NE(read(out / "report.md").find("Partial result"), std::string::npos);
+  EXPECT_TRUE(fs::exists(checkpoint));
+  const std::string rows = read(out / "samples.csv");
+  std::string err;
+  ASSERT_EQ(run({"robustness", study.string(), "--out", out.string()}, dir.path(), &err), 0) << err;
+  const json done = json::parse(read(out / "summary.json"));
+  EXPECT_FALSE(done["partial"].get<bool>());
+  EXPECT_TRUE(has_phase(out)) << phase;
+  EXPECT_EQ(done["samples_resumed"], 256);
+  EXPECT_EQ(done["samples_computed"], 0);
+  EXPECT_EQ(read(out / "samples.csv"), rows);
+  EXPECT_FALSE(fs::exists(checkpoint));
+  EXPECT_TRUE(leftovers(dir.path()).empty());
+}
+
+}  // namespace
+
+TEST(Faults, HostileOutputNameRunsNothingAndGetsItsFigures) {
+  if (!on_path("gnuplot")) GTEST_SKIP() << "gnuplot is not installed";
+  const TempDir dir;
+  const fs::path study = dir.write("s.ini", "[sim]\nt_end = 7\n");
+  // Quotes, semicolons, $(), backticks and spaces: each would create a PWNED file if run by a shell
+  // (in the working directory, here dir) or by gnuplot.
+  const std::string name = "o';touch PWNED1;' \"$(touch PWNED2)\" `touch PWNED3`; touch PWNED4";
+  Child p({FLGRIP_EXE, "simulate", study.string(), "--out", name}, dir.path(), dir.path());
+  ASSERT_EQ(p.wait(), 0) << p.err();
+  EXPECT_TRUE(files_starting_with(dir.path(), "PWNED").empty());
+  const fs::path out = dir.path() / name;
+  for (const char* figure : {"position_link1.png", "position_link1.svg", "tracking_errors.png", "torques.svg"})
+    EXPECT_TRUE(fs::exists(out / figure)) << figure;
+  EXPECT_EQ(p.out().find("note:"), std::string::npos) << p.out();
+  EXPECT_FALSE(fs::exists(out / "gnuplot.log"));
+}
+
+TEST(Faults, SigintDuringTheSobolPhaseLeavesAResumablePartialResult) {
+  expect_interrupt_in_phase(
+      "[uncertainty]\nm1 = uniform 10%\nl2 = uniform 10%\n[robustness]\nsamples = 256\nseed = 4\nthreads = 1\n"
+      "sensitivity = true\nsensitivity_samples = 5000\nsweeps = false\nenvelope_samples = 0\n[output]\nplots = false\n",
+      "the Sobol indices", [](const fs::path& out) { return !json::parse(read(out / "summary.json"))["sensitivity"].is_null(); });
+}
+
+TEST(Faults, SigintDuringTheSweepsLeavesAResumablePartialResult) {
+  expect_interrupt_in_phase(
+      "[uncertainty]\nm1 = uniform 10%\nl1 = uniform 10%\nm2 = uniform 10%\nl2 = uniform 10%\npayload_mass = uniform 0 "
+      "0.001\n[robustness]\nsamples = 256\nseed = 4\nthreads = 1\nsweeps = true\nsweep_points = 1001\n"
+      "envelope_samples = 0\n[output]\nplots = false\n",
+      "the sweeps", [](const fs::path& out) { return fs::exists(out / "oat.csv") && fs::exists(out / "corners.csv"); });
+}
+
+TEST(Faults, SigintDuringTheEnvelopesLeavesAResumablePartialResult) {
+  expect_interrupt_in_phase(
+      "[uncertainty]\nm1 = uniform 10%\n[robustness]\nsamples = 256\nseed = 4\nthreads = 1\nsweeps = false\n"
+      "envelope_samples = 256\n[controller]\nsample_period = 0.001\n[output]\nplots = false\n",
+      "the envelopes", [](const fs::path& out) { return fs::exists(out / "envelopes.csv"); });
+}
+
+TEST(Faults, ACampaignLargerThanTheMemoryLimitIsRefusedBeforeAnyWork) {
+  const TempDir dir;
+  const fs::path study = dir.write("c.ini", kCampaign), out = dir.path() / "out";
+  // 1e7 samples hold about 6 GB; under `ulimit -v` of 1 GB it used to die with std::bad_alloc (exit 1).
+  const rlim_t limit = rlim_t{1} << 30;
+  Child big({FLGRIP_EXE, "robustness", study.string(), "--robustness.samples", "10000000", "--out", out.string()},
+            dir.path(), {}, limit);
+  ASSERT_EQ(big.wait(), 2) << big.err();
+  const std::string err = big.err();
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_NE(err.find("robustness.samples = 10000000: needs about "), std::string::npos) << err;
+  EXPECT_NE(err.find(" GB of memory, more than the "), std::string::npos) << err;
+  EXPECT_NE(err.find("RLIMIT_AS"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(dir.path() / ".out.checkpoint"));
+  EXPECT_TRUE(leftovers(dir.path()).empty());
+  // Under the same limit a campaign that fits runs.
+  Child small({FLGRIP_EXE, "robustness", study.string(), "--robustness.samples", "1000", "--out", out.string()},
+              dir.path(), {}, limit);
+  EXPECT_EQ(small.wait(), 0) << small.err();
+}
+
+TEST(Faults, SigintToMpirunLeavesAResumablePartialResult) {
+  if (!on_path("mpirun")) GTEST_SKIP() << "mpirun is not installed";
+  const TempDir dir;
+  const fs::path study = dir.write("c.ini", kCampaign), fresh = dir.path() / "fresh", out = dir.path() / "out";
+  ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
+  const std::vector<std::string> mpirun = {"mpirun", "--oversubscribe", "--bind-to", "none", "-np", "2", FLGRIP_EXE,
+                                           "robustness", study.string(), "--out", out.string()};
+  Child p(mpirun, dir.path());
+  // Once a chunk is checkpointed (the checkpoint grew), Ctrl-C: mpirun sends the ranks SIGTERM.
+  const fs::path checkpoint = dir.path() / ".out.checkpoint";
+  while (p.running() && !fs::exists(checkpoint)) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  std::error_code ec;
+  const std::uintmax_t opened = fs::file_size(checkpoint, ec);
+  while (p.running() && fs::file_size(checkpoint, ec) == opened) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  ASSERT_TRUE(p.running()) << "the campaign must still run when Ctrl-C comes: " << p.err();
+  p.signal(SIGINT);
+  p.wait();  // mpirun's own exit code says only that the job was interrupted
+  EXPECT_NE(p.err().find("interrupted after"), std::string::npos) << p.err();
+  const json partial = json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(partial["partial"].get<bool>());
+  EXPECT_EQ(partial["ranks"], 2);
+  const std::size_t samples = partial["samples"].get<std::size_t>();
+  EXPECT_GT(samples, 0u);
+  EXPECT_LT(samples, 10240u);
+  EXPECT_EQ(samples % 256, 0u) << "a partial result holds whole chunks";
+  const auto rows = csv_rows(read(out / "samples.csv")), full = csv_rows(read(fresh / "samples.csv"));
+  ASSERT_EQ(rows.size(), samples);
+  for (std::size_t i = 0; i < rows.size(); ++i) EXPECT_EQ(rows[i], full[i]) << i;
+  EXPECT_TRUE(leftovers(dir.path()).empty());
+  // The same command completes it.
+  Child again(mpirun, dir.path());
+  ASSERT_EQ(again.wait(), 0) << again.err();
+  EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
+  EXPECT_EQ(json::parse(read(out / "summary.json"))["samples_resumed"], samples);
 }

@@ -1,3 +1,4 @@
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -6,6 +7,8 @@
 #include <filesystem>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <optional>
@@ -30,7 +33,8 @@
 namespace flgrip::cli {
 namespace {
 
-// Set by SIGINT: the campaign stops after the running chunk and writes a partial result.
+// Set by SIGINT (and SIGTERM): the campaign stops, drops the running chunk and writes a partial
+// result of the completed ones; the phases after it stop too.
 volatile std::sig_atomic_t g_interrupted = 0;
 extern "C" void on_interrupt(int) { g_interrupted = 1; }
 
@@ -47,6 +51,63 @@ void print_progress(std::size_t done, std::size_t total) {
   const double rate = done / std::max(elapsed, 1e-9);
   std::fprintf(stderr, "\r  %zu / %zu samples, %.0f /s, ETA %.0f s   %s", done, total, rate,
                (total - done) / std::max(rate, 1e-9), done == total ? "\n" : "");
+}
+
+// Bytes a campaign holds per sample, measured (max RSS of 2e4 against 2e5 samples of a
+// two-parameter campaign, docs/robustness.md): the SampleResult with its parameters, samples.csv
+// built in memory, the sorted copies the statistics take. kPerDimension: each drawn parameter.
+constexpr double kBytesPerSample = 530.0, kBytesPerDimension = 25.0;
+
+// The first number after `key` in the file `path` (e.g. "MemAvailable:" in /proc/meminfo), or -1.
+double number_after(const char* path, const std::string& key) {
+  std::ifstream in(path);
+  std::string word;
+  while (in >> word)
+    if (word == key) {
+      double v = -1;
+      in >> v;
+      return in ? v : -1;
+    }
+  return -1;
+}
+
+// The memory this process may still allocate, and what limits it: MemAvailable, RLIMIT_AS and
+// RLIMIT_DATA (less what is already mapped), the cgroup's memory.max (less memory.current).
+std::pair<double, std::string> available_memory() {
+  double best = std::numeric_limits<double>::infinity();
+  std::string what = "no limit found";
+  const auto consider = [&](double bytes, const std::string& name) {
+    if (bytes >= 0 && bytes < best) {
+      best = bytes;
+      what = name;
+    }
+  };
+  const double available_kb = number_after("/proc/meminfo", "MemAvailable:");
+  if (available_kb >= 0) consider(available_kb * 1024.0, "MemAvailable in /proc/meminfo");
+  const double vm_kb = number_after("/proc/self/status", "VmSize:"), data_kb = number_after("/proc/self/status", "VmData:");
+  rlimit r{};
+  if (::getrlimit(RLIMIT_AS, &r) == 0 && r.rlim_cur != RLIM_INFINITY)
+    consider(std::max(0.0, static_cast<double>(r.rlim_cur) - std::max(vm_kb, 0.0) * 1024.0), "the address-space limit (RLIMIT_AS, ulimit -v)");
+  if (::getrlimit(RLIMIT_DATA, &r) == 0 && r.rlim_cur != RLIM_INFINITY)
+    consider(std::max(0.0, static_cast<double>(r.rlim_cur) - std::max(data_kb, 0.0) * 1024.0), "the data-segment limit (RLIMIT_DATA, ulimit -d)");
+  std::ifstream cgroup("/proc/self/cgroup");
+  for (std::string line; std::getline(cgroup, line);)
+    if (line.rfind("0::", 0) == 0) {  // cgroup v2
+      const std::string dir = "/sys/fs/cgroup" + line.substr(3);
+      std::ifstream max_file(dir + "/memory.max"), current_file(dir + "/memory.current");
+      double max = -1, current = 0;
+      if (max_file >> max) {  // "max" (no limit) does not parse as a number
+        current_file >> current;
+        consider(std::max(0.0, max - current), "the cgroup's memory.max");
+      }
+    }
+  return {best, what};
+}
+
+std::string gigabytes(double bytes) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g GB", bytes / 1e9);
+  return b;
 }
 
 }  // namespace
@@ -123,6 +184,24 @@ int robustness_command(const std::vector<std::string>& args) {
     return s.ok() ? kExitOk : kExitNumerical;
   }
 
+  // The memory the campaign will hold, against what this process may allocate: refused before any
+  // work (exit 2) rather than ending in std::bad_alloc. Every rank holds every sample's row.
+  {
+    const double dims = robust::design_dimensions(uncertain, joint);
+    double bytes = static_cast<double>(options.samples) * (kBytesPerSample + kBytesPerDimension * dims);
+    if (study.robustness.sensitivity && !uncertain.empty())  // Saltelli: N (k + 2) simulations' metrics
+      bytes += static_cast<double>(study.robustness.sensitivity_samples) * static_cast<double>(uncertain.size() + 2) *
+               (sizeof(sim::Metrics) + 1.0);
+    if (study.robustness.envelope_samples > 0)  // e(t) on 201 points per envelope sample
+      bytes += std::min<double>(static_cast<double>(options.samples), static_cast<double>(study.robustness.envelope_samples)) *
+               201.0 * (sizeof(Vec2) + 8.0);
+    const auto [available, limit] = available_memory();
+    if (bytes > available)
+      throw InputError(study.file + ": robustness.samples = " + std::to_string(options.samples) + ": needs about " +
+                       gigabytes(bytes) + " of memory, more than the " + gigabytes(available) + " available (" + limit +
+                       "); use fewer samples");
+  }
+
   // Every rank validates and stages alike (so no rank waits in a collective for one that failed);
   // rank 0 alone writes, checkpoints and commits.
   const robust::Ranks& ranks = robust::Ranks::world();
@@ -139,9 +218,12 @@ int robustness_command(const std::vector<std::string>& args) {
     extra_identity << joint->mean.transpose() << "\n" << joint->covariance << "\n";
     identity += extra_identity.str();
   }
-  // Ctrl-C from here on stops after the running chunk (before the checkpoint exists, too).
+  // Ctrl-C from here on stops the campaign: the running chunk is dropped, the completed ones are
+  // written as a partial result (before the checkpoint exists, too).
+  // mpirun passes Ctrl-C on to the ranks as SIGTERM (and SIGKILL a second later, by default).
   g_interrupted = 0;
   std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
   const std::filesystem::path checkpoint_path =
       out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".checkpoint");
   std::optional<report::CampaignCheckpoint> checkpoint;
@@ -159,57 +241,87 @@ int robustness_command(const std::vector<std::string>& args) {
   const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
   const int interrupt_after =
       cl.overrides.count("interrupt-after-chunks") ? cl.overrides["interrupt-after-chunks"].as<int>() : -1;
-  int chunks = 0;
+  int chunks = 0, threads_used = 0;  // threads of the chunks computed in this run (0: none)
   std::size_t completed = resumed;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {
     const std::size_t count = std::min(chunk, options.samples - first);
     ranks.run_range(campaign, first, count, study.scenario, study.sim, uncertain, options,
-                    ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
+                    ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint, &g_interrupted);
+    // A chunk during which Ctrl-C (or mpirun's SIGTERM) came on any rank may be incomplete: it is
+    // dropped, not checkpointed, and the same command recomputes it.
+    if (ranks.max(static_cast<std::size_t>(g_interrupted)) != 0) break;
+    threads_used = std::max(threads_used, campaign.threads_used);
     if (checkpoint) checkpoint->append(campaign, first, count);
     completed = first + count;
     if (++chunks == abort_after) std::_Exit(137);
     if (chunks == interrupt_after) std::raise(SIGINT);
-    // Every rank stops after the same chunk: rank 0 decides.
-    if (ranks.broadcast(static_cast<std::size_t>(g_interrupted)) != 0) break;
+    // Every rank stops after the same chunk.
+    if (ranks.max(static_cast<std::size_t>(g_interrupted)) != 0) break;
   }
-  std::signal(SIGINT, SIG_DFL);
   const bool partial = completed < options.samples;
-  if (!ranks.is_root()) return kExitOk;  // rank 0 has every row and writes the results
+  if (!ranks.is_root()) {  // rank 0 has every row and writes the results
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    return partial ? kExitInterrupted : kExitOk;
+  }
   if (partial) {
     std::fprintf(stderr, "\nflgrip robustness: interrupted after %zu of %zu samples; the same command resumes\n",
                  completed, options.samples);
     campaign.samples.resize(completed);
   }
   campaign.ranks = ranks.size();
+  campaign.threads_used = threads_used;
   robust::recount_failures(campaign, study.scenario, study.sim, uncertain, options, joint);
   campaign.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
+  // The phases after the campaign (rank 0 only: the others returned) stop at Ctrl-C too. Their
+  // samples are all checkpointed, so the result is partial (without the phase) and the same
+  // command resumes: it loads every sample and runs the phases again.
+  const char* interrupted_in = nullptr;
+  const auto stopped = [&](const char* phase) {
+    if (g_interrupted != 0 && interrupted_in == nullptr) interrupted_in = phase;
+    return interrupted_in != nullptr;
+  };
   std::optional<robust::SensitivityResult> sensitivity;
-  if (!partial && study.robustness.sensitivity && !uncertain.empty()) {  // on rank 0 only (the others returned)
+  if (!partial && study.robustness.sensitivity && !uncertain.empty() && !stopped("the Sobol indices")) {
     robust::SensitivityOptions so;
     so.base_samples = static_cast<std::size_t>(study.robustness.sensitivity_samples);
     so.seed = options.seed;
     so.threads = options.threads;
+    so.stop = &g_interrupted;
     if (::isatty(STDERR_FILENO))
       std::fprintf(stderr, "  Sobol indices: %zu simulations...\n", so.base_samples * (uncertain.size() + 2));
     sensitivity = robust::sobol_sensitivity(study.scenario, study.sim, uncertain, so);
+    if (stopped("the Sobol indices")) sensitivity.reset();
   }
   std::vector<robust::SweepPoint> sweep, box_corners;
-  if (!partial && study.robustness.sweeps && !uncertain.empty()) {
-    sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads);
-    if (uncertain.size() <= 12) box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads);
+  if (!partial && study.robustness.sweeps && !uncertain.empty() && !stopped("the sweeps")) {
+    sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads,
+                                  &g_interrupted);
+    if (uncertain.size() <= 12 && !stopped("the sweeps"))
+      box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads, &g_interrupted);
+    if (stopped("the sweeps")) sweep.clear(), box_corners.clear();
   }
   std::optional<robust::Envelopes> envelopes;
-  if (!partial && study.robustness.envelope_samples > 0)
+  if (!partial && study.robustness.envelope_samples > 0 && !stopped("the envelopes")) {
     envelopes = robust::time_envelopes(study.scenario, study.sim, uncertain, options,
                                        std::min<std::size_t>(options.samples, static_cast<std::size_t>(study.robustness.envelope_samples)),
-                                       201, joint);
+                                       201, joint, &g_interrupted);
+    if (stopped("the envelopes")) envelopes.reset();
+  }
+  std::signal(SIGINT, SIG_DFL);  // the result is written from here on
+  std::signal(SIGTERM, SIG_DFL);
+  if (interrupted_in != nullptr) {
+    std::fprintf(stderr, "\nflgrip robustness: interrupted during %s after all %zu samples; the same command resumes "
+                 "(the samples are checkpointed)\n", interrupted_in, completed);
+  }
+  const bool interrupted = partial || interrupted_in != nullptr;
   std::vector<double> nominal_values;
   for (const robust::UncertainParameter& u : uncertain) nominal_values.push_back(robust::scenario_parameter(study.scenario, u.name));
   const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, nominal_values,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
                                   sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
                                   box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr,
-                                  partial ? options.samples : 0};
+                                  partial ? options.samples : 0, resumed, interrupted_in};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   if (!sweep.empty()) out.write("oat.csv", report::sweep_csv(run, sweep, false));
@@ -217,18 +329,21 @@ int robustness_command(const std::vector<std::string>& args) {
   if (!box_corners.empty()) out.write("corners.csv", report::sweep_csv(run, box_corners, true));
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;
-  if (study.plots) plots = report::make_robustness_plots(out, run);
+  // Under mpirun the ranks have a second between Ctrl-C (SIGTERM) and SIGKILL (odls_base_sigkill_timeout):
+  // a partial result is written without figures there, so that it is written at all.
+  if (interrupted && ranks.size() > 1) plots.message = "figures skipped: interrupted under mpirun";
+  else if (study.plots) plots = report::make_robustness_plots(out, run);
   else plots.message = "output.plots = false";
   report::write_reports(out, report::robustness_markdown(run, plots), "flgrip robustness: " + study.name);
   out.commit();
-  if (!partial) checkpoint->remove();  // a partial result keeps it: the same command resumes
-  std::printf("study %s: %zu samples, %zu failed, %.3g s on %d rank(s) x %d threads (%.0f samples/s)\n",
-              study.name.c_str(), campaign.samples.size(), campaign.failures, campaign.time_s, campaign.ranks,
-              campaign.threads_used,
-              campaign.samples.size() / std::max(campaign.time_s, 1e-9));
+  if (!interrupted) checkpoint->remove();  // a partial result keeps it: the same command resumes
+  std::printf("study %s: %zu samples (%zu resumed from the checkpoint, %zu computed in %.3g s on %d rank(s) x %d threads, "
+              "%.0f samples/s), %zu failed\n",
+              study.name.c_str(), campaign.samples.size(), resumed, completed - resumed, campaign.time_s, campaign.ranks,
+              campaign.threads_used, (completed - resumed) / std::max(campaign.time_s, 1e-9), campaign.failures);
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
-  std::printf("report: %s%s\n", (out.final_dir() / "report.md").string().c_str(), partial ? " (partial)" : "");
-  return partial ? kExitInterrupted : kExitOk;
+  std::printf("report: %s%s\n", (out.final_dir() / "report.md").string().c_str(), interrupted ? " (partial)" : "");
+  return interrupted ? kExitInterrupted : kExitOk;
 }
 
 }  // namespace flgrip::cli

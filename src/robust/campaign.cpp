@@ -274,7 +274,7 @@ NonPhysical policy_of(const std::vector<UncertainParameter>& uncertain, const Co
 void run_campaign_range(Campaign& c, std::size_t first, std::size_t count, const sim::Scenario& nominal,
                         const sim::SimOptions& sim_options, const std::vector<UncertainParameter>& uncertain,
                         const CampaignOptions& options, void (*progress)(std::size_t, std::size_t),
-                        const CorrelatedParameters* correlated) {
+                        const CorrelatedParameters* correlated, const volatile std::sig_atomic_t* stop) {
   const std::size_t n = options.samples;
   FLGRIP_DEMAND(c.samples.size() == n && first + count <= n);
   if (correlated != nullptr)  // validates the covariance once, before any thread starts
@@ -306,7 +306,7 @@ void run_campaign_range(Campaign& c, std::size_t first, std::size_t count, const
     }
     const std::size_t d = done.fetch_add(1) + 1;
     if (progress != nullptr) progress(d, n);
-  });
+  }, stop);
 }
 
 void recount_failures(Campaign& c, const sim::Scenario& nominal, const sim::SimOptions& sim_options,

@@ -3,6 +3,7 @@
 // parameters from the design's point i (counter-based, so any sample replays alone and results do
 // not depend on the thread count), simulates the scenario with the controller keeping its nominal
 // model, and records the metrics or the failure. Memory: one fixed-size row per sample.
+#include <csignal>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -131,11 +132,13 @@ int design_dimensions(const std::vector<UncertainParameter>& uncertain, const Co
 /// called from worker threads with the number of samples done; it must be thread-safe.
 /// Runs samples [first, first + count) of a campaign of options.samples into `campaign` (whose
 /// samples must already be sized options.samples): the building block of checkpointed runs.
-/// Failures of the range are added to the campaign's counts.
+/// Failures of the range are added to the campaign's counts. Once `stop` is non-zero no further
+/// sample starts: the range is then incomplete and must be discarded.
 void run_campaign_range(Campaign& campaign, std::size_t first, std::size_t count, const sim::Scenario& nominal,
                         const sim::SimOptions& sim_options, const std::vector<UncertainParameter>& uncertain,
                         const CampaignOptions& options, void (*progress)(std::size_t done, std::size_t total) = nullptr,
-                        const CorrelatedParameters* correlated = nullptr);
+                        const CorrelatedParameters* correlated = nullptr,
+                        const volatile std::sig_atomic_t* stop = nullptr);
 
 /// Recounts failures from the samples' statuses and fills the first failing sample's message of
 /// each status by simulating it again (samples are deterministic), e.g. after a resumed run.

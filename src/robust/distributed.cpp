@@ -44,6 +44,13 @@ Ranks& Ranks::world() {
   return ranks;
 }
 
+std::size_t Ranks::max(std::size_t value) const {
+  if (size_ == 1) return value;
+  unsigned long long v = value, out = 0;
+  MPI_Allreduce(&v, &out, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, MPI_COMM_WORLD);
+  return static_cast<std::size_t>(out);
+}
+
 std::size_t Ranks::broadcast(std::size_t value) const {
   if (size_ == 1) return value;
   unsigned long long v = value;
@@ -54,14 +61,14 @@ std::size_t Ranks::broadcast(std::size_t value) const {
 void Ranks::run_range(Campaign& c, std::size_t first, std::size_t count, const sim::Scenario& nominal,
                       const sim::SimOptions& sim_options, const std::vector<UncertainParameter>& uncertain,
                       const CampaignOptions& options, void (*progress)(std::size_t, std::size_t),
-                      const CorrelatedParameters* correlated) const {
+                      const CorrelatedParameters* correlated, const volatile std::sig_atomic_t* stop) const {
   if (size_ == 1) {
-    run_campaign_range(c, first, count, nominal, sim_options, uncertain, options, progress, correlated);
+    run_campaign_range(c, first, count, nominal, sim_options, uncertain, options, progress, correlated, stop);
     return;
   }
   const auto [begin, end] = block(count, rank_, size_);
   run_campaign_range(c, first + begin, end - begin, nominal, sim_options, uncertain, options,
-                     is_root() ? progress : nullptr, correlated);
+                     is_root() ? progress : nullptr, correlated, stop);
   // Gather the blocks' records at rank 0.
   const int dims = design_dimensions(uncertain, correlated);
   const std::size_t doubles = sample_record_doubles(dims);

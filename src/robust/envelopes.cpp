@@ -9,7 +9,8 @@ namespace flgrip::robust {
 
 Envelopes time_envelopes(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
                          const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
-                         std::size_t samples, int grid_points, const CorrelatedParameters* correlated) {
+                         std::size_t samples, int grid_points, const CorrelatedParameters* correlated,
+                         const volatile std::sig_atomic_t* stop) {
   FLGRIP_DEMAND(grid_points >= 2 && samples <= options.samples);
   sim::SimOptions logged = sim_options;
   logged.output_dt = sim_options.t_end / (grid_points - 1);
@@ -32,7 +33,7 @@ Envelopes time_envelopes(const sim::Scenario& nominal, const sim::SimOptions& si
     if (!s.ok() || log.rows.size() < static_cast<std::size_t>(grid_points)) return;
     e[i].resize(static_cast<std::size_t>(grid_points));
     for (int k = 0; k < grid_points; ++k) e[i][static_cast<std::size_t>(k)] = log.rows[static_cast<std::size_t>(k)].e;
-  });
+  }, stop);
   Envelopes out;
   for (const auto& row : e) out.samples_used += row.empty() ? 0 : 1;
   std::vector<double> column;

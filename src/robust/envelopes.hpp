@@ -2,6 +2,7 @@
 // Time envelopes of the tracking error over the ensemble: percentile bands of e1(t), e2(t). They
 // come from the campaign's first `samples` samples (the same design points, so the same draws),
 // logged on a uniform grid; memory is samples x grid points, bounded whatever the campaign's N.
+#include <csignal>
 #include <vector>
 
 #include "robust/campaign.hpp"
@@ -16,9 +17,11 @@ struct Envelopes {
 };
 
 /// Envelopes of samples [0, samples) of a campaign of options.samples over `grid_points` points of
-/// [0, t_end]; failed samples are left out (samples_used counts the others).
+/// [0, t_end]; failed samples are left out (samples_used counts the others). Once `stop` is
+/// non-zero no further sample starts (the result is then incomplete).
 Envelopes time_envelopes(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
                          const std::vector<UncertainParameter>& uncertain, const CampaignOptions& options,
-                         std::size_t samples, int grid_points, const CorrelatedParameters* correlated = nullptr);
+                         std::size_t samples, int grid_points, const CorrelatedParameters* correlated = nullptr,
+                         const volatile std::sig_atomic_t* stop = nullptr);
 
 }  // namespace flgrip::robust

@@ -23,13 +23,18 @@ const std::vector<MetricColumn>& metric_columns() {
 }
 
 int parallel_for(std::size_t n, int threads, const sim::SimOptions& options,
-                 const std::function<void(std::size_t, sim::Simulator&)>& body) {
+                 const std::function<void(std::size_t, sim::Simulator&)>& body,
+                 const volatile std::sig_atomic_t* stop) {
   int count = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
   count = std::max(1, std::min<int>(count, static_cast<int>(std::max<std::size_t>(n, 1))));
   std::atomic<std::size_t> next{0};
   const auto worker = [&] {
     sim::Simulator simulator(options);
-    for (std::size_t i = next.fetch_add(1); i < n; i = next.fetch_add(1)) body(i, simulator);
+    while (stop == nullptr || *stop == 0) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= n) break;
+      body(i, simulator);
+    }
   };
   std::vector<std::thread> pool;
   for (int t = 1; t < count; ++t) pool.emplace_back(worker);

@@ -2,6 +2,7 @@
 // The per-sample metrics a robustness study reports, one column per metric and joint, and a
 // parallel loop over samples with one Simulator per thread.
 #include <cstddef>
+#include <csignal>
 #include <functional>
 #include <string>
 #include <vector>
@@ -24,8 +25,11 @@ const std::vector<MetricColumn>& metric_columns();
 
 /// Calls body(i, simulator) for i in [0, n) on `threads` threads (0 = all cores), each with its own
 /// Simulator built from `options`; indices are handed out by an atomic counter, so `body` must
-/// write its result at index i. Returns the number of threads used.
+/// write its result at index i. Returns the number of threads used. When `stop` is given and
+/// becomes non-zero (a signal handler's flag), no further index is started: the caller must then
+/// treat the results as incomplete.
 int parallel_for(std::size_t n, int threads, const sim::SimOptions& options,
-                 const std::function<void(std::size_t, sim::Simulator&)>& body);
+                 const std::function<void(std::size_t, sim::Simulator&)>& body,
+                 const volatile std::sig_atomic_t* stop = nullptr);
 
 }  // namespace flgrip::robust

@@ -46,7 +46,7 @@ SensitivityResult sobol_sensitivity(const sim::Scenario& nominal, const sim::Sim
     } catch (const InputError&) {
       ok[job] = 0;
     }
-  });
+  }, options.stop);
   std::vector<std::size_t> rows;
   for (std::size_t i = 0; i < n; ++i) {
     bool all = true;

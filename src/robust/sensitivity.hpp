@@ -2,6 +2,7 @@
 // Variance-based sensitivity of the robustness metrics to the uncertain parameters: first-order
 // and total Sobol indices by the Saltelli scheme (matrices A, B and A with column i from B; N (k+2)
 // simulations for k parameters), each with a bootstrap interval (robust/statistics.hpp).
+#include <csignal>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -19,6 +20,7 @@ struct SensitivityOptions {
   std::uint64_t seed = 1;
   int threads = 0;
   int bootstrap = 300;
+  const volatile std::sig_atomic_t* stop = nullptr;  ///< non-zero: start no further simulation
   void validate(std::string_view where) const;
 };
 

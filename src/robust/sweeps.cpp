@@ -9,7 +9,8 @@ namespace {
 constexpr double kLow = 0.005, kHigh = 0.995;
 
 void simulate_points(std::vector<SweepPoint>& points, const sim::Scenario& nominal, const sim::SimOptions& sim_options,
-                     const std::vector<UncertainParameter>& uncertain, int threads) {
+                     const std::vector<UncertainParameter>& uncertain, int threads,
+                     const volatile std::sig_atomic_t* stop) {
   parallel_for(points.size(), threads, sim_options, [&](std::size_t i, sim::Simulator& simulator) {
     SweepPoint& p = points[i];
     sim::Scenario sc = nominal;
@@ -23,13 +24,14 @@ void simulate_points(std::vector<SweepPoint>& points, const sim::Scenario& nomin
     } catch (const InputError&) {
       p.status = sim::Status::integrator_failure;
     }
-  });
+  }, stop);
 }
 
 }  // namespace
 
 std::vector<SweepPoint> one_at_a_time(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
-                                      const std::vector<UncertainParameter>& uncertain, int points, int threads) {
+                                      const std::vector<UncertainParameter>& uncertain, int points, int threads,
+                                      const volatile std::sig_atomic_t* stop) {
   FLGRIP_DEMAND(points >= 2);
   std::vector<double> base;
   for (const UncertainParameter& p : uncertain) base.push_back(scenario_parameter(nominal, p.name));
@@ -43,12 +45,13 @@ std::vector<SweepPoint> one_at_a_time(const sim::Scenario& nominal, const sim::S
       p.values[d] = uncertain[d].distribution.quantile(p.u);
       out.push_back(std::move(p));
     }
-  simulate_points(out, nominal, sim_options, uncertain, threads);
+  simulate_points(out, nominal, sim_options, uncertain, threads, stop);
   return out;
 }
 
 std::vector<SweepPoint> corners(const sim::Scenario& nominal, const sim::SimOptions& sim_options,
-                                const std::vector<UncertainParameter>& uncertain, int threads) {
+                                const std::vector<UncertainParameter>& uncertain, int threads,
+                                const volatile std::sig_atomic_t* stop) {
   FLGRIP_DEMAND(uncertain.size() <= 12);
   const std::size_t count = std::size_t{1} << uncertain.size();
   std::vector<SweepPoint> out(count);
@@ -57,7 +60,7 @@ std::vector<SweepPoint> corners(const sim::Scenario& nominal, const sim::SimOpti
     for (std::size_t d = 0; d < uncertain.size(); ++d)
       out[c].values[d] = uncertain[d].distribution.quantile((c >> d) & 1U ? kHigh : kLow);
   }
-  simulate_points(out, nominal, sim_options, uncertain, threads);
+  simulate_points(out, nominal, sim_options, uncertain, threads, stop);
   return out;
 }
 
