@@ -191,3 +191,46 @@ TEST(Campaign, DigitalControllerParametersAreUncertainAndEachSampleHasItsOwnNois
 
 }  // namespace
 }  // namespace flgrip::robust
+
+namespace flgrip::robust {
+namespace {
+
+// docs/robustness.md: at the study's t_end (2 s after the move) not every sample of
+// studies/robustness.ini has settled to its static equilibrium; the settled ones match it to
+// kTolEquilibrium. The same campaign as the study (paper move, m1 l1 m2 l2 uniform +-10 %, Latin
+// hypercube, seed 2026, 10 000 samples, rkf78), each sample against its own equilibrium.
+TEST(Campaign, AtTheStudysEndAboutOneSampleInTenHasNotSettledToItsEquilibrium) {
+  const sim::Scenario nominal;
+  sim::SimOptions so;
+  so.integrator = sim::parse_integrator("rkf78", "sim");
+  CampaignOptions o;
+  o.samples = 10000;
+  o.design = DesignKind::latin_hypercube;
+  o.seed = 2026;
+  const auto u = mass_and_length_uncertainty(0.1);
+  const Campaign c = run_campaign(nominal, so, u, o);
+  ASSERT_EQ(c.failures, 0u);
+  const Design design(o.design, o.samples, static_cast<int>(u.size()), o.seed);
+  const Vec2 q_goal(nominal.reference.joint(0).q_goal(), nominal.reference.joint(1).q_goal());
+  std::size_t unsettled = 0, far = 0;  // off the equilibrium by more than kTolEquilibrium / 1 mrad
+  double worst = 0.0;
+  for (std::size_t i = 0; i < o.samples; ++i) {
+    const sim::Scenario sc = sample_scenario(nominal, u, design, i);
+    const Vec2 e = static_equilibrium(sc.plant, sc.controller.model, sc.controller.gains.kp, q_goal);
+    double off = 0.0;
+    for (int j = 0; j < 2; ++j) off = std::max(off, std::abs(c.samples[i].metrics.final_error[j] - std::abs(e[j])));
+    unsettled += off > kTolEquilibrium;
+    far += off > 1e-3;
+    worst = std::max(worst, off);
+  }
+  std::printf("  %zu of %zu samples off their equilibrium by > 1e-8 rad at t_end = 8 s, %zu by > 1 mrad (worst %.3g rad)\n",
+              unsettled, o.samples, far, worst);
+  // What docs/robustness.md states: about one in ten (5-15 %), under 1 % more than 1 mrad off.
+  EXPECT_GT(unsettled, o.samples / 20);
+  EXPECT_LT(unsettled, o.samples * 15 / 100);
+  EXPECT_GT(far, 0u);
+  EXPECT_LT(far, o.samples / 100);
+}
+
+}  // namespace
+}  // namespace flgrip::robust
