@@ -347,6 +347,19 @@ std::vector<Case> catalogue() {
        "uncertainty.payload_mass", {"uncertainty.payload_mass"}},
       {"study_out_under_a_file", "study", kPipeline, "--out {dir}/blocker/out", {{"blocker", "a file"}},
        "{dir}/blocker/out", {"output dir"}},
+      // ---- inf only for the limits whose help says "inf = none"; NaN never ------------------------
+      {"tune_nan_torque_limit", "tune", "[tuning]\ntau_max1 = nan\n" + kTune, "", {}, kStudy + ":2",
+       {"tuning.tau_max1 = nan", "inf for none"}},
+      {"tune_negative_inf_torque_limit", "tune", "[tuning]\ntau_max2 = -inf\n" + kTune, "", {}, kStudy + ":2",
+       {"tuning.tau_max2 = -inf", "> 0"}},
+      {"tune_inf_integral_gain", "tune", "[controller]\nki1 = inf\n" + kTune, "", {}, kStudy + ":2",
+       {"controller.ki1 = inf", "finite"}},
+      {"tune_nan_velocity_limit", "tune", "[tuning]\ndq_max1 = nan\n" + kTune, "", {}, kStudy + ":2",
+       {"tuning.dq_max1 = nan", "inf for none"}},
+      {"robustness_inf_final_error_spec", "robustness", "[robustness]\nfinal_error_limit1 = inf\n" + kRobust, "", {},
+       kStudy + ":2", {"robustness.final_error_limit1 = inf", "finite"}},
+      {"identify_nan_excitation_torque_limit", "identify", "[identification]\ntau1_max = nan\n" + kIdentDesign, "", {},
+       kStudy + ":2", {"identification.tau1_max = nan", "inf for none"}},
   };
   return c;
 }

@@ -899,3 +899,48 @@ TEST(FlgripTune, GlobalSearchIsAtLeastAsGoodAsTheBestFeasibleGridPoint) {
 }
 
 }  // namespace
+
+// Every numeric study key of every subcommand refuses NaN, and takes inf exactly when its help
+// says "inf = none" (the limits); all others must be finite (docs/study-files.md).
+TEST(StudyFile, ANumericKeyTakesInfOnlyWhereItsHelpSaysSoAndNeverNan) {
+  namespace po = flgrip::cli::po;
+  using flgrip::cli::StudyKind;
+  const TempDir dir;
+  const std::vector<std::pair<StudyKind, std::string>> kinds = {
+      {StudyKind::simulation, "[sim]\nt_end = 1\n"},
+      {StudyKind::identification, "[trajectory]\nmode = fourier\nbase_frequency = 0.25\nharmonics = 3\n"},
+      {StudyKind::robustness, "[uncertainty]\nm1 = uniform 10%\n"},
+      {StudyKind::tuning, "[tuning]\nomega0_1 = 5 15\n"},
+      {StudyKind::study, "[tuning]\nomega0_1 = 5 15\n"}};
+  int checked = 0;
+  for (const auto& [kind, text] : kinds) {
+    const fs::path file = dir.write(std::string(flgrip::cli::command_name(kind)) + ".ini", text);
+    const po::options_description desc = flgrip::cli::study_options(kind);
+    for (const auto& option : desc.options()) {
+      if (option->format_parameter().rfind("X", 0) != 0) continue;  // the numeric (double) keys
+      const std::string key = option->long_name();
+      const bool says_inf = option->description().find("inf = none") != std::string::npos;
+      for (const char* value : {"inf", "nan"}) {
+        variables_map vm;
+        const std::vector<std::string> args = {"--" + key, value};
+        po::store(po::command_line_parser(args).options(desc).run(), vm);
+        std::string error;
+        try {
+          flgrip::cli::load_study(file.string(), vm, kind);
+        } catch (const InputError& e) {
+          error = e.what();
+        }
+        if (error.find("applies only with") != std::string::npos) continue;  // another mode's key
+        SCOPED_TRACE(std::string(flgrip::cli::command_name(kind)) + " --" + key + " " + value + ": " + error);
+        ++checked;
+        if (std::string(value) == "nan" || !says_inf) {
+          EXPECT_NE(error.find(key + " = " + value), std::string::npos);
+        } else {
+          EXPECT_EQ(error, "");
+        }
+      }
+    }
+  }
+  std::printf("  %d (key, value) pairs checked\n", checked);
+  EXPECT_GT(checked, 200);
+}

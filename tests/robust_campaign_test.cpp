@@ -8,6 +8,7 @@
 
 #include "model/dynamics.hpp"
 #include "robust/campaign.hpp"
+#include "robust/statistics.hpp"
 #include "sim/simulate.hpp"
 
 namespace flgrip::robust {
@@ -230,6 +231,16 @@ TEST(Campaign, AtTheStudysEndAboutOneSampleInTenHasNotSettledToItsEquilibrium) {
   EXPECT_LT(unsettled, o.samples * 15 / 100);
   EXPECT_GT(far, 0u);
   EXPECT_LT(far, o.samples / 100);
+  // And its headline: 95 % of moves end within 1.18 rad of the goal (P95 of the worse joint's final
+  // error, as the report computes it), while the exact model ends within 1e-9 rad, its largest
+  // error during the move being 0.869 mrad.
+  std::vector<double> worse;
+  for (const SampleResult& s : c.samples) worse.push_back(s.metrics.final_error.maxCoeff());
+  EXPECT_NEAR(summarize(worse).p95, 1.18, 0.005);
+  sim::Simulator simulator(so);
+  const sim::SimSummary exact = simulator.run(nominal);
+  EXPECT_LT(exact.metrics.final_error.maxCoeff(), 1e-9);
+  EXPECT_NEAR(exact.metrics.max_abs_error.maxCoeff(), 0.869e-3, 0.0005e-3);
 }
 
 }  // namespace

@@ -701,7 +701,10 @@ po::options_description study_options(StudyKind kind) {
   }
   for (const NumberKey& k : number_keys()) {
     if (!in_kind(k.key, kind)) continue;
-    std::string help = k.help + " [" + k.unit + "] (default " + default_text(k) + ")";
+    // Whether a key takes inf comes from its rule, so its help cannot leave it out.
+    const bool says_inf = k.help.find("(inf = none)") != std::string::npos;
+    std::string help = k.help + (k.rule == Rule::positive_or_inf && !says_inf ? " (inf = none)" : "") + " [" + k.unit +
+                       "] (default " + default_text(k) + ")";
     if (k.group != Group::always) help += std::string("; only with ") + group_text(k.group);
     desc.add_options()(k.key.c_str(), po::value<double>()->value_name("X"), help.c_str());
   }
