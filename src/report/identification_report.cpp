@@ -425,7 +425,7 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
     std::ostringstream block;
     block << "$est << EOD\nindex deviation lower upper\n";  // a header: the script reads column heads
     const auto& est = run.result.nls.estimates;
-    std::string tics = "set xtics (";
+    std::string tics = "set xtics noenhanced\nset xtics (";
     for (std::size_t i = 0; i < est.size(); ++i) {
       const double truth = truth_of(run, static_cast<int>(i));
       const double ref = std::isfinite(truth) && truth != 0.0 ? truth : est[i].value;
@@ -438,7 +438,7 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
     figure("estimates", std::string("Estimates with 95 % intervals, relative to ") + (run.truth ? "the truth" : "the estimate"),
            "set datafile separator whitespace\nset xlabel ''\nset ylabel 'deviation [%]'\nset xrange [-0.5:" +
                std::to_string(est.size()) + "-0.5]\n" + tics + ")\nplot $est using 1:2:3:4 with yerrorbars pt 7 lw 2 notitle, 0 "
-               "with lines lc rgb '#999999' notitle\nset datafile separator ','\nunset xrange\nset xtics autofreq");
+               "with lines lc rgb '#999999' notitle\nset datafile separator ','\nunset xrange\nset xtics autofreq enhanced");
   }
   if (run.repetitions != nullptr && !run.repetitions->estimates.empty()) {
     const auto& params = run.repetitions->parameters;
@@ -451,7 +451,7 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
       // Tics about two standard deviations apart, on a 1-2-5 grid.
       const double raw = std::max(1e-6, 2.0 * spread), decade = std::pow(10.0, std::floor(std::log10(raw)));
       const double step = raw / decade < 2.0 ? decade : raw / decade < 5.0 ? 2.0 * decade : 5.0 * decade;
-      body << "set xtics " << format_number(step) << "\nset title " << gnuplot_quote(params[i].name) << "\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
+      body << "set xtics " << format_number(step) << "\nset title " << gnuplot_quote(params[i].name) << " noenhanced\nplot 'repetitions.csv' using (bin(100*(column(" << i + 1 << ")/"
            << format_number(params[i].truth) << "-1), " << format_number(width)
            << ")):(1.0) smooth frequency with boxes notitle\n";
     }

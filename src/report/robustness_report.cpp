@@ -434,7 +434,7 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
       if (metric == "final_error2") f2 = &idx;
     }
     // The names label the bars as quoted tic labels (row i sits at x = i), not as data.
-    std::string tics = "set xtics (";
+    std::string tics = "set xtics noenhanced\nset xtics (";
     for (std::size_t i = 0; f1 != nullptr && f2 != nullptr && i < run.sensitivity->parameters.size(); ++i) {
       block << i << " " << f1->first[i] << " " << f1->total[i] << " " << f2->first[i] << " " << f2->total[i] << "\n";
       tics += (i ? ", " : "") + gnuplot_quote(run.sensitivity->parameters[i]) + " " + std::to_string(i);
@@ -445,7 +445,7 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
            "set datafile separator whitespace\nset style data histograms\nset style histogram clustered gap 1\n"
            "set style fill solid 0.8 border -1\nset yrange [0:1.05]\nset xlabel ''\nset ylabel 'index'\n" + tics +
                ")\nplot $sobol using 2 title 'first order, joint 1', '' using 3 title 'total, joint 1', '' using 4 "
-           "title 'first order, joint 2', '' using 5 title 'total, joint 2'\nunset yrange\nset xtics autofreq\n"
+           "title 'first order, joint 2', '' using 5 title 'total, joint 2'\nunset yrange\nset xtics autofreq enhanced\n"
                "set datafile separator ','");
   }
   if (run.sweep != nullptr && !run.sweep->empty()) {
@@ -461,7 +461,7 @@ PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run) {
                 << 1e3 * p.metrics.final_error.maxCoeff() << "\n";
       block << "EOD\n";
       plot += std::string(d ? ", " : "") + "$oat" + std::to_string(d) + " using 1:2 with linespoints lw 2 title " +
-              gnuplot_quote(run.uncertain[d].name);
+              gnuplot_quote(run.uncertain[d].name) + " noenhanced";
     }
     gp << block.str();
     figure("one_at_a_time", "Final error (worse joint) when one parameter changes, the others nominal",
