@@ -46,3 +46,6 @@ foreach(name IN ITEMS bad_input_test fault_test)
   add_dependencies(${name} flgrip)
 endforeach()
 target_compile_definitions(fault_test PRIVATE FLGRIP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# gnuplot figures: the quoting rule against a real gnuplot, columns by name.
+flgrip_add_test(report_plots_test flgrip_report)

@@ -10,12 +10,14 @@
 #include <iostream>
 #include <limits>
 #include <optional>
+#include <utility>
 #include <sstream>
 
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
 #include "core/user_file.hpp"
 #include "report/checkpoint.hpp"
+#include "sim/result.hpp"
 
 namespace flgrip::cli {
 
@@ -108,23 +110,53 @@ std::string gigabytes(double bytes) {
 }
 }  // namespace
 
-void check_campaign_memory(long long samples, int dimensions, const std::string& where) {
-  // Measured: 0.57 KB per sample with one uncertain parameter (peak RSS of 2e4 and 2e5 samples).
-  const double per_sample = 512.0 + 64.0 * std::max(dimensions, 1);
-  const double need = per_sample * static_cast<double>(samples);
-  double available = number_in("/proc/meminfo", "MemAvailable:").value_or(std::numeric_limits<double>::infinity());
-  if (const auto limit = number_in("/sys/fs/cgroup/memory.max"))
-    available = std::min(available, *limit - number_in("/sys/fs/cgroup/memory.current").value_or(0.0));
-  rlimit as{};
-  if (::getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY)
-    available = std::min(available, static_cast<double>(as.rlim_cur) -
-                                        number_in("/proc/self/status", "VmSize:").value_or(0.0));
-  if (need <= available) return;
-  const long long fit = available > 0 ? static_cast<long long>(available / per_sample) : 0;
-  throw InputError(where + ": robustness.samples = " + std::to_string(samples) + ": the campaign needs about " +
-                   gigabytes(need) + " of memory (" + std::to_string(static_cast<int>(per_sample)) +
-                   " bytes per sample), " + gigabytes(std::max(available, 0.0)) +
-                   " are available: at most about " + std::to_string(fit) + " samples fit");
+namespace {
+// The memory this process may still allocate, and what limits it: MemAvailable, RLIMIT_AS and
+// RLIMIT_DATA (less what is already mapped), the cgroup v2 memory.max (less memory.current).
+std::pair<double, std::string> available_memory() {
+  double best = std::numeric_limits<double>::infinity();
+  std::string what = "no limit found";
+  const auto consider = [&](std::optional<double> bytes, const std::string& name) {
+    if (bytes && *bytes < best) {
+      best = std::max(0.0, *bytes);
+      what = name;
+    }
+  };
+  consider(number_in("/proc/meminfo", "MemAvailable:"), "MemAvailable in /proc/meminfo");
+  rlimit r{};
+  if (::getrlimit(RLIMIT_AS, &r) == 0 && r.rlim_cur != RLIM_INFINITY)
+    consider(static_cast<double>(r.rlim_cur) - number_in("/proc/self/status", "VmSize:").value_or(0.0),
+             "the address-space limit (RLIMIT_AS, ulimit -v)");
+  if (::getrlimit(RLIMIT_DATA, &r) == 0 && r.rlim_cur != RLIM_INFINITY)
+    consider(static_cast<double>(r.rlim_cur) - number_in("/proc/self/status", "VmData:").value_or(0.0),
+             "the data-segment limit (RLIMIT_DATA, ulimit -d)");
+  std::ifstream cgroup("/proc/self/cgroup");
+  for (std::string line; std::getline(cgroup, line);)
+    if (line.rfind("0::", 0) == 0) {  // cgroup v2
+      const std::string dir = "/sys/fs/cgroup" + line.substr(3);
+      if (const std::optional<double> max = number_in((dir + "/memory.max").c_str()))  // "max": no limit
+        consider(*max - number_in((dir + "/memory.current").c_str()).value_or(0.0), "the cgroup's memory.max");
+    }
+  return {best, what};
+}
+}  // namespace
+
+void check_campaign_memory(const SimulationStudy& study, int dimensions, std::size_t sobol_parameters) {
+  // Measured (max RSS of 2e4 against 2e5 samples, docs/robustness.md): the SampleResult with its
+  // parameters, samples.csv built in memory, the sorted copies the statistics take.
+  constexpr double kBytesPerSample = 530.0, kBytesPerDimension = 25.0;
+  const double samples = static_cast<double>(study.robustness.samples);
+  double bytes = samples * (kBytesPerSample + kBytesPerDimension * dimensions);
+  if (study.robustness.sensitivity && sobol_parameters > 0)  // Saltelli: N (k + 2) simulations' metrics
+    bytes += static_cast<double>(study.robustness.sensitivity_samples) * static_cast<double>(sobol_parameters + 2) *
+             (sizeof(sim::Metrics) + 1.0);
+  if (study.robustness.envelope_samples > 0)  // e(t) on 201 points per envelope sample
+    bytes += std::min(samples, static_cast<double>(study.robustness.envelope_samples)) * 201.0 * (sizeof(Vec2) + 8.0);
+  const auto [available, limit] = available_memory();
+  if (bytes > available)
+    throw InputError(study.file + ": robustness.samples = " + std::to_string(study.robustness.samples) +
+                     ": needs about " + gigabytes(bytes) + " of memory, more than the " + gigabytes(available) +
+                     " available (" + limit + "); use fewer samples");
 }
 
 void print_study_help(const std::string& usage, const std::string& about,

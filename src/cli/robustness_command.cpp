@@ -1,3 +1,4 @@
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -6,6 +7,8 @@
 #include <filesystem>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <optional>
@@ -31,7 +34,8 @@
 namespace flgrip::cli {
 namespace {
 
-// Set by SIGINT: the campaign stops after the running chunk and writes a partial result.
+// Set by SIGINT (and SIGTERM): the campaign stops, drops the running chunk and writes a partial
+// result of the completed ones; the phases after it stop too.
 volatile std::sig_atomic_t g_interrupted = 0;
 extern "C" void on_interrupt(int) { g_interrupted = 1; }
 
@@ -94,7 +98,7 @@ int robustness_command(const std::vector<std::string>& args) {
   options.validate("robustness");
   // The samples are kept in memory until the statistics: refuse before the run what cannot fit.
   if (!cl.overrides.count("replay"))
-    check_campaign_memory(study.robustness.samples, robust::design_dimensions(uncertain, joint), study.file);
+    check_campaign_memory(study, robust::design_dimensions(uncertain, joint), uncertain.size());
 
   if (cl.overrides.count("replay")) {
     const long long index = cl.overrides["replay"].as<long long>();
@@ -145,9 +149,12 @@ int robustness_command(const std::vector<std::string>& args) {
     extra_identity << joint->mean.transpose() << "\n" << joint->covariance << "\n";
     identity += extra_identity.str();
   }
-  // Ctrl-C from here on stops after the running chunk (before the checkpoint exists, too).
+  // Ctrl-C from here on stops the campaign: the running chunk is dropped, the completed ones are
+  // written as a partial result (before the checkpoint exists, too).
+  // mpirun passes Ctrl-C on to the ranks as SIGTERM (and SIGKILL a second later, by default).
   g_interrupted = 0;
   std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
   const std::filesystem::path checkpoint_path =
       out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".checkpoint");
   std::optional<report::CampaignCheckpoint> checkpoint;
@@ -179,57 +186,87 @@ int robustness_command(const std::vector<std::string>& args) {
   const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
   const int interrupt_after =
       cl.overrides.count("interrupt-after-chunks") ? cl.overrides["interrupt-after-chunks"].as<int>() : -1;
-  int chunks = 0;
+  int chunks = 0, threads_used = 0;  // threads of the chunks computed in this run (0: none)
   std::size_t completed = resumed;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {
     const std::size_t count = std::min(chunk, options.samples - first);
     ranks.run_range(campaign, first, count, study.scenario, study.sim, uncertain, options,
-                    ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint);
+                    ::isatty(STDERR_FILENO) ? print_progress : nullptr, joint, &g_interrupted);
+    // A chunk during which Ctrl-C (or mpirun's SIGTERM) came on any rank may be incomplete: it is
+    // dropped, not checkpointed, and the same command recomputes it.
+    if (ranks.max(static_cast<std::size_t>(g_interrupted)) != 0) break;
+    threads_used = std::max(threads_used, campaign.threads_used);
     if (checkpoint) checkpoint->append(campaign, first, count);
     completed = first + count;
     if (++chunks == abort_after) std::_Exit(137);
     if (chunks == interrupt_after) std::raise(SIGINT);
-    // Every rank stops after the same chunk: rank 0 decides.
-    if (ranks.broadcast(static_cast<std::size_t>(g_interrupted)) != 0) break;
+    // Every rank stops after the same chunk.
+    if (ranks.max(static_cast<std::size_t>(g_interrupted)) != 0) break;
   }
-  std::signal(SIGINT, SIG_DFL);
   const bool partial = completed < options.samples;
-  if (!ranks.is_root()) return kExitOk;  // rank 0 has every row and writes the results
+  if (!ranks.is_root()) {  // rank 0 has every row and writes the results
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    return partial ? kExitInterrupted : kExitOk;
+  }
   if (partial) {
     std::fprintf(stderr, "\nflgrip robustness: interrupted after %zu of %zu samples; the same command resumes\n",
                  completed, options.samples);
     campaign.samples.resize(completed);
   }
   campaign.ranks = ranks.size();
+  campaign.threads_used = threads_used;
   robust::recount_failures(campaign, study.scenario, study.sim, uncertain, options, joint);
   campaign.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - g_start).count();
+  // The phases after the campaign (rank 0 only: the others returned) stop at Ctrl-C too. Their
+  // samples are all checkpointed, so the result is partial (without the phase) and the same
+  // command resumes: it loads every sample and runs the phases again.
+  const char* interrupted_in = nullptr;
+  const auto stopped = [&](const char* phase) {
+    if (g_interrupted != 0 && interrupted_in == nullptr) interrupted_in = phase;
+    return interrupted_in != nullptr;
+  };
   std::optional<robust::SensitivityResult> sensitivity;
-  if (!partial && study.robustness.sensitivity && !uncertain.empty()) {  // on rank 0 only (the others returned)
+  if (!partial && study.robustness.sensitivity && !uncertain.empty() && !stopped("the Sobol indices")) {
     robust::SensitivityOptions so;
     so.base_samples = static_cast<std::size_t>(study.robustness.sensitivity_samples);
     so.seed = options.seed;
     so.threads = options.threads;
+    so.stop = &g_interrupted;
     if (::isatty(STDERR_FILENO))
       std::fprintf(stderr, "  Sobol indices: %zu simulations...\n", so.base_samples * (uncertain.size() + 2));
     sensitivity = robust::sobol_sensitivity(study.scenario, study.sim, uncertain, so);
+    if (stopped("the Sobol indices")) sensitivity.reset();
   }
   std::vector<robust::SweepPoint> sweep, box_corners;
-  if (!partial && study.robustness.sweeps && !uncertain.empty()) {
-    sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads);
-    if (uncertain.size() <= 12) box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads);
+  if (!partial && study.robustness.sweeps && !uncertain.empty() && !stopped("the sweeps")) {
+    sweep = robust::one_at_a_time(study.scenario, study.sim, uncertain, study.robustness.sweep_points, options.threads,
+                                  &g_interrupted);
+    if (uncertain.size() <= 12 && !stopped("the sweeps"))
+      box_corners = robust::corners(study.scenario, study.sim, uncertain, options.threads, &g_interrupted);
+    if (stopped("the sweeps")) sweep.clear(), box_corners.clear();
   }
   std::optional<robust::Envelopes> envelopes;
-  if (!partial && study.robustness.envelope_samples > 0)
+  if (!partial && study.robustness.envelope_samples > 0 && !stopped("the envelopes")) {
     envelopes = robust::time_envelopes(study.scenario, study.sim, uncertain, options,
                                        std::min<std::size_t>(options.samples, static_cast<std::size_t>(study.robustness.envelope_samples)),
-                                       201, joint);
+                                       201, joint, &g_interrupted);
+    if (stopped("the envelopes")) envelopes.reset();
+  }
+  std::signal(SIGINT, SIG_DFL);  // the result is written from here on
+  std::signal(SIGTERM, SIG_DFL);
+  if (interrupted_in != nullptr) {
+    std::fprintf(stderr, "\nflgrip robustness: interrupted during %s after all %zu samples; the same command resumes "
+                 "(the samples are checkpointed)\n", interrupted_in, completed);
+  }
+  const bool interrupted = partial || interrupted_in != nullptr;
   std::vector<double> nominal_values;
   for (const robust::UncertainParameter& u : uncertain) nominal_values.push_back(robust::scenario_parameter(study.scenario, u.name));
   const report::RobustnessRun run{study.name, study.file, uncertain, options, campaign, nominal, nominal_values,
                                   study.robustness.final_error_limit, study.robustness.torque_limit,
                                   sensitivity ? &*sensitivity : nullptr, joint, sweep.empty() ? nullptr : &sweep,
                                   box_corners.empty() ? nullptr : &box_corners, envelopes ? &*envelopes : nullptr,
-                                  partial ? options.samples : 0, checkpoint_counts};
+                                  partial ? options.samples : 0, checkpoint_counts, interrupted_in};
   out.write("samples.csv", report::samples_csv(run));
   out.write("summary.json", report::robustness_summary_json(run));
   if (!sweep.empty()) out.write("oat.csv", report::sweep_csv(run, sweep, false));
@@ -237,18 +274,21 @@ int robustness_command(const std::vector<std::string>& args) {
   if (!box_corners.empty()) out.write("corners.csv", report::sweep_csv(run, box_corners, true));
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;
-  if (study.plots) plots = report::make_robustness_plots(out, run);
+  // Under mpirun the ranks have a second between Ctrl-C (SIGTERM) and SIGKILL (odls_base_sigkill_timeout):
+  // a partial result is written without figures there, so that it is written at all.
+  if (interrupted && ranks.size() > 1) plots.message = "figures skipped: interrupted under mpirun";
+  else if (study.plots) plots = report::make_robustness_plots(out, run);
   else plots.message = "output.plots = false";
   report::write_reports(out, report::robustness_markdown(run, plots), "flgrip robustness: " + study.name);
   out.commit();
-  if (!partial) checkpoint->remove();  // a partial result keeps it: the same command resumes
-  std::printf("study %s: %zu samples, %zu failed, %.3g s on %d rank(s) x %d threads (%.0f samples/s)\n",
-              study.name.c_str(), campaign.samples.size(), campaign.failures, campaign.time_s, campaign.ranks,
-              campaign.threads_used,
-              campaign.samples.size() / std::max(campaign.time_s, 1e-9));
+  if (!interrupted) checkpoint->remove();  // a partial result keeps it: the same command resumes
+  std::printf("study %s: %zu samples (%zu resumed from the checkpoint, %zu computed in %.3g s on %d rank(s) x %d threads, "
+              "%.0f samples/s), %zu failed\n",
+              study.name.c_str(), campaign.samples.size(), resumed, completed - resumed, campaign.time_s, campaign.ranks,
+              campaign.threads_used, (completed - resumed) / std::max(campaign.time_s, 1e-9), campaign.failures);
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
-  std::printf("report: %s%s\n", (out.final_dir() / "report.md").string().c_str(), partial ? " (partial)" : "");
-  return partial ? kExitInterrupted : kExitOk;
+  std::printf("report: %s%s\n", (out.final_dir() / "report.md").string().c_str(), interrupted ? " (partial)" : "");
+  return interrupted ? kExitInterrupted : kExitOk;
 }
 
 }  // namespace flgrip::cli

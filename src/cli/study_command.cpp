@@ -141,7 +141,7 @@ int study_command(const std::vector<std::string>& args) {
     throw InputError(study.file + ": uncertainty.from_identification = " + study.uncertainty_from_identification +
                      ": not a key of a study (the identify stage provides the covariance)");
   // The robustness stage keeps its samples in memory (its dimension: at most every plant parameter).
-  check_campaign_memory(study.robustness.samples, kNumUncertain, study.file);
+  check_campaign_memory(study, kNumUncertain, 0);
   study.tuning.robust = false;
   const std::string abort_after = cl.overrides.count("abort-after-stage") ? cl.overrides["abort-after-stage"].as<std::string>() : "";
   report::OutputDir out(study.output_dir, output_owner(study));
