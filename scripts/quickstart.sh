@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # flgrip quick start: installs the Debian packages it needs (only those missing), builds into
 # build/ and then
-#   run   runs the main job (the flagship study: identify, tune, robustness) and prints where its report is;
+#   run   runs the main job (the flagship study: identify, tune, robustness) and prints where its report is
+#         and its flags; exits 0 when the job ran, flagged or not (flgrip exit 0 or 3);
 #   test  is what CI runs (docs/reliability.md): builds build/ with warnings as errors and runs the
 #         whole test suite (ctest); then, with clang, runs it again under AddressSanitizer and
 #         UndefinedBehaviorSanitizer (build-asan/) and runs every libFuzzer target for
@@ -47,7 +48,28 @@ cmake --build build --parallel "$jobs"
 
 case "$mode" in
   run)
-    ./build/flgrip study studies/gripper.ini
+    # The main job. flgrip exits 0 (every check passed) or 3 (it ran but is flagged: the flags say
+    # what failed and what to change, docs/architecture.md): both are a result, so both exit 0
+    # here; anything else means it could not run.
+    log="$(mktemp "${TMPDIR:-/tmp}/flgrip-run.XXXXXX")"
+    trap 'rm -f "$log"' EXIT
+    set +e
+    ./build/flgrip study studies/gripper.ini | tee "$log"
+    rc=${PIPESTATUS[0]}
+    set -e
+    report="$(sed -n 's/^report: //p' "$log" | tail -n 1)"
+    if [ "$rc" -ne 0 ] && [ "$rc" -ne 3 ]; then
+      echo "flgrip quick start: the main job could not run (flgrip exit $rc)" >&2
+      exit "$rc"
+    fi
+    echo
+    echo "flgrip quick start: the main job ran (flgrip exit $rc). Report: $report"
+    if [ "$rc" -eq 3 ] && [ -f "$report" ]; then
+      echo "It is flagged; from the report's first screen:"
+      sed -n '/^## Flagged/,/^$/p' "$report"
+    else
+      echo "No flags: every check passed."
+    fi
     exit 0
     ;;
   build) exit 0 ;;

@@ -39,7 +39,7 @@ target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
 
 add_library(flgrip_report STATIC report/output_dir.cpp report/simulation_report.cpp report/plots.cpp
   report/identification_report.cpp report/robustness_report.cpp report/checkpoint.cpp
-  report/html.cpp report/tuning_report.cpp report/study_report.cpp)
+  report/html.cpp report/tuning_report.cpp report/study_report.cpp report/flags.cpp)
 target_link_libraries(flgrip_report PUBLIC flgrip_ident flgrip_robust flgrip_tune PRIVATE nlohmann_json::nlohmann_json cmark_gfm)
 
 add_library(flgrip_cli STATIC cli/study_file.cpp cli/command_line.cpp cli/simulate_command.cpp

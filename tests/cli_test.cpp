@@ -15,6 +15,8 @@
 
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "model/dynamics.hpp"
+#include "model/parameters.hpp"
 #include "sim/simulate.hpp"
 
 namespace fs = std::filesystem;
@@ -77,6 +79,17 @@ CommandResult run_flgrip(const std::string& args, const fs::path& dir) {
   const int status = std::system(cmd.c_str());
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read(out), read(err)};
 }
+
+using nlohmann::json;
+
+// The flags of a summary.json as "stage/check" strings.
+std::vector<std::string> flag_ids(const json& summary) {
+  std::vector<std::string> ids;
+  for (const json& f : summary.at("flags")) ids.push_back(f.at("stage").get<std::string>() + "/" + f.at("check").get<std::string>());
+  return ids;
+}
+
+bool has(const std::vector<std::string>& ids, const std::string& id) { return std::find(ids.begin(), ids.end(), id) != ids.end(); }
 
 // A catalogue of broken study files: content, the location the message must name, and a piece
 // of the rule it must state.
@@ -462,9 +475,12 @@ TEST(FlgripIdentify, IdentifiedIniCarriesTheEstimatesIntoASimulation) {
 // ---- flgrip robustness --------------------------------------------------------------------------
 
 namespace {
+// A loose final-error spec (1 rad): these tests are about the campaign, not a spec (the default
+// 1 mrad is missed by nearly every sample here, a flagged result with exit code 3).
 const char* kRobustnessStudy =
     "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
-    "[robustness]\nsamples = 200\ndesign = latin_hypercube\nseed = 9\n[output]\nplots = false\n";
+    "[robustness]\nsamples = 200\ndesign = latin_hypercube\nseed = 9\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n"
+    "[output]\nplots = false\n";
 }  // namespace
 
 TEST(FlgripRobustness, SummaryAgreesWithSamplesAndReplayReproducesARow) {
@@ -575,6 +591,7 @@ TEST(FlgripRobustness, MismatchFromAnIdentificationFollowsItsMeanAndCovariance) 
                        dir.path()).code, 0);
   const fs::path study = dir.write("r.ini", "[study]\ninclude = id/identified.ini\n[uncertainty]\n"
                                             "from_identification = id/estimates.json\n[robustness]\nsamples = 3000\n"
+                                            "final_error_limit1 = 100\nfinal_error_limit2 = 100\n"  // no spec to miss
                                             "[sim]\nt_end = 1\n[output]\nplots = false\n");
   const fs::path out = dir.path() / "out";
   const CommandResult r = run_flgrip("robustness " + study.string() + " --out " + out.string(), dir.path());
@@ -753,8 +770,10 @@ TEST(FlgripTune, SlsqpWithExactGradientsRecordsItsCountsAndBadAlgorithmsExitTwo)
                                            "[output]\nplots = false\n");
   const fs::path out = dir.path() / "out";
   const CommandResult r = run_flgrip("tune " + file.string() + " --out " + out.string(), dir.path());
-  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  // Higher gains track better: omega0_1 ends on its upper bound, a flagged result (exit 3).
+  ASSERT_EQ(r.code, 3) << r.out << r.err;
   const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(flag_ids(j), std::vector<std::string>{"tune/gains_at_bounds"}) << j["flags"];
   EXPECT_EQ(j["algorithm"], "LD_SLSQP");
   EXPECT_TRUE(j["feasible"].get<bool>());
   EXPECT_GT(j["gradient_evaluations"].get<int>(), 0);
@@ -779,8 +798,10 @@ TEST(FlgripTune, RobustTuningVerifiesOnAFreshEnsemble) {
                                            "omega0_1 = 5 20\nomega0_2 = 5 20\nmax_evaluations = 30\n");
   const fs::path out = dir.path() / "out";
   const CommandResult r = run_flgrip("tune " + file.string() + " --out " + out.string(), dir.path());
-  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  // Higher gains track better: both omega0 end on their upper bounds, a flagged result (exit 3).
+  ASSERT_EQ(r.code, 3) << r.out << r.err;
   const auto j = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(flag_ids(j), std::vector<std::string>{"tune/gains_at_bounds"}) << j["flags"];
   ASSERT_TRUE(j.contains("robust"));
   EXPECT_EQ(j["robust"]["ensemble_samples"], 16);
   EXPECT_EQ(j["robust"]["fresh_ensemble"]["tuned"]["samples"], 200);
@@ -899,3 +920,178 @@ TEST(FlgripTune, GlobalSearchIsAtLeastAsGoodAsTheBestFeasibleGridPoint) {
 }
 
 }  // namespace
+
+// ---- flagged results (docs/architecture.md, "Flagged results") -----------------------------------
+
+namespace {
+
+// Measured data of a gripper that never moves: constant angles and the torques that hold it there
+// (its gravity torque, without noise). They determine only the two gravity combinations of the
+// four parameters.
+fs::path write_still_csv(const TempDir& dir) {
+  flgrip::model::Parameters p;
+  p.m1 = 0.0083;
+  p.l1 = 0.0601;
+  p.m2 = 0.0049;
+  p.l2 = 0.0445;
+  const flgrip::Vec2 q(1.0471975511965976, -0.7853981633974483);
+  const flgrip::Vec2 tau = flgrip::model::Model(p).gravity_torque(flgrip::model::Trig::of(q));
+  std::ostringstream csv;
+  csv.precision(17);
+  csv << "t,q1,q2,tau1,tau2\n";
+  for (int k = 0; k < 2001; ++k) csv << k * 0.002 << "," << q[0] << "," << q[1] << "," << tau[0] << "," << tau[1] << "\n";
+  return dir.write("still.csv", csv.str());
+}
+
+}  // namespace
+
+TEST(FlgripFlags, IdentifyOnDataThatNeverMovesIsFlaggedNotIdentifiableAndRefusedDownstream) {
+  const TempDir dir;
+  const fs::path csv = write_still_csv(dir);
+  const fs::path study = dir.write("id.ini", "[controller_model]\nm1 = 0.00799\nl1 = 0.05831\nm2 = 0.00521\nl2 = 0.0422\n"
+                                             "[identification]\ntau1_std = 2e-5\ntau2_std = 2e-5\n[output]\nplots = false\n");
+  const fs::path out = dir.path() / "id";
+  const CommandResult r = run_flgrip("identify " + study.string() + " --data " + csv.string() + " --out " + out.string(), dir.path());
+  EXPECT_EQ(r.code, 3) << r.out << r.err;
+  EXPECT_EQ(r.out.find("identification ok"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("FLAG identify/not_identifiable"), std::string::npos) << r.out;
+  const json est = json::parse(read(out / "estimates.json"));
+  EXPECT_FALSE(est.at("identifiable").get<bool>());
+  EXPECT_LT(est["identifiability"]["rank"].get<int>(), 4);
+  EXPECT_NE(est.at("identifiable_reason").get<std::string>().find("not separately identifiable"), std::string::npos);
+  // Every parameter is in an undetermined direction: its std is infinite (null), not the
+  // pseudo-inverse's ~1e-18.
+  for (const char* name : {"m1", "l1", "m2", "l2"}) EXPECT_TRUE(est["parameters"][name]["std"].is_null()) << name << ": " << est["parameters"][name];
+  const json summary = json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(has(flag_ids(summary), "identify/not_identifiable")) << summary["flags"];
+  EXPECT_EQ(flag_ids(est), flag_ids(summary));
+  const std::string md = read(out / "report.md");
+  ASSERT_NE(md.find("`not_identifiable`"), std::string::npos) << md;
+  EXPECT_LT(md.find("`not_identifiable`"), md.find("**Headline.**")) << "the flag comes first";
+  EXPECT_NE(read(out / "report.html").find("not_identifiable"), std::string::npos);
+
+  // A campaign over that covariance is refused before any work, naming the file and the rule.
+  const fs::path campaign = dir.write("r.ini", "[uncertainty]\nfrom_identification = id/estimates.json\n[robustness]\n"
+                                               "samples = 20\n[sim]\nt_end = 1\n[output]\nplots = false\n");
+  const CommandResult refused = run_flgrip("robustness " + campaign.string() + " --out " + (dir.path() / "r").string(), dir.path());
+  EXPECT_EQ(refused.code, 2) << refused.out << refused.err;
+  EXPECT_NE(refused.err.find("estimates.json: identifiable = false"), std::string::npos) << refused.err;
+  EXPECT_EQ(std::count(refused.err.begin(), refused.err.end(), '\n'), 1) << refused.err;
+  EXPECT_FALSE(fs::exists(dir.path() / "r"));
+}
+
+TEST(FlgripFlags, EverySubcommandListsFlagsInSummaryJsonAndExitsZeroWhenThereAreNone) {
+  const TempDir dir;
+  const fs::path ok = dir.write("s.ini", "[output]\nplots = false\n");
+  const CommandResult r = run_flgrip("simulate " + ok.string() + " --out " + (dir.path() / "s").string(), dir.path());
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  const json j = json::parse(read(dir.path() / "s" / "summary.json"));
+  ASSERT_TRUE(j.at("flags").is_array());
+  EXPECT_TRUE(j["flags"].empty());
+  EXPECT_NE(read(dir.path() / "s" / "report.md").find("No flags"), std::string::npos);
+  // A failed simulation is a flag, with what to change.
+  const fs::path bad = dir.write("f.ini", "[sim]\nmax_steps = 5\n[output]\nplots = false\n");
+  const CommandResult f = run_flgrip("simulate " + bad.string() + " --out " + (dir.path() / "f").string(), dir.path());
+  EXPECT_EQ(f.code, 3);
+  const json jf = json::parse(read(dir.path() / "f" / "summary.json"));
+  EXPECT_EQ(flag_ids(jf), std::vector<std::string>{"simulate/simulation_failed"});
+  EXPECT_NE(jf["flags"][0]["message"].get<std::string>().find("max_steps"), std::string::npos);
+}
+
+TEST(FlgripFlags, ExcitationThatViolatesItsLimitsIsAFlagOfIdentify) {
+  const TempDir dir;
+  // A heavier gripper, known to be so: holding itself up needs more torque than the design may use.
+  const fs::path study = dir.write("id.ini", kIdentifyStudy);
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip("identify " + study.string() + " --controller_model.m1 0.016 --controller_model.m2 0.0104"
+                                     " --plant.m1 0.0166 --plant.m2 0.0098 --identification.repetitions 0 --out " + out.string(),
+                                     dir.path());
+  EXPECT_EQ(r.code, 3) << r.out << r.err;
+  const json est = json::parse(read(out / "estimates.json"));
+  ASSERT_FALSE(est["excitation_design"]["feasible"].get<bool>()) << "the test needs an infeasible design";
+  const json summary = json::parse(read(out / "summary.json"));
+  EXPECT_TRUE(has(flag_ids(summary), "identify/excitation_infeasible")) << summary["flags"];
+  EXPECT_EQ(r.out.find("identification ok"), std::string::npos) << r.out;
+}
+
+namespace {
+
+// Runs the flagship on a reduced size with `extra` options and checks that every flag of every
+// stage's summary.json reaches the study's summary.json (the stage named) and its first screen
+// (before the identified parameters), and that the study exits 3. Returns the study's flag ids.
+std::vector<std::string> study_flags_carried(const TempDir& dir, const std::string& name, const std::string& extra) {
+  const fs::path out = dir.path() / name;
+  const std::string args =
+      " --identification.repetitions 0 --identification.design_evaluations 60 --tuning.max_evaluations 15"
+      " --tuning.ensemble_samples 8 --tuning.verification_samples 60 --tuning.backoff_rounds 1"
+      " --robustness.samples 64 --robustness.envelope_samples 0 --robustness.sweeps false --output.plots false" + extra;
+  const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " +
+                                         out.string() + args, dir.path());
+  EXPECT_EQ(r.code, 3) << r.out << r.err;
+  const json summary = json::parse(read(out / "summary.json"));
+  const std::vector<std::string> ids = flag_ids(summary);
+  const std::string md = read(out / "report.md");
+  const std::size_t first_section = md.find("## What we identified");
+  EXPECT_NE(first_section, std::string::npos);
+  std::size_t carried = 0;
+  for (const char* stage : {"identify", "tune-nominal", "tune-robust", "robustness"}) {
+    const json s = json::parse(read(out / stage / "summary.json"));
+    for (const json& f : s.at("flags")) {
+      const std::string id = std::string(stage) + "/" + f.at("check").get<std::string>();
+      EXPECT_TRUE(has(ids, id)) << id;
+      EXPECT_LT(md.find(f.at("message").get<std::string>()), first_section) << id << ": on the first screen";
+      EXPECT_NE(r.out.find("FLAG " + id), std::string::npos) << id << " printed";
+      ++carried;
+    }
+  }
+  const auto own = std::count_if(ids.begin(), ids.end(), [](const std::string& id) { return id.rfind("study/", 0) == 0; });
+  EXPECT_EQ(ids.size(), carried + static_cast<std::size_t>(own)) << "only the stages' flags and the study's own";
+  if (has(ids, "identify/poorly_identifiable") || has(ids, "identify/excitation_infeasible")) {
+    EXPECT_EQ(r.out.find("identification ok"), std::string::npos) << r.out;
+  }
+  return ids;
+}
+
+}  // namespace
+
+// A heavier gripper, known to be heavier: the excitation design cannot meet its torque limits and
+// identifies l2 poorly; the study is flagged with them (it used to print "identification ok" and exit 0).
+TEST(FlgripFlags, StudyCarriesTheIdentifyStagesFlagsToItsSummaryAndFirstScreen) {
+  const TempDir dir;
+  const std::vector<std::string> ids = study_flags_carried(
+      dir, "heavy", " --controller_model.m1 0.016 --controller_model.m2 0.0104 --plant.m1 0.0166 --plant.m2 0.0098");
+  EXPECT_TRUE(has(ids, "identify/excitation_infeasible"));
+  EXPECT_TRUE(has(ids, "identify/poorly_identifiable"));
+}
+
+// Narrow bounds on omega0 (higher gains track better, so the tuned values sit on them).
+TEST(FlgripFlags, StudyCarriesTheTuningStagesFlagsToItsSummaryAndFirstScreen) {
+  const TempDir dir;
+  const std::vector<std::string> ids =
+      study_flags_carried(dir, "bounded", " --tuning.omega0_1 '2 3' --tuning.omega0_2 '2 3'");
+  EXPECT_TRUE(has(ids, "tune-nominal/gains_at_bounds"));
+  EXPECT_TRUE(has(ids, "tune-robust/gains_at_bounds"));
+}
+
+// Measured data in which the gripper never moves: the study stops after its identify stage
+// (nothing is tuned on a non-identifiable estimate), flagged, with the flags on its first screen.
+TEST(FlgripFlags, StudyStopsAfterANonIdentifiableIdentification) {
+  const TempDir dir;
+  const fs::path csv = write_still_csv(dir);
+  const fs::path out = dir.path() / "still";
+  const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " + out.string() +
+                                         " --identification.data " + csv.string() +
+                                         " --identification.repetitions 0 --output.plots false",
+                                     dir.path());
+  EXPECT_EQ(r.code, 3) << r.out << r.err;
+  EXPECT_EQ(r.out.find("== 2/4"), std::string::npos) << "no tuning on a non-identifiable estimate";
+  const json summary = json::parse(read(out / "summary.json"));
+  const std::vector<std::string> ids = flag_ids(summary);
+  EXPECT_TRUE(has(ids, "identify/not_identifiable")) << summary["flags"];
+  EXPECT_TRUE(has(ids, "study/stopped_after_identification")) << summary["flags"];
+  EXPECT_FALSE(summary.at("completed").get<bool>());
+  const std::string md = read(out / "report.md");
+  EXPECT_NE(md.find("`not_identifiable`"), std::string::npos) << md;
+  EXPECT_NE(md.find("`stopped_after_identification`"), std::string::npos) << md;
+  EXPECT_FALSE(fs::exists(out / "tune-nominal"));
+}

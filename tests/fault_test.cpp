@@ -157,10 +157,12 @@ std::vector<std::map<std::string, std::string>> csv_rows(const std::string& text
   return rows;
 }
 
-// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread.
+// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread. A loose
+// final-error spec (1 rad): the default 1 mrad is missed by nearly every sample, a flagged result.
 const char* kCampaign =
     "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
     "[robustness]\nsamples = 10240\nseed = 4\nthreads = 1\nsweeps = false\nenvelope_samples = 0\n"
+    "final_error_limit1 = 1\nfinal_error_limit2 = 1\n"
     "[sim]\nintegrator = rkf78\n[output]\nplots = false\n";
 
 }  // namespace
@@ -236,7 +238,8 @@ TEST(Faults, FullDiskIsAnIoErrorThatLeavesEarlierResultsIntact) {
   const TempDir dir;
   const fs::path study = dir.write("r.ini",
                                    "[uncertainty]\nm1 = uniform 10%\n[robustness]\nsamples = 300\nsweeps = false\n"
-                                   "envelope_samples = 0\n[sim]\nt_end = 1\n[output]\nplots = false\n");
+                                   "envelope_samples = 0\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n[sim]\nt_end = 1\n"
+                                   "[output]\nplots = false\n");
   const fs::path earlier = dir.path() / "earlier", other = dir.path() / "other", fresh = dir.path() / "fresh";
   ASSERT_EQ(run({"robustness", study.string(), "--out", earlier.string()}, dir.path()), 0);
   const auto before = snapshot(earlier);
@@ -281,11 +284,15 @@ TEST(Faults, SamplesThatMakeTheIntegratorFailAreCountedNotLost) {
   // with a step limit, the fastest controllers exceed it.
   const fs::path study = dir.write("r.ini",
                                    "[uncertainty]\nsample_period = uniform 0.0002 0.01\n[robustness]\nsamples = 200\n"
-                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\nmax_steps = 1500\n"
+                                   "sweeps = false\nenvelope_samples = 0\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n"
+                                   "[sim]\nt_end = 1\nmax_steps = 1500\n"
                                    "[output]\nplots = false\n");
   const fs::path out = dir.path() / "out";
-  ASSERT_EQ(run({"robustness", study.string(), "--out", out.string()}, dir.path()), 0);
+  // Failed samples make the campaign a flagged result (exit 3), the failures counted.
+  ASSERT_EQ(run({"robustness", study.string(), "--out", out.string()}, dir.path()), 3);
   const json j = json::parse(read(out / "summary.json"));
+  ASSERT_EQ(j["flags"].size(), 1u) << j["flags"];
+  EXPECT_EQ(j["flags"][0]["check"], "failed_samples");
   const auto rows = csv_rows(read(out / "samples.csv"));
   ASSERT_EQ(rows.size(), 200u);
   EXPECT_EQ(j["samples"], 200);
@@ -325,13 +332,21 @@ TEST(Faults, NonPhysicalDrawsAreCountedInTheSummaryAndReportByPolicy) {
   // m1 ~ N(nominal, (0.8 nominal)^2): about 11 % of the draws are <= 0.
   const fs::path study = dir.write("r.ini",
                                    "[plant]\nm1 = 0.008\n[uncertainty]\nm1 = normal 80%\n[robustness]\nsamples = 300\nseed = 6\n"
-                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\n[output]\nplots = false\n");
+                                   "sweeps = false\nenvelope_samples = 0\nfinal_error_limit1 = 100\nfinal_error_limit2 = 100\n"
+                                   "[sim]\nt_end = 1\n[output]\nplots = false\n");
   std::map<std::string, json> summary;
   std::map<std::string, std::vector<std::map<std::string, std::string>>> rows;
   for (const char* policy : {"reject", "resample", "truncate"}) {
     const fs::path out = dir.path() / policy;
-    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path()), 0);
+    // Rejected draws leave fewer samples than asked for: a flagged result (exit 3).
+    const bool reject = std::string(policy) == "reject";
+    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path()),
+              reject ? 3 : 0);
     summary[policy] = json::parse(read(out / "summary.json"));
+    EXPECT_EQ(summary[policy]["flags"].size(), reject ? 1u : 0u) << summary[policy]["flags"];
+    if (reject) {
+      EXPECT_EQ(summary[policy]["flags"][0]["check"], "non_physical_draws");
+    }
     rows[policy] = csv_rows(read(out / "samples.csv"));
     ASSERT_EQ(rows[policy].size(), 300u);
     EXPECT_EQ(summary[policy]["non_physical"]["policy"], policy);
@@ -380,7 +395,8 @@ TEST(Faults, NonPhysicalJointDrawsFromAnIdentificationFollowThePolicy) {
   dir.write("est.json", est.str());
   const fs::path study = dir.write("r.ini",
                                    "[uncertainty]\nfrom_identification = est.json\n[robustness]\nsamples = 300\n"
-                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\nmax_steps = 20000\n"
+                                   "sweeps = false\nenvelope_samples = 0\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n"
+                                   "[sim]\nt_end = 1\nmax_steps = 20000\n"
                                    "[output]\nplots = false\n");
   // (A link clipped to 1e-3 of its length is a very stiff plant: the step limit fails it quickly.)
   std::map<std::string, json> summary;
@@ -388,11 +404,12 @@ TEST(Faults, NonPhysicalJointDrawsFromAnIdentificationFollowThePolicy) {
   for (const char* policy : {"reject", "resample", "truncate"}) {
     const fs::path out = dir.path() / policy;
     std::string err;
-    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path(),
-                  &err),
-              0)
-        << err;
+    const int code = run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path(),
+                         &err);
+    ASSERT_TRUE(code == 0 || code == 3) << err;
     summary[policy] = json::parse(read(out / "summary.json"));
+    EXPECT_EQ(code, summary[policy]["flags"].empty() ? 0 : 3) << "exit 3 exactly when flagged";
+    EXPECT_EQ(summary[policy]["failures"].get<std::size_t>() > 0, !summary[policy]["flags"].empty());
     rows[policy] = csv_rows(read(out / "samples.csv"));
     ASSERT_EQ(rows[policy].size(), 300u);
   }

@@ -539,3 +539,18 @@ TEST(IdentNls, TimingOfOneFourParameterFitOnSixThousandSamples) {
 
 }  // namespace
 }  // namespace flgrip::ident
+
+// The class of "stds of 1e-18 on data that identify nothing": along a rank-deficient Jacobian's
+// null direction the pseudo-inverse claims zero variance; the honest variance there is infinite.
+TEST(IdentNls, RankDeficientJacobianGivesInfiniteNotZeroVarianceAlongItsNullDirection) {
+  model::Parameters truth = paper_truth();
+  truth.g = 0.0;  // the length-mass scaling leaves the torques unchanged (test above)
+  const Unknowns unknowns{};
+  const FitData data = make_data(truth, rich_excitation(), kSamples, kDt);
+  const NlsResult r = nonlinear_least_squares(data, perturbed_start(truth, unknowns), unknowns, NoiseModel{});
+  ASSERT_EQ(r.rank, 3);
+  for (int i = 0; i < unknowns.count(); ++i) {  // every parameter moves along (-2, 1, -2, 1)
+    EXPECT_TRUE(std::isinf(r.estimates[i].std)) << r.estimates[i].name << " std " << r.estimates[i].std;
+    EXPECT_TRUE(std::isinf(r.covariance(i, i)));
+  }
+}

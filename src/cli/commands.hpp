@@ -1,7 +1,9 @@
 #pragma once
 // Subcommands of the flgrip executable. Each takes its arguments (after the subcommand name) and
 // returns the process exit code: 0 success, 2 bad input (one-line message on stderr, nothing
-// written), 3 a numerical failure or failed check (recorded in the outputs), 1 an I/O failure.
+// written), 3 flagged: the result ran but failed a check (written in full; its flags, each with
+// what to change, in summary.json and on the report's first screen; report/flags.hpp), 1 an I/O
+// failure, 130 interrupted.
 #include <string>
 #include <vector>
 
@@ -10,7 +12,7 @@ namespace flgrip::cli {
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitIo = 1;
 inline constexpr int kExitBadInput = 2;
-inline constexpr int kExitNumerical = 3;
+inline constexpr int kExitNumerical = 3;  ///< flagged (a numerical failure or failed check)
 inline constexpr int kExitInterrupted = 130;  ///< SIGINT: a partial result was written
 
 int simulate_command(const std::vector<std::string>& args);

@@ -14,6 +14,7 @@
 #include "ident/nonlinear_ls.hpp"
 #include "ident/repetition.hpp"
 #include "report/identification_report.hpp"
+#include "report/flags.hpp"
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
 
@@ -57,7 +58,9 @@ int identify_command(const std::vector<std::string>& args) {
         "gives standard errors, 95 % intervals, correlations and identifiability, and with\n"
         "identification.repetitions > 0 validates them by repetition against the Cramer-Rao bound.\n"
         "Writes estimates.json, identified.ini, fit.csv, resolved.ini, figures and report.md atomically.\n"
-        "Exit codes: 0 ok, 2 bad input (nothing written), 3 identification failed (result written).",
+        "Writes summary.json (with its flags) too. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: the\n"
+        "fit failed, the parameters are not (or poorly) identifiable, the designed excitation violates its limits or\n"
+        "the validation failed (result written, flags in summary.json and on the report's first screen), 1 I/O failure.",
         keys, extra);
     return kExitOk;
   }
@@ -111,7 +114,16 @@ int identify_command(const std::vector<std::string>& args) {
                    experiment->summary.message.c_str());
       out.write("resolved.ini", resolved_ini(study));
       out.write("experiment_failure.txt", experiment->summary.message + "\n");
+      const report::Flags flags = {{"identify", "experiment_failed",
+                                    "The simulated experiment failed (" + std::string(sim::to_string(experiment->summary.status)) +
+                                        ": " + experiment->summary.message +
+                                        "), so nothing was identified. Change the excitation ([trajectory] or [excitation]), "
+                                        "the [controller] or [sim] so that the experiment runs to the end."}};
+      out.write("summary.json", report::identification_failure_summary_json(study.name, study.file, flags));
+      report::write_reports(out, "# Identification report: " + study.name + "\n\n" + report::flags_markdown(flags),
+                            "flgrip identification: " + study.name);
       out.commit();
+      std::printf("%s", report::flags_text(flags).c_str());
       return kExitNumerical;
     }
     measured = experiment->measured;
@@ -164,6 +176,7 @@ int identify_command(const std::vector<std::string>& args) {
                                                        options.noise, rate, duration)});
   }
   out.write("estimates.json", report::estimates_json(run));
+  out.write("summary.json", report::identification_summary_json(run));
   out.write("identified.ini", report::identified_ini(run));
   out.write("fit.csv", report::fit_csv(run));
   if (experiment) out.write("measured.csv", ident::dataset_csv(measured));
@@ -175,21 +188,29 @@ int identify_command(const std::vector<std::string>& args) {
   report::write_reports(out, report::identification_markdown(run, plots), "flgrip identification: " + study.name);
   out.commit();
 
-  std::printf("study %s: identification %s (%s, %zu samples)\n", study.name.c_str(),
-              std::string(ident::to_string(result.status)).c_str(), source.c_str(), measured.size());
+  const report::Flags flags = report::identification_flags(run);
+  // "identification ok" only when every check passed: a flagged fit says so on its first line.
+  std::string outcome = std::string(ident::to_string(result.status));
+  if (!flags.empty()) {
+    std::string checks;
+    for (const report::Flag& f : flags) checks += (checks.empty() ? "" : ", ") + f.check;
+    outcome = "FLAGGED: " + checks + " (fit status " + outcome + ")";
+  }
+  std::printf("study %s: identification %s (%s, %zu samples)\n", study.name.c_str(), outcome.c_str(), source.c_str(),
+              measured.size());
   for (std::size_t i = 0; i < result.nls.estimates.size(); ++i) {
     const ident::ParameterEstimate& e = result.nls.estimates[i];
     std::printf("  %-13s %.6g +- %.2g (95 %%)", e.name.c_str(), e.value, 1.96 * e.std);
     if (truth) std::printf("   truth %.6g", ident::parameter_values(*truth, options.unknowns)[static_cast<Eigen::Index>(i)]);
     std::printf("\n");
   }
-  if (!result.ok) std::printf("  failure: %s\n", result.message.c_str());
   if (repetitions)
     std::printf("  %d repetitions, %d failed, %.3g s\n", repetitions->repetitions, repetitions->failures,
                 repetitions->time_s);
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
+  std::printf("%s", report::flags_text(flags).c_str());
   std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());
-  return result.ok ? kExitOk : kExitNumerical;
+  return flags.empty() ? kExitOk : kExitNumerical;
 }
 
 }  // namespace flgrip::cli

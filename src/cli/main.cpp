@@ -30,7 +30,9 @@ void print_usage() {
               "       flgrip <subcommand> --help\n       flgrip --version\n\nSubcommands:\n",
               std::string(version()).c_str());
   for (const Subcommand& s : kSubcommands) std::printf("  %-10s %s\n", s.name, s.summary);
-  std::printf("\nExit codes: 0 ok, 1 I/O failure, 2 bad input, 3 numerical failure or failed check,\n130 interrupted (a partial result was written).\n");
+  std::printf("\nExit codes: 0 ok, 1 I/O failure, 2 bad input (nothing written), 3 flagged: the result ran but failed a\n"
+              "check (written in full, its flags in summary.json and on the report's first screen), 130 interrupted\n"
+              "(a partial result was written).\n");
 }
 
 }  // namespace

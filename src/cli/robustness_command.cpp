@@ -15,6 +15,7 @@
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
 #include "report/checkpoint.hpp"
+#include "report/flags.hpp"
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/plots.hpp"
@@ -70,7 +71,9 @@ int robustness_command(const std::vector<std::string>& args) {
         "and results do not depend on the thread count) and simulates the move while the controller keeps\n"
         "its nominal [controller_model]. Failed samples are counted with their reason, never dropped.\n"
         "Writes samples.csv, summary.json (statistics with intervals, exceedance of the specs), resolved.ini,\n"
-        "figures and report.md atomically. Exit codes: 0 ok, 2 bad input (nothing written), 1 I/O failure.",
+        "figures and report.md atomically. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: failed\n"
+        "samples, rejected draws or a spec exceeded by more than 5 % of the grippers (result written, flags in\n"
+        "summary.json and on the report's first screen), 1 I/O failure, 130 interrupted (partial result; rerun resumes).",
         keys, extra);
     return kExitOk;
   }
@@ -227,8 +230,10 @@ int robustness_command(const std::vector<std::string>& args) {
               campaign.threads_used,
               campaign.samples.size() / std::max(campaign.time_s, 1e-9));
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
+  const report::Flags flags = report::robustness_flags(run);
+  std::printf("%s", report::flags_text(flags).c_str());
   std::printf("report: %s%s\n", (out.final_dir() / "report.md").string().c_str(), partial ? " (partial)" : "");
-  return partial ? kExitInterrupted : kExitOk;
+  return partial ? kExitInterrupted : flags.empty() ? kExitOk : kExitNumerical;
 }
 
 }  // namespace flgrip::cli

@@ -5,6 +5,7 @@
 #include "cli/commands.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "report/flags.hpp"
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/plots.hpp"
@@ -22,7 +23,8 @@ int simulate_command(const std::vector<std::string>& args) {
                      "Simulates the gripper tracking a trapezoidal move under the study's controller and writes\n"
                      "trajectory.csv, summary.json, resolved.ini, figures (PNG, SVG) and report.md to the output\n"
                      "directory, atomically. Angles in study files are in degrees, everything else in SI units.\n"
-                     "Exit codes: 0 ok, 2 bad input (nothing written), 3 simulation failed (result written).",
+                     "Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: the simulation failed (result written,\n"
+                     "flags in summary.json and on the report's first screen), 1 I/O failure.",
                      keys, extra);
     return kExitOk;
   }
@@ -49,14 +51,15 @@ int simulate_command(const std::vector<std::string>& args) {
               std::string(sim::to_string(summary.status)).c_str(),
               std::string(sim::to_string(study.sim.integrator)).c_str(),
               static_cast<long long>(summary.solver.steps), summary.solver.wall_time * 1e3);
-  if (!summary.ok()) std::printf("  failure: %s\n", summary.message.c_str());
   std::printf("  max |e|   %.6g  %.6g rad\n  rms e     %.6g  %.6g rad\n  |e(t_end)| %.3g  %.3g rad\n"
               "  peak |tau| %.6g  %.6g N m\n",
               m.max_abs_error[0], m.max_abs_error[1], m.rms_error[0], m.rms_error[1], m.final_error[0],
               m.final_error[1], m.peak_abs_torque[0], m.peak_abs_torque[1]);
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
+  const report::Flags flags = report::simulation_flags(run);
+  std::printf("%s", report::flags_text(flags).c_str());
   std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());
-  return summary.ok() ? kExitOk : kExitNumerical;
+  return flags.empty() ? kExitOk : kExitNumerical;
 }
 
 }  // namespace flgrip::cli

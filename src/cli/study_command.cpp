@@ -10,7 +10,9 @@
 #include "cli/stages.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "report/flags.hpp"
 #include "report/html.hpp"
+#include "report/identification_report.hpp"
 #include "report/output_dir.hpp"
 #include "report/robustness_report.hpp"
 #include "report/study_report.hpp"
@@ -98,7 +100,9 @@ int study_command(const std::vector<std::string>& args) {
         "run by its own subcommand into a folder of the output (identify/, tune-nominal/, tune-robust/,\n"
         "robustness/; stages/*.ini repeat one alone); report.md/html and summary.json answer what was identified\n"
         "and how sure, which gains and why, and how well the gripper will track. Written atomically.\n"
-        "Exit codes: 0 ok, 2 bad input (nothing written), 3 a stage failed numerically (its result is written).",
+        "Every stage's flags (failed checks) are carried to summary.json and the report's first screen, the stage\n"
+        "named. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: a stage or the study failed a check (the\n"
+        "result is written; an unusable identification stops the pipeline after its stage), 1 I/O failure.",
         keys, po::options_description(""));
     return kExitOk;
   }
@@ -118,13 +122,29 @@ int study_command(const std::vector<std::string>& args) {
   // 1. Identification of the true gripper from the designed experiment.
   int rc = run_stage("1/4 identification", identify_command, stage_study(study, StudyKind::identification), root,
                      final_root, "identify");
-  if (rc != kExitOk) {
-    std::fprintf(stderr, "flgrip study: the identification stage failed (exit %d); stopping\n", rc);
+  report::StudyRun run;
+  run.study_name = study.name;
+  run.study_file = study.file;
+  run.root = root;
+  // A flagged identification goes on while its estimate is usable (converged, identifiable): its
+  // flags reach the study's first screen. Otherwise the pipeline stops here, with its flags.
+  if (rc != kExitOk && !report::identification_usable(root / "identify" / "summary.json")) {
+    std::fprintf(stderr, "flgrip study: the identification stage gave no usable estimate (exit %d); stopping\n", rc);
+    run.own_flags.push_back({"study", "stopped_after_identification",
+                             "The pipeline stopped after the identify stage: its estimate is unusable (see that stage's "
+                             "flags), so no gains were tuned. Change the experiment ([excitation], [identification]) "
+                             "until identify/ is not flagged identification_failed or not_identifiable."});
+    run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const report::Flags flags = report::study_flags(run);  // read from the staging folder, before the commit
+    out.write("summary.json", report::study_stopped_summary_json(run));
     out.write("resolved.ini", resolved_ini(study));
+    report::write_reports(out, report::study_stopped_markdown(run), "flgrip study: " + study.name);
     relocate_paths(root, root.string(), final_root.string());
     out.commit();
-    std::printf("report: %s\n", (final_root / "identify" / "report.md").string().c_str());
-    return rc;
+    std::printf("\nstudy %s: stopped after the identification stage\n%s", study.name.c_str(),
+                report::flags_text(flags).c_str());
+    std::printf("report: %s\n", (final_root / "report.md").string().c_str());
+    return rc == kExitOk ? kExitNumerical : rc;
   }
   const robust::CorrelatedParameters identified = report::read_identification_estimates((root / "identify" / "estimates.json").string());
 
@@ -140,7 +160,6 @@ int study_command(const std::vector<std::string>& args) {
   const int rc_robust = run_stage("3/4 robust tuning", tune_command, robust_stage, root, final_root, "tune-robust");
   if (rc_nominal == kExitBadInput || rc_robust == kExitBadInput) return kExitBadInput;
 
-  report::StudyRun run;
   run.nominal = report::read_tuning_outcome(root / "tune-nominal" / "summary.json");
   run.robust = report::read_tuning_outcome(root / "tune-robust" / "summary.json");
   const tune::TuningOptions options = tuning_options(nominal);
@@ -162,6 +181,11 @@ int study_command(const std::vector<std::string>& args) {
                          "probability whose Wilson 95 % upper end is below alpha = " + alpha_text + "."
                    : "**Neither tuning demonstrated the torque chance constraint (alpha = " + alpha_text +
                          ") on the fresh ensemble**; the robust gains are reported as the better-informed choice.";
+    if (!robust_met)
+      run.own_flags.push_back({"study", "chance_constraint_not_demonstrated",
+                               "Neither the robust nor the nominal gains demonstrated the torque chance constraint (alpha = " +
+                                   alpha_text + ") on the fresh ensemble; the robust gains are reported. Give "
+                                   "tuning.backoff_rounds or tuning.ensemble_samples more, or relax tuning.alpha or tau_max."});
   } else {
     run.chosen = "nominal";
     run.choice_reason = "The robust tuning did not demonstrate the torque chance constraint (alpha = " + alpha_text +
@@ -185,13 +209,15 @@ int study_command(const std::vector<std::string>& args) {
     sim::Scenario after = campaign.scenario;
     after.plant = study.scenario.plant;
     run.truth_after = sim::simulate(after, study.sim, &after_log);
+    if (!run.truth_after->ok())
+      run.own_flags.push_back({"study", "true_gripper_failed",
+                               "The true gripper with the chosen gains and the identified model fails to simulate (" +
+                                   std::string(sim::to_string(run.truth_after->status)) + ": " + run.truth_after->message +
+                                   "): the chosen gains do not control it. Check the identified model and the gains' bounds."});
     run.truth_before_log = &before_log;
     run.truth_after_log = &after_log;
   }
-  run.study_name = study.name;
-  run.study_file = study.file;
   run.description = study.description;
-  run.root = root;
   run.prior = study.scenario.controller.model;
   run.identified = identified.names;
   run.estimate = identified.mean;
@@ -202,6 +228,7 @@ int study_command(const std::vector<std::string>& args) {
   for (const robust::UncertainParameter& u : ensemble.uncertain) run.extra_uncertainty.push_back(u.name + " = " + u.description);
   run.final_error_limit = study.robustness.final_error_limit;
   run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const report::Flags flags = report::study_flags(run);  // read from the staging folder, before the commit
   out.write("summary.json", report::study_summary_json(run));
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;
@@ -215,8 +242,11 @@ int study_command(const std::vector<std::string>& args) {
     std::printf(" %s %.5g", identified.names[d].c_str(), identified.mean[static_cast<Eigen::Index>(d)]);
   std::printf("; %s gains chosen (Kp %.4g %.4g, Kd %.4g %.4g, Ta %.4g s); %.3g s\n", run.chosen.c_str(), chosen.kp[0],
               chosen.kp[1], chosen.kd[0], chosen.kd[1], chosen.ta, run.time_s);
+  if (flags.empty()) std::printf("  no flags: every stage's checks passed\n");
+  else std::printf("  %zu flag(s):\n%s", flags.size(), report::flags_text(flags).c_str());
   std::printf("report: %s\n", (final_root / "report.md").string().c_str());
-  return rc == kExitOk && rc_nominal == kExitOk && rc_robust == kExitOk ? kExitOk : kExitNumerical;
+  const bool failed = rc != kExitOk || rc_nominal != kExitOk || rc_robust != kExitOk;  // a stage flagged or failed
+  return flags.empty() && !failed ? kExitOk : kExitNumerical;
 }
 
 }  // namespace flgrip::cli

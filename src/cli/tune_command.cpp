@@ -13,6 +13,7 @@
 #include "cli/stages.hpp"
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
+#include "report/flags.hpp"
 #include "report/html.hpp"
 #include "report/output_dir.hpp"
 #include "report/tuning_report.hpp"
@@ -94,7 +95,9 @@ int tune_command(const std::vector<std::string>& args) {
                      "to minimize [tuning] objective under the torque limits; every evaluation is one simulation of the\n"
                      "study, and the result is re-checked by an independent one. Writes tuned.ini\n"
                      "(a [controller] and [trajectory] section to include), summary.json, history.csv, resolved.ini and\n"
-                     "report.md/html atomically. Exit codes: 0 ok, 2 bad input, 3 no feasible point found.",
+                     "report.md/html atomically. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: no feasible\n"
+                     "point, tuned values on the search bounds, or (robust) the chance constraint not demonstrated on the\n"
+                     "fresh ensemble (result written, flags in summary.json and on the report's first screen), 1 I/O failure.",
                      keys, extra);
     return kExitOk;
   }
@@ -166,12 +169,13 @@ int tune_command(const std::vector<std::string>& args) {
   else plots.message = "output.plots = false";
   report::write_reports(out, report::tuning_markdown(run, plots), "flgrip tuning: " + study.name);
   out.commit();
-  std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\nreport: %s\n", study.name.c_str(),
+  const report::Flags flags = report::tuning_flags(run);
+  std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\n%sreport: %s\n", study.name.c_str(),
               std::string(tune::to_string(options.objective)).c_str(), r.objective,
               report::objective_value(options.objective, study_gains.metrics),
-              r.feasible ? "feasible" : "INFEASIBLE", r.evaluations, r.time_s,
+              r.feasible ? "feasible" : "INFEASIBLE", r.evaluations, r.time_s, report::flags_text(flags).c_str(),
               (out.final_dir() / "report.md").string().c_str());
-  return r.feasible ? kExitOk : kExitNumerical;
+  return flags.empty() ? kExitOk : kExitNumerical;
 }
 
 }  // namespace flgrip::cli

@@ -28,6 +28,9 @@ constexpr std::array<const char*, kAll> kNames = {"m1",       "l1",       "m2", 
 constexpr double kScaleFloor = 1e-6;  // scale [SI] of a parameter whose start (or value) is 0
 constexpr double kPositiveBound = 1e-9;  // lower bound on u for masses and lengths (u ~ 1)
 constexpr double kZ95 = 1.959963984540054;
+// A parameter whose component in the near-null right singular vectors (unit norm) exceeds this
+// moves along an undetermined direction: its variance is infinite, not the pseudo-inverse's.
+constexpr double kNullShare = 1e-6;
 // Without loss, residuals are grouped into blocks of this many (pi(theta) is then evaluated once
 // per block); a robust loss needs one block per residual, since Ceres applies rho per block.
 constexpr int kChunk = 256;
@@ -381,14 +384,30 @@ NlsResult nonlinear_least_squares(const FitData& data, const model::Parameters& 
   } else {
     result.termination += "; covariance computation failed";
   }
+  // Rank deficient: Ceres' pseudo-inverse gives zero variance along the near-null directions, i.e.
+  // claims exact knowledge of precisely the combinations the data do not determine. The honest
+  // variance there is infinite: every parameter with a share in such a direction gets an infinite
+  // variance and undefined covariances.
+  for (int c = 0; c < p && result.covariance_ok; ++c) {
+    if (result.null_directions.cols() == 0 || result.null_directions.row(c).norm() <= kNullShare) continue;
+    result.covariance.row(c).setConstant(std::nan(""));
+    result.covariance.col(c).setConstant(std::nan(""));
+    result.covariance(c, c) = kInf;
+  }
   result.converged = solver_converged && result.covariance_ok;
 
-  const Eigen::VectorXd stds = result.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+  Eigen::VectorXd stds(p);
+  for (int c = 0; c < p; ++c) {
+    const double v = result.covariance(c, c);
+    stds[c] = std::isnan(v) ? v : std::sqrt(std::max(v, 0.0));
+  }
   result.correlation = Eigen::MatrixXd::Zero(p, p);
   for (int r = 0; r < p; ++r) {
     for (int c = 0; c < p; ++c) {
       const double d = stds[r] * stds[c];
-      result.correlation(r, c) = d > 0.0 ? result.covariance(r, c) / d : (r == c ? 1.0 : 0.0);
+      if (r == c) result.correlation(r, c) = 1.0;
+      else if (!std::isfinite(d)) result.correlation(r, c) = std::nan("");
+      else result.correlation(r, c) = d > 0.0 ? result.covariance(r, c) / d : 0.0;
     }
   }
   for (int c = 0; c < p; ++c) {

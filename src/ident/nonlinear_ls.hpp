@@ -57,8 +57,10 @@ struct NlsResult {
   double initial_cost = 0.0, final_cost = 0.0;  ///< 0.5 sum rho(r^2), r in units of tau_std
   double time_s = 0.0;      ///< wall time of the whole call [s]
   std::vector<ParameterEstimate> estimates;
-  Eigen::MatrixXd covariance;   ///< p x p, SI units, scaled by the residual variance
-  Eigen::MatrixXd correlation;  ///< p x p (0 where a std is 0)
+  /// p x p, SI units, scaled by the residual variance. When rank < p, a parameter with a share in
+  /// a near-null direction has variance +inf and NaN covariances (not the pseudo-inverse's 0).
+  Eigen::MatrixXd covariance;
+  Eigen::MatrixXd correlation;  ///< p x p (0 where a std is 0, NaN where one is infinite)
   /// Identifiability, from the Jacobian at the solution in relative coordinates (d log theta_i;
   /// for a parameter at zero, d theta_i / floor with floor 1e-6 in SI units): descending.
   Eigen::VectorXd singular_values;
@@ -78,10 +80,10 @@ struct NlsResult {
 /// coulomb_velocity from `start`) and pi(theta) = model::inertial_lumped_parameters plus friction
 /// (automatic differentiation). Unknowns are solved for as theta_i = s_i u_i with
 /// s_i = |start_i| (1e-6 for a zero start) and bounds u >= 0 (masses, lengths > 0). The
-/// covariance is Ceres' (DENSE_SVD, pseudo-inverse when rank deficient) times 2 cost / (N - p),
-/// mapped back through the scaling. Throws InputError for invalid data, noise, start or options;
-/// numerical failures (no convergence, covariance failure) are reported in the result. Prints
-/// nothing.
+/// covariance is Ceres' (DENSE_SVD) times 2 cost / (N - p), mapped back through the scaling; when
+/// the Jacobian is rank deficient, infinite for the parameters in its near-null directions.
+/// Throws InputError for invalid data, noise, start or options; numerical failures (no
+/// convergence, covariance failure) are reported in the result. Prints nothing.
 NlsResult nonlinear_least_squares(const FitData& data, const model::Parameters& start,
                                   const Unknowns& unknowns, const NoiseModel& noise,
                                   const NlsOptions& options = {});

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -63,7 +64,130 @@ double crb_std_of(const IdentificationRun& run, int i) {
   return std::sqrt((*run.crb)(i, i));
 }
 
+// The largest relative std of the estimates and whose it is.
+std::pair<double, std::string> worst_relative_std(const ident::NlsResult& n) {
+  double worst = 0.0;
+  std::string name;
+  for (const ident::ParameterEstimate& e : n.estimates) {
+    const double rel = e.std / std::abs(e.value);
+    if (!(rel <= worst)) {  // NaN and inf count as worst
+      worst = rel;
+      name = e.name;
+    }
+  }
+  return {worst, name};
+}
+
+constexpr double kPoorCondition = 1e6;     // condition number above which some combination is poorly determined
+constexpr double kPoorRelativeStd = 0.05;  // a relative std above which an estimate is poorly determined
+
+bool poorly_identifiable(const ident::NlsResult& n) {
+  return !identifiable(n) || n.condition_number > kPoorCondition || !(worst_relative_std(n).first <= kPoorRelativeStd);
+}
+
+std::string why_not_identifiable(const ident::NlsResult& n) {
+  std::string why = "rank " + std::to_string(n.rank) + " of " + std::to_string(n.estimates.size()) + " (condition number " +
+                    fmt(n.condition_number, "%.3g") + ")";
+  for (const std::string& u : n.unidentifiable) why += "; " + u;
+  return why;
+}
+
 }  // namespace
+
+bool identifiable(const ident::NlsResult& nls) {
+  return nls.rank == static_cast<int>(nls.estimates.size()) && !nls.estimates.empty();
+}
+
+Flags identification_flags(const IdentificationRun& run) {
+  const ident::IdentificationResult& r = run.result;
+  const ident::NlsResult& n = r.nls;
+  Flags flags;
+  const std::string stage = "identify";
+  if (!r.ok)
+    flags.push_back({stage, "identification_failed",
+                     "The fit did not succeed (" + std::string(ident::to_string(r.status)) + ": " + r.message +
+                         "). Give data that excite every parameter (a longer or richer experiment, identification.design = "
+                         "true) or a better start (identification.start, [controller_model])."});
+  if (!identifiable(n))
+    flags.push_back({stage, "not_identifiable",
+                     "The parameters are not separately identifiable from these data: " + why_not_identifiable(n) +
+                         ". Their covariance is infinite along those directions, so estimates.json says identifiable: false "
+                         "and no later stage (uncertainty.from_identification, flgrip study) uses it. Use an experiment "
+                         "that moves both joints over a range with large accelerations (identification.design = true), "
+                         "or estimate fewer parameters."});
+  else if (poorly_identifiable(n)) {
+    const auto [worst, name] = worst_relative_std(n);
+    std::string why;
+    if (n.condition_number > kPoorCondition)
+      why = "condition number " + fmt(n.condition_number, "%.3g") + " (flagged above " + fmt(kPoorCondition, "%.0e") + ")";
+    if (!(worst <= kPoorRelativeStd))
+      why += (why.empty() ? "" : ", ") + name + " has " + fmt(100.0 * worst, "%.3g") + " % relative std (flagged above " +
+             fmt(100.0 * kPoorRelativeStd, "%.3g") + " %)";
+    flags.push_back({stage, "poorly_identifiable",
+                     "Some parameters are poorly identified: " + why + ". The covariance is honest but wide; an excitation "
+                         "with larger accelerations over a wider range (identification.design = true, more "
+                         "excitation.harmonics or duration) separates inertia from gravity."});
+  }
+  if (run.design != nullptr && !run.design->feasible)
+    flags.push_back({stage, "excitation_infeasible",
+                     "The designed excitation violates its own position, velocity or torque limits by up to " +
+                         fmt(100.0 * run.design->max_violation, "%.3g") +
+                         " % (relative, on a 1 ms grid, with the nominal model): the experiment leaves the limits it was "
+                         "designed for. Raise identification.tau_max1/2 or dq_max1/2 if the rig allows (a heavier gripper "
+                         "needs more torque to hold itself), widen the position range, lower excitation.base_frequency or "
+                         "harmonics, or give more identification.design_evaluations."});
+  if (run.repetitions != nullptr) {
+    const ident::RepetitionSummary& rep = *run.repetitions;
+    std::string why;
+    if (rep.failures > 0)
+      why = std::to_string(rep.failures) + " of " + std::to_string(rep.repetitions) + " repetitions failed (first: " +
+            std::to_string(rep.first_failure) + ")";
+    for (const ident::ParameterStatistics& p : rep.parameters)
+      if (p.coverage_high < 0.95)
+        why += (why.empty() ? "" : "; ") + std::string("the 95 % intervals of ") + p.name + " hold the truth in only " +
+               fmt(100.0 * p.coverage95, "%.3g") + " % of the repetitions (Wilson 95 % upper end " +
+               fmt(100.0 * p.coverage_high, "%.3g") + " %)";
+    if (!why.empty())
+      flags.push_back({stage, "validation_failed",
+                       "Validation by repetition failed: " + why +
+                           ". The reported uncertainty is not trustworthy for this experiment: look for a bias (sampling, "
+                           "filter window identification.filter_half_window, unmodelled payload or friction) before "
+                           "using the estimates."});
+  }
+  return flags;
+}
+
+std::string identification_summary_json(const IdentificationRun& run) {
+  const json j = {{"flgrip_version", std::string(version())},
+                  {"study", run.study_name},
+                  {"study_file", run.study_file},
+                  {"data_source", run.data_source},
+                  {"status", std::string(ident::to_string(run.result.status))},
+                  {"ok", run.result.ok},
+                  {"identifiable", identifiable(run.result.nls)},
+                  {"flags", flags_json(identification_flags(run))},
+                  {"estimates", "estimates.json"}};
+  return j.dump(2) + "\n";
+}
+
+bool identification_usable(const std::filesystem::path& summary_json) {
+  std::ifstream in(summary_json);
+  if (!in) return false;
+  try {
+    const json j = json::parse(in);
+    return j.value("ok", false) && j.value("identifiable", false);
+  } catch (const json::exception&) {
+    return false;
+  }
+}
+
+std::string identification_failure_summary_json(const std::string& study_name, const std::string& study_file,
+                                                const Flags& flags) {
+  const json j = {{"flgrip_version", std::string(version())}, {"study", study_name},  {"study_file", study_file},
+                  {"status", "experiment_failed"},           {"ok", false},          {"identifiable", false},
+                  {"flags", flags_json(flags)}};
+  return j.dump(2) + "\n";
+}
 
 std::string estimates_json(const IdentificationRun& run) {
   const ident::IdentificationResult& r = run.result;
@@ -95,6 +219,9 @@ std::string estimates_json(const IdentificationRun& run) {
       {"status", std::string(ident::to_string(r.status))},
       {"ok", r.ok},
       {"message", r.message},
+      {"identifiable", identifiable(n)},
+      {"identifiable_reason", identifiable(n) ? std::string() : why_not_identifiable(n)},
+      {"flags", flags_json(identification_flags(run))},
       {"started_from_linear", r.started_from_linear},
       {"start_note", r.start_note},
       {"derivatives_estimated", r.derivatives_estimated},
@@ -228,22 +355,14 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
   const ident::NlsResult& n = r.nls;
   std::ostringstream md;
   md << "# Identification report: " << run.study_name << "\n\n"
-     << "Study file `" << run.study_file << "`, flgrip " << version() << "; data: " << run.data_source << ", "
+     << flags_markdown(identification_flags(run)) << "Study file `" << run.study_file << "`, flgrip " << version() << "; data: " << run.data_source << ", "
      << run.measured.size() << " samples (" << r.t.size() << " fitted"
      << (r.derivatives_estimated ? ", velocities and accelerations from a zero-phase Savitzky-Golay filter" : "")
      << "). `resolved.ini` repeats the run; `identified.ini` carries the estimates into a later study.\n\n";
   if (!r.ok) md << "**The identification did not succeed (" << ident::to_string(r.status) << "): " << r.message << "**\n\n";
 
   // Headline: the estimates and how sure we are.
-  double worst_rel = 0.0;
-  std::string worst_name;
-  for (const ident::ParameterEstimate& e : n.estimates) {
-    const double rel = e.std / std::abs(e.value);
-    if (rel > worst_rel) {
-      worst_rel = rel;
-      worst_name = e.name;
-    }
-  }
+  const auto [worst_rel, worst_name] = worst_relative_std(n);
   md << "**Headline.** ";
   for (std::size_t i = 0; i < n.estimates.size(); ++i) {
     const ident::ParameterEstimate& e = n.estimates[i];
@@ -253,7 +372,7 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
   }
   md << " (95 % intervals). The least certain is " << worst_name << " at " << fmt(100.0 * worst_rel, "%.3g")
      << " % relative standard deviation.";
-  const bool poorly = n.rank < static_cast<int>(n.estimates.size()) || n.condition_number > 1e6 || worst_rel > 0.05;
+  const bool poorly = poorly_identifiable(n);
   if (poorly)
     md << " **This experiment identifies some parameters poorly** (condition number " << fmt(n.condition_number, "%.3g")
        << ", rank " << n.rank << " of " << n.estimates.size() << "): see Identifiability.";

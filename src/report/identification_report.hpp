@@ -1,6 +1,7 @@
 #pragma once
 // Files of a `flgrip identify` run: estimates.json, identified.ini, fit.csv, repetitions.csv,
 // report.md and figures (PNG + SVG).
+#include <filesystem>
 #include <optional>
 #include <string>
 
@@ -9,6 +10,7 @@
 #include "ident/identify.hpp"
 #include "ident/repetition.hpp"
 #include "model/parameters.hpp"
+#include "report/flags.hpp"
 #include "report/output_dir.hpp"
 #include "report/simulation_report.hpp"
 
@@ -37,7 +39,28 @@ struct IdentificationRun {
   Vec2 angle_noise_std = Vec2::Constant(std::nan(""));  ///< [rad] when known (simulated sensors)
 };
 
-/// estimates.json: per parameter value, std, 95 % interval, truth where known; covariance,
+/// False when the estimate's Jacobian is rank deficient (some combination of the parameters does not
+/// change the torques): the covariance is then infinite along it, and no later stage may use it.
+bool identifiable(const ident::NlsResult& nls);
+
+/// The checks an identification fails (stage "identify"): identification_failed, not_identifiable,
+/// poorly_identifiable, excitation_infeasible, validation_failed (docs/architecture.md).
+Flags identification_flags(const IdentificationRun& run);
+
+/// summary.json of `flgrip identify`: study, status, ok, identifiable, flags (the estimates are in
+/// estimates.json).
+std::string identification_summary_json(const IdentificationRun& run);
+
+/// True if an identify run's summary.json says its estimate can be used by a later stage: the fit
+/// succeeded ("ok") and the parameters are identifiable; false when it is missing or unreadable.
+/// A poorly identified (or otherwise flagged) estimate is usable; its flags travel with it.
+bool identification_usable(const std::filesystem::path& summary_json);
+
+/// summary.json of an identify run that stopped before the fit (the simulated experiment failed).
+std::string identification_failure_summary_json(const std::string& study_name, const std::string& study_file,
+                                                const Flags& flags);
+
+/// estimates.json: flags, identifiable (and why not), per parameter value, std, 95 % interval, truth where known; covariance,
 /// correlation, identifiability, estimator, termination, cost, iterations, time; linear fit;
 /// repetition statistics. Non-finite numbers are null.
 std::string estimates_json(const IdentificationRun& run);
@@ -47,7 +70,7 @@ std::string identified_ini(const IdentificationRun& run);
 std::string fit_csv(const IdentificationRun& run);
 /// repetitions.csv: one row of estimates per successful repetition (header: parameter names).
 std::string repetitions_csv(const ident::RepetitionSummary& summary);
-/// report.md: what was identified and how sure we are, identifiability, repetition validation.
+/// report.md: the flags first, then what was identified and how sure we are, identifiability, repetition validation.
 std::string identification_markdown(const IdentificationRun& run, const PlotSet& plots);
 /// Writes plots.gp (figures of fit.csv and repetitions.csv) and runs gnuplot; never throws on a
 /// missing or failing gnuplot (made = false with the reason).

@@ -83,6 +83,65 @@ std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& 
 
 }  // namespace
 
+Flags robustness_flags(const RobustnessRun& run) {
+  const robust::Campaign& c = run.campaign;
+  const std::string stage = "robustness";
+  Flags flags;
+  if (!run.nominal.ok())
+    flags.push_back({stage, "nominal_failed",
+                     "The nominal run (no mismatch) fails: " + std::string(sim::to_string(run.nominal.status)) + ": " +
+                         run.nominal.message + ". Fix the study's own move, gains or [sim] first."});
+  std::size_t failed = 0;
+  std::string reasons;
+  for (const auto& [reason, count] : c.failure_reasons) {
+    if (reason == "non_physical") continue;
+    failed += count;
+    reasons += (reasons.empty() ? "" : ", ") + std::to_string(count) + " " + reason + " (first: sample " +
+               std::to_string(c.first_failure_index.at(reason)) + ")";
+  }
+  if (failed > 0)
+    flags.push_back({stage, "failed_samples",
+                     std::to_string(failed) + " of " + std::to_string(c.samples.size()) + " simulations failed (" +
+                         reasons +
+                         "); the statistics cover only the successful ones. Replay one with --replay I; raise "
+                         "sim.max_steps or narrow the [uncertainty] if the failures are not what the study is about."});
+  if (c.non_physical.rejected > 0)
+    flags.push_back({stage, "non_physical_draws",
+                     std::to_string(c.non_physical.rejected) + " of " + std::to_string(c.samples.size()) +
+                         " draws were non-physical (e.g. a negative mass) and rejected (uncertainty.non_physical = "
+                         "reject); the statistics cover only the others. Narrow the distributions, or choose "
+                         "non_physical = resample or truncate."});
+  struct Spec {
+    std::string metric;
+    double limit;
+    const char *what, *unit, *change;
+  };
+  for (int j = 0; j < 2; ++j) {
+    const std::string n = std::to_string(j + 1);
+    const Spec specs[] = {
+        {"final_error" + n, run.final_error_limit[j], "final-error spec", "rad",
+         "integral action ([controller] ki), higher gains or a better model of the gripper and what it holds reduce it"},
+        {"peak_abs_torque" + n, run.torque_limit[j], "torque spec", "N m",
+         "lower gains, a longer Ta or robust tuning (flgrip tune with tuning.robust = true) reduce it"}};
+    for (const Spec& spec : specs) {
+      if (!std::isfinite(spec.limit)) continue;
+      for (const MetricColumn& m : metric_columns()) {
+        if (m.name != spec.metric) continue;
+        const robust::Exceedance e = robust::exceedance(successful_values(c, m), spec.limit);
+        if (!(e.ci95.low > kSpecExceedanceFlag)) continue;
+        flags.push_back({stage, "spec_exceeded",
+                         "Joint " + n + " misses its " + spec.what + " (" + spec.metric + " <= " + fmt(spec.limit, "%.3g") +
+                             " " + spec.unit + ") in " + fmt(100.0 * e.probability, "%.3g") + " % of the " +
+                             std::to_string(e.n) + " grippers (Wilson 95 % [" + fmt(100.0 * e.ci95.low, "%.3g") + ", " +
+                             fmt(100.0 * e.ci95.high, "%.3g") + "] %; flagged above " +
+                             fmt(100.0 * kSpecExceedanceFlag, "%.3g") + " %): " + spec.change +
+                             ", or the spec is tighter than this controller can meet."});
+      }
+    }
+  }
+  return flags;
+}
+
 std::string samples_csv(const RobustnessRun& run) {
   std::string out = "index,status";
   for (const robust::UncertainParameter& p : run.uncertain) out.append(",").append(p.name);
@@ -221,6 +280,7 @@ std::string robustness_summary_json(const RobustnessRun& run) {
     }
   }
   const json j = {
+      {"flags", flags_json(robustness_flags(run))},
       {"partial", run.planned_samples > 0},
       {"samples_planned", run.planned_samples > 0 ? run.planned_samples : c.samples.size()},
       {"worst_corner", worst_corner},
@@ -254,7 +314,7 @@ std::string robustness_summary_json(const RobustnessRun& run) {
 std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) {
   const robust::Campaign& c = run.campaign;
   std::ostringstream md;
-  md << "# Robustness report: " << run.study_name << "\n\n"
+  md << "# Robustness report: " << run.study_name << "\n\n" << flags_markdown(robustness_flags(run))
      << "Study file `" << run.study_file << "`, flgrip " << version() << "; " << c.samples.size() << " samples ("
      << robust::to_string(run.options.design) << " design, seed " << run.options.seed << "), " << c.failures
      << " failed, " << fmt(c.time_s, "%.3g") << " s on " << c.ranks << " rank(s) x " << c.threads_used << " threads ("
@@ -478,6 +538,22 @@ robust::CorrelatedParameters read_identification_estimates(const std::string& pa
   }
   robust::CorrelatedParameters c;
   c.source = path;
+  // Flagged not identifiable: its covariance does not bound what the data left undetermined.
+  const bool refused = j.is_object() && ((j.contains("identifiable") && j["identifiable"] == false) ||
+                                         (j.contains("identifiability") && j["identifiability"].is_object() &&
+                                          j["identifiability"].contains("rank") && j["identifiability"]["rank"].is_number() &&
+                                          j.contains("names") && j["names"].is_array() &&
+                                          j["identifiability"]["rank"].get<double>() < static_cast<double>(j["names"].size())));
+  if (refused) {
+    std::string why = j.contains("identifiable_reason") && j["identifiable_reason"].is_string()
+                          ? j["identifiable_reason"].get<std::string>()
+                          : std::string("rank below the number of parameters");
+    for (char& ch : why)
+      if (ch == '\n' || ch == '\r') ch = ' ';  // the message stays on one line
+    throw InputError(path + ": identifiable = false: an estimate flagged not identifiable (" + why +
+                     ") has no finite covariance and cannot be the mismatch of a later stage; identify from an "
+                     "experiment that excites every parameter");
+  }
   try {
     const json& names = j.at("names");
     const json& cov = j.at("covariance");

@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "report/flags.hpp"
 #include "report/output_dir.hpp"
 #include "report/simulation_report.hpp"
 #include "robust/campaign.hpp"
@@ -30,6 +31,14 @@ struct RobustnessRun {
   std::size_t planned_samples = 0;  ///< > 0: interrupted, campaign holds only the completed samples
 };
 
+/// A spec is flagged when more than this fraction of the ensemble exceeds it, demonstrably (the
+/// Wilson 95 % interval's lower end above it): more than 1 gripper in 20 misses the spec.
+inline constexpr double kSpecExceedanceFlag = 0.05;
+
+/// The checks a campaign fails (stage "robustness"): nominal_failed, failed_samples,
+/// non_physical_draws, spec_exceeded (docs/architecture.md).
+Flags robustness_flags(const RobustnessRun& run);
+
 /// envelopes.csv: t, then P5, P50, P95 of e1 and of e2 [rad].
 std::string envelopes_csv(const robust::Envelopes& envelopes);
 
@@ -38,7 +47,9 @@ std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepP
 
 /// Reads the estimates and covariance of an `flgrip identify` run (estimates.json) as correlated
 /// parameters. Throws InputError naming the file and the field unless it has names, values and a
-/// covariance of matching sizes, finite numbers and names flgrip knows.
+/// covariance of matching sizes, finite numbers and names flgrip knows, and refuses (InputError
+/// naming the file and the rule) an estimate flagged not identifiable ("identifiable": false, or
+/// an identifiability rank below the number of parameters).
 robust::CorrelatedParameters read_identification_estimates(const std::string& path);
 
 /// samples.csv: index, status, the drawn parameters, then every metric per joint (SI units).

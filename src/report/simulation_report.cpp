@@ -37,6 +37,16 @@ void append_row(std::string& out, double t, std::initializer_list<Vec2> cols) {
 
 }  // namespace
 
+Flags simulation_flags(const SimulationRun& run, const std::string& stage) {
+  const sim::SimSummary& s = run.summary;
+  if (s.ok()) return {};
+  return {{stage, "simulation_failed",
+           "The simulation stopped at t = " + fmt(s.t_reached) + " s of " + fmt(run.options.t_end) + " s (" +
+               std::string(sim::to_string(s.status)) + ": " + s.message +
+               "); the metrics cover only that part. Change the gains, the move or [sim] (max_steps, rtol) so that it runs "
+               "to the end."}};
+}
+
 std::string trajectory_csv(const sim::TrajectoryLog& log) {
   std::string out = "t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2\n";
   out.reserve(out.size() + log.rows.size() * 17 * 22);
@@ -81,6 +91,7 @@ std::string summary_json(const SimulationRun& run, const PlotSet& plots) {
       {"flgrip_version", std::string(version())},
       {"study", run.study_name},
       {"study_file", run.study_file},
+      {"flags", flags_json(simulation_flags(run))},
       {"status", std::string(sim::to_string(s.status))},
       {"message", s.message},
       {"t_reached", s.t_reached},
@@ -123,7 +134,7 @@ std::string report_markdown(const SimulationRun& run, const PlotSet& plots) {
   const control::ControllerOptions& c = run.scenario.controller;
   const model::Model plant(run.scenario.plant);
   std::ostringstream md;
-  md << "# Simulation report: " << run.study_name << "\n\n";
+  md << "# Simulation report: " << run.study_name << "\n\n" << flags_markdown(simulation_flags(run));
   md << "Study file `" << run.study_file << "`, flgrip " << version() << ". The configuration that "
      << "repeats this run is `resolved.ini` (`flgrip simulate resolved.ini`).\n\n";
   if (!s.ok()) md << "**The simulation failed: " << sim::to_string(s.status) << ": " << s.message << ".** "

@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "report/flags.hpp"
 #include "report/output_dir.hpp"
 #include "sim/result.hpp"
 #include "sim/scenario.hpp"
@@ -29,12 +30,15 @@ struct PlotSet {
   std::vector<Figure> figures;  ///< each as <stem>.png and <stem>.svg
 };
 
+/// The checks a simulation fails (stage "simulate"): "simulation_failed" when it did not reach t_end.
+Flags simulation_flags(const SimulationRun& run, const std::string& stage = "simulate");
+
 /// CSV with header t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2 (SI, rad).
 std::string trajectory_csv(const sim::TrajectoryLog& log);
-/// summary.json: status, metrics (2-element arrays, joint 1 then joint 2; NaN as null), solver,
+/// summary.json: flags (simulation_flags), status, metrics (2-element arrays, joint 1 then joint 2; NaN as null), solver,
 /// trajectory, controller, paper checks.
 std::string summary_json(const SimulationRun& run, const PlotSet& plots);
-/// report.md: the key numbers and the figures.
+/// report.md: the flags first, then the key numbers and the figures.
 std::string report_markdown(const SimulationRun& run, const PlotSet& plots);
 
 }  // namespace flgrip::report

@@ -110,6 +110,37 @@ nlohmann::json metrics_json(const sim::SimSummary& s) {
 
 }  // namespace
 
+Flags study_flags(const StudyRun& run) {
+  Flags flags;
+  for (const std::string& stage : kStudyStages) {
+    const std::filesystem::path summary = run.root / stage / "summary.json";
+    if (!std::filesystem::exists(summary)) continue;  // the stage did not run
+    const Flags f = read_flags(summary, stage);
+    flags.insert(flags.end(), f.begin(), f.end());
+  }
+  flags.insert(flags.end(), run.own_flags.begin(), run.own_flags.end());
+  return flags;
+}
+
+std::string study_stopped_summary_json(const StudyRun& run) {
+  const nlohmann::json j = {{"flgrip_version", std::string(version())},
+                            {"study", run.study_name},
+                            {"study_file", run.study_file},
+                            {"completed", false},
+                            {"flags", flags_json(study_flags(run))},
+                            {"time_s", run.time_s},
+                            {"stages", {"identify"}}};
+  return j.dump(2) + "\n";
+}
+
+std::string study_stopped_markdown(const StudyRun& run) {
+  std::ostringstream md;
+  md << "# Gripper study: " << run.study_name << "\n\n" << flags_markdown(study_flags(run))
+     << "The study stopped after its identification stage: no tuning or Monte-Carlo was run on an unusable estimate. "
+     << "The stage's own report is [identify/report.md](identify/report.md). flgrip " << version() << ".\n";
+  return md.str();
+}
+
 TuningOutcome read_tuning_outcome(const std::filesystem::path& file) {
   const nlohmann::json j = read_json(file);
   TuningOutcome t;
@@ -166,6 +197,8 @@ std::string study_summary_json(const StudyRun& run) {
       {"flgrip_version", std::string(version())},
       {"study", run.study_name},
       {"study_file", run.study_file},
+      {"completed", true},
+      {"flags", flags_json(study_flags(run))},
       {"identified", identified},
       {"identification_ok", estimates.at("ok")},
       {"tuning",
@@ -227,7 +260,7 @@ std::string study_markdown(const StudyRun& run, const PlotSet& plots) {
   const nlohmann::json estimates = read_json(run.root / "identify" / "estimates.json");
   const nlohmann::json robustness = read_json(run.root / "robustness" / "summary.json");
   std::ostringstream md;
-  md << "# Gripper study: " << run.study_name << "\n\n";
+  md << "# Gripper study: " << run.study_name << "\n\n" << flags_markdown(study_flags(run));
   if (!run.description.empty()) md << run.description << "\n\n";
 
   // 1. What we identified, and how sure we are.

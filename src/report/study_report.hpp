@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "model/parameters.hpp"
+#include "report/flags.hpp"
 #include "report/output_dir.hpp"
 #include "report/simulation_report.hpp"
 #include "robust/statistics.hpp"
@@ -62,14 +63,28 @@ struct StudyRun {
   const sim::TrajectoryLog* truth_after_log = nullptr;
   Vec2 final_error_limit = Vec2::Constant(1e-3);
   double time_s = 0.0;
+  Flags own_flags;  ///< the pipeline's own checks (stage "study"), besides the stages' flags
 };
+
+/// The stages whose folders a study writes, in order.
+inline const std::vector<std::string> kStudyStages = {"identify", "tune-nominal", "tune-robust", "robustness"};
+
+/// Every flag of the study: each stage's that ran (its summary.json under run.root, the stage
+/// named), then run.own_flags. Throws InputError naming the file when a stage's summary is malformed.
+Flags study_flags(const StudyRun& run);
+
+/// summary.json and report.md of a study that stopped after its identify stage (the estimate is
+/// unusable): the flags and the stage's report, nothing else.
+std::string study_stopped_summary_json(const StudyRun& run);
+std::string study_stopped_markdown(const StudyRun& run);
 
 /// The true gripper's tracking errors and torques before and after (true_before.csv,
 /// true_after.csv); nothing when the truth is unknown. Never throws for gnuplot's sake.
 PlotSet make_study_plots(const OutputDir& dir, const StudyRun& run);
 
+/// summary.json: flags (study_flags), identified, tuning, chosen, tracking, true_gripper.
 std::string study_summary_json(const StudyRun& run);
-/// report.md: the first screen answers what was identified and how sure, which gains and why, and
+/// report.md: the flags first (every stage's, named); then the first screen answers what was identified and how sure, which gains and why, and
 /// how well the gripper will track; then links to each stage's own report.
 std::string study_markdown(const StudyRun& run, const PlotSet& plots);
 

@@ -2,6 +2,7 @@
 // Files of a `flgrip tune` run: tuned.ini, history.csv, summary.json, report.md.
 #include <string>
 
+#include "report/flags.hpp"
 #include "report/output_dir.hpp"
 #include "report/simulation_report.hpp"
 #include "sim/result.hpp"
@@ -24,10 +25,15 @@ struct TuningRun {
   const tune::Landscape* landscape = nullptr;     ///< two-variable nominal studies
 };
 
+/// The checks a tuning fails (stage "tune"): infeasible, gains_at_bounds, and for a robust tuning
+/// chance_constraint_not_demonstrated and verification_failures (docs/architecture.md).
+Flags tuning_flags(const TuningRun& run);
+
 /// The objective's value for a simulation's metrics (the same definition as the tuning's).
 double objective_value(tune::Objective objective, const sim::Metrics& m);
 std::string tuned_ini(const TuningRun& run);
 std::string tuning_history_csv(const TuningRun& run);
+/// summary.json: flags (tuning_flags), objective, value, variables, feasible, tuned gains, robust checks.
 std::string tuning_summary_json(const TuningRun& run);
 /// history.csv has, per evaluation, feasible (0/1) and best_feasible (the best feasible objective so far).
 std::string tuning_markdown(const TuningRun& run, const PlotSet& plots);
