@@ -66,7 +66,7 @@ case "$mode" in
     echo "flgrip quick start: the main job ran (flgrip exit $rc). Report: $report"
     if [ "$rc" -eq 3 ] && [ -f "$report" ]; then
       echo "It is flagged; from the report's first screen:"
-      sed -n '/^## Flagged/,/^$/p' "$report"
+      awk '/^## Flagged/ { on = 1 } on && /^(## Flagged|- )/ { print } on && /^[^-#]/ { exit }' "$report"
     else
       echo "No flags: every check passed."
     fi
