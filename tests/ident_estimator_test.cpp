@@ -537,9 +537,6 @@ TEST(IdentNls, TimingOfOneFourParameterFitOnSixThousandSamples) {
   EXPECT_EQ(lin.status, LinearStatus::ok);
 }
 
-}  // namespace
-}  // namespace flgrip::ident
-
 // The class of "stds of 1e-18 on data that identify nothing": along a rank-deficient Jacobian's
 // null direction the pseudo-inverse claims zero variance; the honest variance there is infinite.
 TEST(IdentNls, RankDeficientJacobianGivesInfiniteNotZeroVarianceAlongItsNullDirection) {
@@ -554,3 +551,6 @@ TEST(IdentNls, RankDeficientJacobianGivesInfiniteNotZeroVarianceAlongItsNullDire
     EXPECT_TRUE(std::isinf(r.covariance(i, i)));
   }
 }
+
+}  // namespace
+}  // namespace flgrip::ident
