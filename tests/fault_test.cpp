@@ -161,10 +161,12 @@ std::vector<std::map<std::string, std::string>> csv_rows(const std::string& text
   return rows;
 }
 
-// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread.
+// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread. A loose
+// final-error spec (1 rad): the default 1 mrad is missed by nearly every sample, a flagged result.
 const char* kCampaign =
     "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
     "[robustness]\nsamples = 10240\nseed = 4\nthreads = 1\nsweeps = false\nenvelope_samples = 0\n"
+    "final_error_limit1 = 1\nfinal_error_limit2 = 1\n"
     "[sim]\nintegrator = rkf78\n[output]\nplots = false\n";
 
 }  // namespace
@@ -240,7 +242,8 @@ TEST(Faults, FullDiskIsAnIoErrorThatLeavesEarlierResultsIntact) {
   const TempDir dir;
   const fs::path study = dir.write("r.ini",
                                    "[uncertainty]\nm1 = uniform 10%\n[robustness]\nsamples = 300\nsweeps = false\n"
-                                   "envelope_samples = 0\n[sim]\nt_end = 1\n[output]\nplots = false\n");
+                                   "envelope_samples = 0\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n[sim]\nt_end = 1\n"
+                                   "[output]\nplots = false\n");
   const fs::path earlier = dir.path() / "earlier", other = dir.path() / "other", fresh = dir.path() / "fresh";
   ASSERT_EQ(run({"robustness", study.string(), "--out", earlier.string()}, dir.path()), 0);
   const auto before = snapshot(earlier);
@@ -285,11 +288,15 @@ TEST(Faults, SamplesThatMakeTheIntegratorFailAreCountedNotLost) {
   // with a step limit, the fastest controllers exceed it.
   const fs::path study = dir.write("r.ini",
                                    "[uncertainty]\nsample_period = uniform 0.0002 0.01\n[robustness]\nsamples = 200\n"
-                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\nmax_steps = 1500\n"
+                                   "sweeps = false\nenvelope_samples = 0\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n"
+                                   "[sim]\nt_end = 1\nmax_steps = 1500\n"
                                    "[output]\nplots = false\n");
   const fs::path out = dir.path() / "out";
-  ASSERT_EQ(run({"robustness", study.string(), "--out", out.string()}, dir.path()), 0);
+  // Failed samples make the campaign a flagged result (exit 3), the failures counted.
+  ASSERT_EQ(run({"robustness", study.string(), "--out", out.string()}, dir.path()), 3);
   const json j = json::parse(read(out / "summary.json"));
+  ASSERT_EQ(j["flags"].size(), 1u) << j["flags"];
+  EXPECT_EQ(j["flags"][0]["check"], "failed_samples");
   const auto rows = csv_rows(read(out / "samples.csv"));
   ASSERT_EQ(rows.size(), 200u);
   EXPECT_EQ(j["samples"], 200);
@@ -329,13 +336,21 @@ TEST(Faults, NonPhysicalDrawsAreCountedInTheSummaryAndReportByPolicy) {
   // m1 ~ N(nominal, (0.8 nominal)^2): about 11 % of the draws are <= 0.
   const fs::path study = dir.write("r.ini",
                                    "[plant]\nm1 = 0.008\n[uncertainty]\nm1 = normal 80%\n[robustness]\nsamples = 300\nseed = 6\n"
-                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\n[output]\nplots = false\n");
+                                   "sweeps = false\nenvelope_samples = 0\nfinal_error_limit1 = 100\nfinal_error_limit2 = 100\n"
+                                   "[sim]\nt_end = 1\n[output]\nplots = false\n");
   std::map<std::string, json> summary;
   std::map<std::string, std::vector<std::map<std::string, std::string>>> rows;
   for (const char* policy : {"reject", "resample", "truncate"}) {
     const fs::path out = dir.path() / policy;
-    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path()), 0);
+    // Rejected draws leave fewer samples than asked for: a flagged result (exit 3).
+    const bool reject = std::string(policy) == "reject";
+    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path()),
+              reject ? 3 : 0);
     summary[policy] = json::parse(read(out / "summary.json"));
+    EXPECT_EQ(summary[policy]["flags"].size(), reject ? 1u : 0u) << summary[policy]["flags"];
+    if (reject) {
+      EXPECT_EQ(summary[policy]["flags"][0]["check"], "non_physical_draws");
+    }
     rows[policy] = csv_rows(read(out / "samples.csv"));
     ASSERT_EQ(rows[policy].size(), 300u);
     EXPECT_EQ(summary[policy]["non_physical"]["policy"], policy);
@@ -384,7 +399,8 @@ TEST(Faults, NonPhysicalJointDrawsFromAnIdentificationFollowThePolicy) {
   dir.write("est.json", est.str());
   const fs::path study = dir.write("r.ini",
                                    "[uncertainty]\nfrom_identification = est.json\n[robustness]\nsamples = 300\n"
-                                   "sweeps = false\nenvelope_samples = 0\n[sim]\nt_end = 1\nmax_steps = 20000\n"
+                                   "sweeps = false\nenvelope_samples = 0\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n"
+                                   "[sim]\nt_end = 1\nmax_steps = 20000\n"
                                    "[output]\nplots = false\n");
   // (A link clipped to 1e-3 of its length is a very stiff plant: the step limit fails it quickly.)
   std::map<std::string, json> summary;
@@ -392,11 +408,12 @@ TEST(Faults, NonPhysicalJointDrawsFromAnIdentificationFollowThePolicy) {
   for (const char* policy : {"reject", "resample", "truncate"}) {
     const fs::path out = dir.path() / policy;
     std::string err;
-    ASSERT_EQ(run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path(),
-                  &err),
-              0)
-        << err;
+    const int code = run({"robustness", study.string(), "--uncertainty.non_physical", policy, "--out", out.string()}, dir.path(),
+                         &err);
+    ASSERT_TRUE(code == 0 || code == 3) << err;
     summary[policy] = json::parse(read(out / "summary.json"));
+    EXPECT_EQ(code, summary[policy]["flags"].empty() ? 0 : 3) << "exit 3 exactly when flagged";
+    EXPECT_EQ(summary[policy]["failures"].get<std::size_t>() > 0, !summary[policy]["flags"].empty());
     rows[policy] = csv_rows(read(out / "samples.csv"));
     ASSERT_EQ(rows[policy].size(), 300u);
   }
@@ -558,7 +575,8 @@ TEST(TuneResume, TornAndCorruptRecordsAreDroppedAndRecomputedAndAForeignCheckpoi
   const TempDir dir;
   const fs::path study = dir.write("n.ini", kTuning), out = dir.path() / "out", reference = dir.path() / "reference";
   const fs::path checkpoint = dir.path() / ".out.tune-checkpoint";
-  ASSERT_EQ(finish({"tune", study.string(), "--out", reference.string()}, dir.path()).code, 0);
+  const int code = finish({"tune", study.string(), "--out", reference.string()}, dir.path()).code;
+  ASSERT_TRUE(code == 0 || code == 3) << code;  // 3: flagged (kTuning's optimum sits on its bounds)
   ASSERT_EQ(finish({"tune", study.string(), "--out", out.string(), "--abort-after-evaluations", "9"}, dir.path()).code, 137);
   // A torn last record (killed mid-write): dropped, the 8 before it replay.
   fs::resize_file(checkpoint, size_of(checkpoint) - 10);
@@ -585,7 +603,7 @@ TEST(TuneResume, TornAndCorruptRecordsAreDroppedAndRecomputedAndAForeignCheckpoi
   EXPECT_EQ(read(checkpoint), read(kept));
   EXPECT_FALSE(fs::exists(out));
   const Finished again = finish({"tune", study.string(), "--out", out.string()}, dir.path());
-  EXPECT_EQ(again.code, 0) << again.err;
+  EXPECT_EQ(again.code, code) << again.err;
   EXPECT_NE(again.err.find("corrupt record"), std::string::npos) << again.err;
   EXPECT_NE(again.err.find("resuming: "), std::string::npos) << again.err;
   EXPECT_EQ(again.err.find("resuming: 9 "), std::string::npos) << "the corrupt record must not be replayed";
@@ -1057,7 +1075,10 @@ std::uintmax_t full_checkpoint_size(const TempDir& dir, const fs::path& study, c
 void expect_interrupt_in_phase(const std::string& config, const std::string& phase,
                                const std::function<bool(const fs::path&)>& has_phase) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", config), out = dir.path() / "out1";
+  // A loose final-error spec: these campaigns are about Ctrl-C, not about a flagged result.
+  std::string text = config;
+  text.replace(text.find("[robustness]\n"), 13, "[robustness]\nfinal_error_limit1 = 1\nfinal_error_limit2 = 1\n");
+  const fs::path study = dir.write("c.ini", text), out = dir.path() / "out1";
   const std::uintmax_t full = full_checkpoint_size(dir, study, "out0", 1);  // same length of name, same identity size
   Child p({FLGRIP_EXE, "robustness", study.string(), "--out", out.string()}, dir.path());
   const fs::path checkpoint = dir.path() / ".out1.checkpoint";

@@ -175,15 +175,15 @@ TEST(Dataset, UnreadableFileNamesPathAndReason) {
     ident::load_dataset_csv(path);
     FAIL() << "no InputError";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), path + ": cannot open: " + std::strerror(ENOENT));
+    EXPECT_EQ(std::string(e.what()), path + ": cannot open data file: " + std::strerror(ENOENT));
   }
-  // A directory opens but cannot be read.
+  // A directory is refused before it is read.
   const std::string directory = dir.path("");
   try {
     ident::load_dataset_csv(directory);
     FAIL() << "no InputError";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), directory + ": cannot read: " + std::strerror(EISDIR));
+    EXPECT_EQ(std::string(e.what()), directory + ": data file is a directory: flgrip reads only regular files");
   }
 }
 

@@ -17,6 +17,10 @@ inline constexpr std::size_t kMiB = std::size_t{1} << 20;
 /// "<path>: <what> has N bytes: at most <cap> are read".
 std::string read_user_file(const std::string& path, std::string_view what, std::size_t max_bytes);
 
+/// Length (1-4) of the valid UTF-8 sequence that starts at s[i], or 0 if the bytes there are not
+/// one (overlong forms, surrogates, code points above U+10FFFF and cut-short sequences included).
+std::size_t utf8_sequence_length(std::string_view s, std::size_t i);
+
 /// Offset of the first byte of `text` that is not part of a valid UTF-8 sequence (overlong forms,
 /// surrogates and code points above U+10FFFF are invalid), or nullopt if it is all valid.
 std::optional<std::size_t> invalid_utf8_offset(std::string_view text);

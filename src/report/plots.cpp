@@ -12,6 +12,7 @@
 
 #include "core/error.hpp"
 #include "core/types.hpp"
+#include "core/user_file.hpp"
 
 extern char** environ;
 
@@ -37,40 +38,13 @@ int col_e(int j) { return col("e", j); }
 
 std::string deg(int c) { return "(column(" + std::to_string(c) + ")*180/pi)"; }
 
-// The length of the valid UTF-8 sequence at s[i] (1-4), or 0 if the bytes there are not one
-// (overlong forms, surrogates and code points above U+10FFFF included).
-std::size_t utf8_length(std::string_view s, std::size_t i) {
-  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-  const unsigned char c = b(i);
-  std::size_t n = 0;
-  unsigned lo = 0x80, hi = 0xBF;  // the range of the second byte
-  if (c < 0x80) return 1;
-  if (c >= 0xC2 && c <= 0xDF) n = 2;
-  else if (c >= 0xE0 && c <= 0xEF) {
-    n = 3;
-    if (c == 0xE0) lo = 0xA0;
-    if (c == 0xED) hi = 0x9F;
-  } else if (c >= 0xF0 && c <= 0xF4) {
-    n = 4;
-    if (c == 0xF0) lo = 0x90;
-    if (c == 0xF4) hi = 0x8F;
-  } else {
-    return 0;
-  }
-  if (i + n > s.size()) return 0;
-  if (b(i + 1) < lo || b(i + 1) > hi) return 0;
-  for (std::size_t k = 2; k < n; ++k)
-    if (b(i + k) < 0x80 || b(i + k) > 0xBF) return 0;
-  return n;
-}
-
 }  // namespace
 
 std::string gnuplot_quote(std::string_view text) {
   static constexpr const char* kReplacement = "\xEF\xBF\xBD";  // U+FFFD
   std::string out = "'";
   for (std::size_t i = 0; i < text.size();) {
-    const std::size_t n = utf8_length(text, i);
+    const std::size_t n = utf8_sequence_length(text, i);
     const unsigned char c = static_cast<unsigned char>(text[i]);
     if (n == 0) {
       out += kReplacement;

@@ -1,5 +1,7 @@
 #include "report/tuning_checkpoint.hpp"
 
+#include <boost/crc.hpp>
+
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -16,7 +18,7 @@
 namespace flgrip::report {
 namespace {
 
-constexpr char kMagic[8] = {'F', 'L', 'G', 'T', 'U', 'N', 'E', '1'};
+constexpr char kMagic[8] = {'F', 'L', 'G', 'T', 'U', 'N', 'E', '2'};  // 2: CRC-32 records
 constexpr std::size_t kHeaderBytes = 16;  // magic, key
 struct RecordHeader {
   std::uint32_t kind, nx, nv, zero;
@@ -24,15 +26,13 @@ struct RecordHeader {
 };
 constexpr std::uint32_t kMaxX = 64, kMaxValues = 1u << 22;
 
-std::uint64_t fnv1a(const void* data, std::size_t bytes, std::uint64_t h = 0xcbf29ce484222325ULL) {
-  const unsigned char* p = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 0x100000001b3ULL;
-  return h;
-}
-
+// CRC-32 (Boost.CRC, as the campaign checkpoint's records) of the record's fields and payload.
 std::uint64_t checksum(const RecordHeader& h, const double* payload) {
   const std::uint32_t fields[4] = {h.kind, h.nx, h.nv, h.zero};
-  return fnv1a(payload, sizeof(double) * (h.nx + h.nv), fnv1a(fields, sizeof fields));
+  boost::crc_32_type crc;
+  crc.process_bytes(fields, sizeof fields);
+  crc.process_bytes(payload, sizeof(double) * (h.nx + h.nv));
+  return crc.checksum();
 }
 
 void write_all(int fd, const void* data, std::size_t bytes, const std::filesystem::path& path) {

@@ -47,6 +47,7 @@ SensitivityResult sobol_sensitivity(const sim::Scenario& nominal, const sim::Sim
       ok[job] = 0;
     }
   }, options.stop);
+  if (options.stop != nullptr && *options.stop != 0) return r;  // interrupted: no indices (the caller discards r)
   std::vector<std::size_t> rows;
   for (std::size_t i = 0; i < n; ++i) {
     bool all = true;

@@ -20,7 +20,7 @@ struct SensitivityOptions {
   std::uint64_t seed = 1;
   int threads = 0;
   int bootstrap = 300;
-  const volatile std::sig_atomic_t* stop = nullptr;  ///< non-zero: start no further simulation
+  const volatile std::sig_atomic_t* stop = nullptr;  ///< non-zero: start no further simulation; no indices are computed
   void validate(std::string_view where) const;
 };
 
