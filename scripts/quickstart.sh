@@ -21,8 +21,9 @@ packages=(build-essential cmake ninja-build libeigen3-dev libsundials-dev libcer
           libbenchmark-dev libcmark-gfm-dev libcmark-gfm-extensions-dev)
 # gnuplot-nox conflicts with gnuplot-qt: any installed gnuplot will do.
 command -v gnuplot >/dev/null 2>&1 || packages+=(gnuplot-nox)
-# The sanitizer and fuzz builds: clang, its runtimes (ASan, UBSan, libFuzzer), llvm-symbolizer.
-[ "$mode" = test ] && packages+=(clang-14 libclang-rt-14-dev llvm-14)
+# The sanitizer and fuzz builds (clang): its runtimes (ASan, UBSan, libFuzzer), llvm-symbolizer, and
+# LLVM's OpenMP (SUNDIALS' CMake config requires OpenMP for C and C++; gcc has its own, clang not).
+[ "$mode" = test ] && packages+=(clang-14 libclang-rt-14-dev llvm-14 libomp-14-dev)
 
 missing=()
 for p in "${packages[@]}"; do
