@@ -27,8 +27,9 @@ if(FLGRIP_FUZZ)
   if(NOT FLGRIP_SANITIZE)
     set(FLGRIP_SANITIZE "address,undefined")
   endif()
-  # Coverage instrumentation for every library; only the fuzz executables link libFuzzer's main.
-  add_compile_options(-fsanitize=fuzzer-no-link)
+  # Coverage instrumentation (-fsanitize=fuzzer-no-link) goes on the code the fuzzers explore:
+  # every library in src/ (below) and fuzz/. The tests' own code is not instrumented, so the
+  # same tree also builds and runs the whole test suite under the sanitizers.
 endif()
 if(FLGRIP_SANITIZE)
   # A finding aborts the process (no recovery), so ctest and the fuzzer see it as a failure.
@@ -55,6 +56,12 @@ target_include_directories(cmark_gfm SYSTEM INTERFACE ${CMARK_GFM_INCLUDE_DIR} $
 target_link_libraries(cmark_gfm INTERFACE ${CMARK_GFM_EXTENSIONS_LIBRARY} ${CMARK_GFM_LIBRARY})
 
 add_subdirectory(src)
+if(FLGRIP_FUZZ)
+  get_property(flgrip_src_targets DIRECTORY src PROPERTY BUILDSYSTEM_TARGETS)
+  foreach(target IN LISTS flgrip_src_targets)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endforeach()
+endif()
 
 if(FLGRIP_BUILD_TESTS)
   enable_testing()

@@ -6,6 +6,9 @@ set(FLGRIP_FUZZ_TARGETS study_file_fuzz included_study_fuzz dataset_csv_fuzz est
 add_library(flgrip_fuzz_support STATIC fuzz_support.cpp)
 target_include_directories(flgrip_fuzz_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_features(flgrip_fuzz_support PUBLIC cxx_std_20)
+if(FLGRIP_FUZZ)
+  target_compile_options(flgrip_fuzz_support PRIVATE -fsanitize=fuzzer-no-link)
+endif()
 
 # The module each target exercises.
 set(study_file_fuzz_library flgrip_cli)
@@ -22,6 +25,7 @@ foreach(target IN LISTS FLGRIP_FUZZ_TARGETS)
   if(FLGRIP_FUZZ)
     add_executable(${target} ${target}.cpp)
     target_link_libraries(${target} PRIVATE flgrip_fuzz_support ${${target}_library})
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
     target_link_options(${target} PRIVATE -fsanitize=fuzzer)
     set_target_properties(${target} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
   endif()
