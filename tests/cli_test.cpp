@@ -16,6 +16,7 @@
 #include "cli/study_file.hpp"
 #include "core/error.hpp"
 #include "sim/simulate.hpp"
+#include "smoke.hpp"
 
 namespace fs = std::filesystem;
 using flgrip::InputError;
@@ -654,11 +655,13 @@ TEST(FlgripRobustness, TwoMpiRanksWriteTheSameResultsAsThreads) {
   const TempDir dir;
   const fs::path file = dir.write("r.ini", std::string(kRobustnessStudy) + "[sim]\nintegrator = rkf78\n");
   const fs::path threads = dir.path() / "threads", ranks = dir.path() / "ranks";
-  ASSERT_EQ(run_flgrip("robustness " + file.string() + " --robustness.samples 600 --out " + threads.string(), dir.path()).code, 0);
+  // Heavy (tests/CMakeLists.txt): 150 samples at smoke size, still more than one chunk per rank.
+  const std::string samples = " --robustness.samples " + std::to_string(flgrip::test::full_or_smoke("samples", 600, 150));
+  ASSERT_EQ(run_flgrip("robustness " + file.string() + samples + " --out " + threads.string(), dir.path()).code, 0);
   // mpirun (openmpi-bin, installed by the setup) refuses root without these; threads need no binding.
   const std::string mpirun = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 mpirun --oversubscribe --bind-to none -np 2 ";
   const std::string cmd = mpirun + FLGRIP_EXE + std::string(" robustness ") + file.string() +
-                          " --robustness.samples 600 --robustness.threads 1 --out " + ranks.string() + " > " +
+                          samples + " --robustness.threads 1 --out " + ranks.string() + " > " +
                           (dir.path() / "mpi.txt").string() + " 2>&1";
   const int status = std::system(cmd.c_str());
   ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << read(dir.path() / "mpi.txt");
@@ -801,10 +804,15 @@ namespace {
 TEST(FlgripStudy, PipelineRunsEndToEndAndItsStagesRepeatAlone) {
   const TempDir dir;
   const fs::path out = dir.path() / "gripper";
+  // Heavy (tests/CMakeLists.txt): at smoke size fewer evaluations and samples, every stage still runs.
+  const bool smoke = flgrip::test::smoke();
+  const int samples = smoke ? 16 : 64;
   const std::string small =
-      " --identification.repetitions 0 --identification.design_evaluations 60 --tuning.max_evaluations 15"
-      " --tuning.ensemble_samples 8 --tuning.verification_samples 60 --tuning.backoff_rounds 1"
-      " --robustness.samples 64 --robustness.envelope_samples 0 --robustness.sweeps false --output.plots false";
+      std::string(smoke ? " --identification.design_evaluations 20 --tuning.max_evaluations 6 --tuning.verification_samples 20"
+                        : " --identification.design_evaluations 60 --tuning.max_evaluations 15 --tuning.verification_samples 60") +
+      " --identification.repetitions 0 --tuning.ensemble_samples 8 --tuning.backoff_rounds 1"
+      " --robustness.samples " + std::to_string(samples) +
+      " --robustness.envelope_samples 0 --robustness.sweeps false --output.plots false";
   const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " +
                                          out.string() + small, dir.path());
   ASSERT_TRUE(r.code == 0 || r.code == 3) << r.out << r.err;
@@ -827,7 +835,7 @@ TEST(FlgripStudy, PipelineRunsEndToEndAndItsStagesRepeatAlone) {
     EXPECT_EQ(campaign.scenario.controller.gains.kp[k], tuned["tuned"]["kp"][k].get<double>());
     EXPECT_EQ(campaign.scenario.controller.gains.kd[k], tuned["tuned"]["kd"][k].get<double>());
   }
-  EXPECT_EQ(j["tracking"]["samples"], 64);
+  EXPECT_EQ(j["tracking"]["samples"], samples);
   // The nominal tuning repeated alone gives the same gains (and the stage file points at the
   // final folder, not the staging one).
   const fs::path again = dir.path() / "again";

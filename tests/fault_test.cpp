@@ -24,6 +24,8 @@
 #include <thread>
 #include <vector>
 
+#include "smoke.hpp"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
@@ -157,17 +159,21 @@ std::vector<std::map<std::string, std::string>> csv_rows(const std::string& text
   return rows;
 }
 
-// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread.
-const char* kCampaign =
-    "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
-    "[robustness]\nsamples = 10240\nseed = 4\nthreads = 1\nsweeps = false\nenvelope_samples = 0\n"
-    "[sim]\nintegrator = rkf78\n[output]\nplots = false\n";
+// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread (10 chunks at
+// smoke size, tests/smoke.hpp: the kill delays scale with the run's own duration).
+std::size_t campaign_samples() { return flgrip::test::full_or_smoke("campaign samples", 10240, 2560); }
+std::string campaign() {
+  return "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
+         "[robustness]\nsamples = " + std::to_string(campaign_samples()) +
+         "\nseed = 4\nthreads = 1\nsweeps = false\nenvelope_samples = 0\n"
+         "[sim]\nintegrator = rkf78\n[output]\nplots = false\n";
+}
 
 }  // namespace
 
 TEST(Faults, SigkillAtSeededRandomPointsResumesToIdenticalResults) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), fresh = dir.path() / "fresh", out = dir.path() / "out";
+  const fs::path study = dir.write("c.ini", campaign()), fresh = dir.path() / "fresh", out = dir.path() / "out";
   const fs::path checkpoint = dir.path() / ".out.checkpoint";
   const auto start = std::chrono::steady_clock::now();
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
@@ -207,7 +213,7 @@ TEST(Faults, SigkillAtSeededRandomPointsResumesToIdenticalResults) {
 
 TEST(Faults, SigintStopsCleanlyWithAPartialResultMarkedPartial) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), fresh = dir.path() / "fresh", out = dir.path() / "out";
+  const fs::path study = dir.write("c.ini", campaign()), fresh = dir.path() / "fresh", out = dir.path() / "out";
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
   Process p({"robustness", study.string(), "--out", out.string()}, dir.path());
   wait_until(p, [&] { return fs::exists(dir.path() / ".out.checkpoint"); });
@@ -217,8 +223,8 @@ TEST(Faults, SigintStopsCleanlyWithAPartialResultMarkedPartial) {
   const json partial = json::parse(read(out / "summary.json"));
   EXPECT_TRUE(partial["partial"].get<bool>());
   const std::size_t samples = partial["samples"].get<std::size_t>();
-  EXPECT_EQ(partial["samples_planned"], 10240);
-  EXPECT_LT(samples, 10240u);
+  EXPECT_EQ(partial["samples_planned"], campaign_samples());
+  EXPECT_LT(samples, campaign_samples());
   EXPECT_EQ(samples % 256, 0u) << "a partial result holds whole chunks";
   const auto rows = csv_rows(read(out / "samples.csv"));
   EXPECT_EQ(rows.size(), samples);

@@ -20,6 +20,7 @@
 #include "ident/linear_ls.hpp"
 #include "ident/nonlinear_ls.hpp"
 #include "model/dynamics.hpp"
+#include "smoke.hpp"
 #include "test_support.hpp"
 
 namespace flgrip::ident {
@@ -246,12 +247,15 @@ TEST(IdentNls, FrictionStartingAtZeroIsFound) {
 
 // Monte Carlo: R noisy repetitions of the same trajectory, 4 unknowns.
 TEST(IdentNls, MonteCarloEstimateIsUnbiasedEfficientAndHonest) {
-  constexpr int kRepetitions = 200;
+  // Heavy (tests/CMakeLists.txt): at smoke size 40 repetitions, tolerances grown as 1 / sqrt(R).
+  constexpr int kFullRepetitions = 200;
+  const int kRepetitions = test::full_or_smoke("repetitions", kFullRepetitions, 40);
+  const double scale = std::sqrt(static_cast<double>(kFullRepetitions) / kRepetitions);  // 1 at full size
   constexpr int kMcSamples = 2000;
   constexpr double kMcDt = 3e-3;
-  constexpr double kBiasSigmas = 3.0;          // |mean - truth| < 3 std / sqrt(R)
-  constexpr double kStdTolerance = 0.15;       // empirical vs reported and vs CRB
-  constexpr double kCoverageTolerance = 0.04;  // 95 +- 4 %
+  constexpr double kBiasSigmas = 3.0;              // |mean - truth| < 3 std / sqrt(R)
+  const double kStdTolerance = 0.15 * scale;       // empirical vs reported and vs CRB
+  const double kCoverageTolerance = 0.04 * scale;  // 95 +- 4 %
   const model::Parameters truth = paper_truth();
   const Unknowns unknowns{};
   NoiseModel noise;

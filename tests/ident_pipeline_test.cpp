@@ -19,6 +19,7 @@
 #include "ident/nonlinear_ls.hpp"
 #include "ident/repetition.hpp"
 #include "model/dynamics.hpp"
+#include "smoke.hpp"
 #include "test_support.hpp"
 
 namespace flgrip::ident {
@@ -183,8 +184,12 @@ TEST(IdentPipeline, MeasuredVelocitiesAreKeptAndOnlyTheMissingAccelerationsAreFi
 
 // ---- repeat_identification() -----------------------------------------------------------------
 
-constexpr int kRepetitions = 300;
+// Heavy tests (tests/CMakeLists.txt): at smoke size (FLGRIP_TEST_SMOKE) they run fewer
+// repetitions, and each statistical tolerance grows as 1 / sqrt(R), as the standard error it
+// stands for does; the code paths and assertions stay the same.
+constexpr int kFullRepetitions = 300;
 constexpr std::uint64_t kSeed = 20240901;
+int repetitions() { return test::full_or_smoke("repetitions", kFullRepetitions, 40); }
 
 /// Torque noise only: exact q, the truth's dq and ddq, tau noise of the std the weights declare.
 struct TorqueNoiseStudy {
@@ -194,20 +199,22 @@ struct TorqueNoiseStudy {
   TorqueNoiseStudy() {
     sensors.tau_noise_std = Vec2(2e-5, 1e-5);
     options.noise.tau_std = sensors.tau_noise_std;
-    repetition.repetitions = kRepetitions;
+    repetition.repetitions = repetitions();
     repetition.seed = kSeed;
     repetition.true_derivatives = true;
   }
 };
 
 TEST(IdentRepetition, TorqueNoiseEstimatesAreUnbiasedEfficientAndTheirIntervalsCover95Percent) {
-  constexpr double kBiasSigmas = 3.0;          // |bias| <= 3 std / sqrt(R)
-  constexpr double kStdTolerance = 0.15;       // empirical vs reported, and vs the CRB
-  constexpr double kCoverageTolerance = 0.03;  // 95 +- 3 % (binomial std at R = 300: 1.3 %)
-  constexpr double kResidualTolerance = 0.02;  // the residual std estimates the declared noise
+  TorqueNoiseStudy study;
+  const int kRepetitions = study.repetition.repetitions;
+  const double scale = std::sqrt(static_cast<double>(kFullRepetitions) / kRepetitions);  // 1 at full size
+  constexpr double kBiasSigmas = 3.0;                // |bias| <= 3 std / sqrt(R)
+  const double kStdTolerance = 0.15 * scale;         // empirical vs reported, and vs the CRB
+  const double kCoverageTolerance = 0.03 * scale;    // 95 +- 3 % (binomial std at R = 300: 1.3 %)
+  constexpr double kResidualTolerance = 0.02;        // the residual std estimates the declared noise
   constexpr double kZ95 = 1.959963984540054;
   constexpr double kWilsonTolerance = 1e-12;
-  TorqueNoiseStudy study;
   study.repetition.threads = 2;
   const Experiment& ex = experiment();
   const RepetitionSummary s =
@@ -231,7 +238,11 @@ TEST(IdentRepetition, TorqueNoiseEstimatesAreUnbiasedEfficientAndTheirIntervalsC
                   kWilsonTolerance);
     }
     EXPECT_LT(p.coverage_low, p.coverage95);
-    EXPECT_GT(p.coverage_high, p.coverage95);
+    if (p.coverage95 < 1.0) {
+      EXPECT_GT(p.coverage_high, p.coverage95);
+    } else {  // every interval covered (possible at smoke size): the Wilson interval ends at 1
+      EXPECT_EQ(p.coverage_high, 1.0);
+    }
   }
   EXPECT_NEAR(s.mean_residual_std, 1.0, kResidualTolerance);
 
@@ -350,10 +361,12 @@ Eigen::VectorXd errors_in_variables_mean(const FitData& exact, const model::Para
 // (errors_in_variables_mean, within 10 % here), and the reported std, fitted to the inflated
 // residuals, is within a factor 1.5 of the empirical scatter, as is the CRB.
 TEST(IdentRepetition, AngleNoiseBiasesTheEstimateAsErrorsInVariablesPredicts) {
-  constexpr int kAngleRepetitions = 100;
+  constexpr int kFullAngleRepetitions = 100;
+  const int kAngleRepetitions = test::full_or_smoke("repetitions per noise level", kFullAngleRepetitions, 30);
   constexpr double kPredictionTolerance = 0.10;  // relative, plus 3 std / sqrt(R)
   constexpr double kBiasSigmas = 3.0;
-  constexpr double kFactor = 1.5;                // 1/1.5 <= emp/reported, emp/CRB <= 1.5
+  // 1/1.5 <= emp/reported, emp/CRB <= 1.5 at R = 100; a log-tolerance growing as 1 / sqrt(R).
+  const double kFactor = std::pow(1.5, std::sqrt(static_cast<double>(kFullAngleRepetitions) / kAngleRepetitions));
   const Experiment& ex = experiment();
   TorqueNoiseStudy study;
   study.repetition.repetitions = kAngleRepetitions;

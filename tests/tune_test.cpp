@@ -5,6 +5,7 @@
 
 #include "core/error.hpp"
 #include "sim/simulate.hpp"
+#include "smoke.hpp"
 #include "tune/tuning.hpp"
 
 namespace flgrip::tune {
@@ -140,12 +141,14 @@ TEST(RobustTuning, BackoffTightensTheDesignLimitUntilTheCalibrationMeetsTheChanc
   d.encoder_resolution = 2.0 * kPi / 4096.0;
   TuningOptions o;
   o.variables = {{"omega0_1", 5.0, 40.0, 9.3731}, {"omega0_2", 5.0, 40.0, 9.3731}};
-  o.max_evaluations = 25;
+  // Heavy (tests/CMakeLists.txt): at smoke size fewer evaluations and calibration samples; every
+  // assertion below holds for any outcome of the rounds.
+  o.max_evaluations = test::full_or_smoke("evaluations", 25, 10);
   o.tau_max = Vec2(0.0062, kInf);
   sim::SimOptions so;
   so.integrator = sim::Integrator::rkf78;
   RobustTuning rt = mass_uncertainty(8);  // the max of 8 draws: a noisy (1 - alpha) quantile
-  rt.verification_samples = 200;
+  rt.verification_samples = test::full_or_smoke("verification samples", 200, 80);
   rt.backoff_rounds = 3;
   const TuningResult r = tune_robust(sc, so, o, rt);
   ASSERT_FALSE(r.backoff.empty());
