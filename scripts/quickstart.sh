@@ -3,9 +3,11 @@
 # build/ and then
 #   run   runs the main job (the flagship study: identify, tune, robustness) and prints where its report is;
 #   test  is what CI runs (docs/reliability.md): builds build/ with warnings as errors and runs the
-#         whole test suite (ctest); then, with clang, runs it again under AddressSanitizer and
-#         UndefinedBehaviorSanitizer (build-asan/) and runs every libFuzzer target for
-#         FLGRIP_FUZZ_SECONDS (default 60) seconds each (build-fuzz/);
+#         whole test suite (ctest); then builds build-asan/ with clang (AddressSanitizer,
+#         UndefinedBehaviorSanitizer and libFuzzer's coverage), runs the suite there (the tests
+#         labelled `heavy` at smoke size) and runs the libFuzzer targets for a fixed total of
+#         FLGRIP_FUZZ_TOTAL_SECONDS (default 240) split evenly between them. Each stage has a time
+#         limit; the script ends with a table of each stage's wall and CPU time;
 #   build only builds.
 # Idempotent: a second run installs nothing and rebuilds only what changed. `test` turns on
 # FLGRIP_WERROR in build/ (and `run` leaves it as it is), so a newer compiler's new warnings
@@ -21,9 +23,61 @@ packages=(build-essential cmake ninja-build libeigen3-dev libsundials-dev libcer
           libbenchmark-dev libcmark-gfm-dev libcmark-gfm-extensions-dev)
 # gnuplot-nox conflicts with gnuplot-qt: any installed gnuplot will do.
 command -v gnuplot >/dev/null 2>&1 || packages+=(gnuplot-nox)
-# The sanitizer and fuzz builds (clang): its runtimes (ASan, UBSan, libFuzzer), llvm-symbolizer, and
+# The sanitizer and fuzz tree (clang): its runtimes (ASan, UBSan, libFuzzer), llvm-symbolizer, and
 # LLVM's OpenMP (SUNDIALS' CMake config requires OpenMP for C and C++; gcc has its own, clang not).
 [ "$mode" = test ] && packages+=(clang-14 libclang-rt-14-dev llvm-14 libomp-14-dev)
+
+# Stages (test mode): each runs under a time limit and its wall and CPU time go into the table
+# printed at the end (also when a stage fails). CPU time is that of the stage's processes, summed
+# over cores (user + system), so it shows how much work a stage is when the machine is shared.
+stage_rows=()
+times_file="$(mktemp)"
+trap 'rm -f "$times_file"' EXIT
+cpu_now() {  # sets cpu: user + system seconds of all finished child processes so far
+  local shell_times user system
+  times >"$times_file"  # (a builtin in this shell: in a subshell it would count nothing)
+  { read -r shell_times; read -r user system; } <"$times_file"
+  cpu="$(awk -v u="$user" -v s="$system" 'BEGIN { split(u, a, /[ms]/); split(s, b, /[ms]/)
+                                                 printf "%.0f", a[1] * 60 + a[2] + b[1] * 60 + b[2] }')"
+}
+minutes() { awk -v s="$1" 'BEGIN { printf "%.1f", s / 60 }'; }
+print_stages() {
+  [ "$mode" = test ] && [ ${#stage_rows[@]} -gt 0 ] || return 0
+  printf '%s\n' "flgrip test: stages (minutes; CPU = user + system time of the stage's processes, all cores)" \
+    "| stage | limit | wall | CPU | result |" "|---|---|---|---|---|" "${stage_rows[@]}" >&2
+}
+begin_stage() {  # NAME LIMIT_MINUTES
+  stage_name="$1"; stage_limit="$2"; stage_t0=$SECONDS; cpu_now; stage_c0="$cpu"
+  [ "$mode" = test ] || return 0
+  echo "flgrip test: $stage_name (limit $stage_limit min; $(date +%T), ${SECONDS}s since start)" >&2
+}
+end_stage() {  # RESULT
+  cpu_now
+  stage_rows+=("| $stage_name | $stage_limit | $(minutes $((SECONDS - stage_t0))) | $(minutes $((cpu - stage_c0))) | $1 |")
+}
+# limited COMMAND...: runs COMMAND under the current stage's time limit (test mode only); on a
+# failure or when the limit is hit, prints which stage and the table so far, and exits.
+limited() {
+  local rc=0
+  if [ "$mode" = test ]; then
+    timeout -k 30 "${stage_limit}m" "$@" || rc=$?
+  else
+    "$@" || rc=$?
+  fi
+  [ "$rc" -eq 0 ] && return 0
+  if [ "$mode" = test ]; then
+    if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
+      echo "flgrip test: stage '$stage_name' stopped: over its time limit of $stage_limit min" >&2
+      end_stage "time limit"
+    else
+      echo "flgrip test: stage '$stage_name' failed (exit $rc)" >&2
+      end_stage "failed"
+    fi
+    print_stages
+  fi
+  exit "$rc"
+}
+begin_stage "packages" 20
 
 missing=()
 for p in "${packages[@]}"; do
@@ -35,16 +89,19 @@ if [ ${#missing[@]} -gt 0 ]; then
     exit 1
   fi
   echo "flgrip setup: installing ${missing[*]}" >&2
-  apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  limited apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive limited apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+end_stage "ok (${#missing[@]} installed)"
 
 jobs="$(nproc)"
+begin_stage "build/ (gcc, Release, -Werror)" 30
 if [ ! -f build/CMakeCache.txt ]; then
-  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+  limited cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 fi
-[ "$mode" = test ] && cmake -S . -B build -DFLGRIP_WERROR=ON >/dev/null
-cmake --build build --parallel "$jobs"
+if [ "$mode" = test ]; then limited cmake -S . -B build -DFLGRIP_WERROR=ON >/dev/null; fi
+limited cmake --build build --parallel "$jobs"
+end_stage ok
 
 case "$mode" in
   run)
@@ -54,57 +111,90 @@ case "$mode" in
   build) exit 0 ;;
 esac
 
-stage() { echo "flgrip test: $1 ($(date +%T), ${SECONDS}s since start)" >&2; }
-stage "ctest (Release, gcc, warnings as errors)"
-ctest --test-dir build --output-on-failure --parallel "$jobs"
+# Stage limits are about 3x the times measured on 2 shared cores (docs/reliability.md), so that
+# a hang ends the run long before CI's own limit, while a loaded machine still passes.
+begin_stage "ctest in build/ (all tests, heavy at full size)" 20
+limited ctest --test-dir build --output-on-failure --parallel "$jobs"
+end_stage "ok ($(ctest --test-dir build -N | sed -n 's/^Total Tests: //p') tests)"
 
-# Sanitizers: the whole suite with ASan + UBSan (clang, -O1, warnings as errors). Any finding
-# aborts its test. Leaks are checked everywhere except in the ranks that mpirun starts (below).
-clang_tree() {  # DIR, then extra CMake options
-  local dir="$1"; shift
-  if [ ! -f "$dir/CMakeCache.txt" ]; then
-    CC=clang-14 CXX=clang++-14 cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
-      -DCMAKE_C_FLAGS_SANITIZE="-O1 -gline-tables-only" -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -gline-tables-only" \
-      -DFLGRIP_WERROR=ON -DFLGRIP_BUILD_BENCH=OFF "$@" >/dev/null
-  fi
-}
+# One clang tree for the sanitizers and the fuzzers: -O1, ASan + UBSan, warnings as errors; with
+# FLGRIP_FUZZ the libraries in src/ and fuzz/ also carry libFuzzer's coverage instrumentation, the
+# tests do not. Any sanitizer finding aborts its test. Leaks are checked everywhere except in the
+# ranks that mpirun starts (below).
 export ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer
 export ASAN_OPTIONS="abort_on_error=1:detect_stack_use_after_return=1:strict_string_checks=1"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
-stage "build-asan (clang, address,undefined)"
-clang_tree build-asan -DFLGRIP_SANITIZE=address,undefined
-cmake --build build-asan --parallel "$jobs"
-stage "ctest under ASan + UBSan"
+begin_stage "build-asan/ (clang, ASan + UBSan + fuzz targets)" 45
+if [ ! -f build-asan/CMakeCache.txt ]; then
+  CC=clang-14 CXX=clang++-14 limited cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Sanitize \
+    -DCMAKE_C_FLAGS_SANITIZE="-O1 -gline-tables-only" -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -gline-tables-only" \
+    -DFLGRIP_BUILD_BENCH=OFF >/dev/null
+fi
+# Also turns an older build-asan/ (sanitizers only, fuzzers in build-fuzz/) into the one tree.
+limited cmake -S . -B build-asan -DFLGRIP_SANITIZE=address,undefined -DFLGRIP_FUZZ=ON -DFLGRIP_WERROR=ON >/dev/null
+limited cmake --build build-asan --parallel "$jobs"
+end_stage ok
+
+# The tests labelled heavy (tests/CMakeLists.txt) run at smoke size here: FLGRIP_TEST_SMOKE=1
+# shrinks their repetitions, samples and kill loops (same code paths, smaller sizes).
 # Ranks started by mpirun leak OpenMPI's process-lifetime state (about 3300 allocations, 115 kB)
 # with every frame reported as <unknown module>, so a suppressions file cannot name them: leak
 # checking (only) is off for the tests that run mpirun; every other check stays on for them.
 # (A single rank without mpirun, as in the other robustness tests, leaks nothing.)
 mpi_tests="MpiRanks"
-ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -E "$mpi_tests"
-ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" ctest --test-dir build-asan --output-on-failure -R "$mpi_tests"
+begin_stage "ctest in build-asan/ (tests not labelled heavy)" 30
+limited ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -LE heavy -E "$mpi_tests"
+end_stage "ok ($(ctest --test-dir build-asan -N -LE heavy -E "$mpi_tests" | sed -n 's/^Total Tests: //p') tests)"
+begin_stage "ctest in build-asan/ (heavy tests at smoke size)" 20
+FLGRIP_TEST_SMOKE=1 limited ctest --test-dir build-asan --output-on-failure --parallel "$jobs" -L heavy -E "$mpi_tests"
+FLGRIP_TEST_SMOKE=1 ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" \
+  limited ctest --test-dir build-asan --output-on-failure -R "$mpi_tests"
+end_stage "ok ($(ctest --test-dir build-asan -N -L heavy | sed -n 's/^Total Tests: //p') heavy, mpirun tests without leak check)"
 
-# Fuzzing: each libFuzzer target for a fixed time and seed, from a copy of its committed corpus.
-stage "build-fuzz (clang, libFuzzer)"
-clang_tree build-fuzz -DFLGRIP_FUZZ=ON -DFLGRIP_BUILD_TESTS=OFF
-cmake --build build-fuzz --parallel "$jobs"
-seconds="${FLGRIP_FUZZ_SECONDS:-60}"
+# Fuzzing: a fixed total time, split evenly over the libFuzzer targets, each with a fixed seed,
+# from a copy of its committed corpus (so more targets do not make CI longer).
+targets=(build-asan/fuzz/*_fuzz)
+[ -x "${targets[0]}" ] || { echo "flgrip test: no fuzz targets in build-asan/fuzz/" >&2; exit 1; }
+total="${FLGRIP_FUZZ_TOTAL_SECONDS:-240}"
+seconds=$((total / ${#targets[@]}))
+[ "$seconds" -ge 1 ] || seconds=1
+begin_stage "fuzz (${#targets[@]} targets, ${seconds} s each)" $(((total + 59) / 60 + 5))
 work="$(mktemp -d "${TMPDIR:-/tmp}/flgrip-fuzz-run.XXXXXX")"
-trap 'rm -rf "$work"' EXIT
-for target in build-fuzz/fuzz/*_fuzz; do
+trap 'rm -rf "$work" "$times_file"' EXIT
+fuzz_runs=0
+for target in "${targets[@]}"; do
   name="$(basename "$target")"
   exe="$PWD/$target"
-  stage "fuzz $name for ${seconds}s"
+  echo "flgrip test: fuzz $name for ${seconds}s" >&2
   mkdir -p "$work/$name/corpus" "$work/$name/artifacts"
   cp fuzz/corpus/"$name"/* "$work/$name/corpus/"
+  # libFuzzer stops by itself after -max_total_time (and -timeout catches a slow input); the
+  # outer limit only catches a hang of libFuzzer itself.
   # Crashing inputs land in the work dir; on failure, copy the one printed to fuzz/regressions/.
-  if ! (cd "$work/$name" && TMPDIR="$work/$name" "$exe" -max_total_time="$seconds" -seed=1 \
-          -rss_limit_mb=2048 -timeout=30 -print_final_stats=1 -artifact_prefix="$work/$name/artifacts/" \
-          corpus >"$work/$name/log" 2>&1); then
+  rc=0
+  (cd "$work/$name" && TMPDIR="$work/$name" timeout -k 30 $((seconds + 120)) "$exe" -max_total_time="$seconds" \
+     -seed=1 -rss_limit_mb=2048 -timeout=30 -print_final_stats=1 -artifact_prefix="$work/$name/artifacts/" \
+     corpus >"$work/$name/log" 2>&1) || rc=$?
+  if [ "$rc" -ne 0 ]; then
     tail -n 60 "$work/$name/log" >&2
-    echo "flgrip test: fuzz target $name failed; the crashing input is in $work/$name/artifacts (kept)" >&2
-    trap - EXIT
+    if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
+      echo "flgrip test: stage '$stage_name' stopped: $name ran over its ${seconds} s by more than 120 s" >&2
+    else
+      echo "flgrip test: fuzz target $name failed; the crashing input is in $work/$name/artifacts (kept)" >&2
+    fi
+    trap 'rm -f "$times_file"' EXIT
+    end_stage "failed ($name)"
+    print_stages
     exit 1
   fi
-  grep -E "^stat::number_of_executed_units|^Done [0-9]+ runs" "$work/$name/log" | sed "s/^/  $name: /" >&2
+  runs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$work/$name/log")"
+  fuzz_runs=$((fuzz_runs + ${runs:-0}))
+  echo "  $name: ${runs:-?} executions, 0 crashes" >&2
 done
-stage "all checks passed"
+end_stage "ok ($fuzz_runs executions, 0 crashes)"
+print_stages
+cpu_now
+echo "flgrip test: all checks passed in $(minutes "$SECONDS") min wall, $(minutes "$cpu") min CPU" >&2
+if [ "$SECONDS" -gt $((45 * 60)) ]; then
+  echo "flgrip test: warning: over CI's 45-minute budget; label more tests heavy (docs/reliability.md#heavy-tests)" >&2
+fi
