@@ -111,7 +111,7 @@ case "$mode" in
   build) exit 0 ;;
 esac
 
-# Stage limits are about 3x the times measured on 2 shared cores (docs/reliability.md), so that
+# Stage limits are 2-3x the times measured on 2 shared cores (docs/reliability.md), so that
 # a hang ends the run long before CI's own limit, while a loaded machine still passes.
 begin_stage "ctest in build/ (all tests, heavy at full size)" 20
 limited ctest --test-dir build --output-on-failure --parallel "$jobs"
