@@ -27,6 +27,8 @@
 #include <thread>
 #include <vector>
 
+#include "smoke.hpp"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
@@ -161,19 +163,23 @@ std::vector<std::map<std::string, std::string>> csv_rows(const std::string& text
   return rows;
 }
 
-// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread. A loose
+// A campaign long enough to be interrupted: 40 chunks of 256 samples on one thread (10 chunks at
+// smoke size, tests/smoke.hpp: the kill delays scale with the run's own duration). A loose
 // final-error spec (1 rad): the default 1 mrad is missed by nearly every sample, a flagged result.
-const char* kCampaign =
-    "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
-    "[robustness]\nsamples = 10240\nseed = 4\nthreads = 1\nsweeps = false\nenvelope_samples = 0\n"
-    "final_error_limit1 = 1\nfinal_error_limit2 = 1\n"
-    "[sim]\nintegrator = rkf78\n[output]\nplots = false\n";
+std::size_t campaign_samples() { return flgrip::test::full_or_smoke("campaign samples", 10240, 2560); }
+std::string campaign() {
+  return "[uncertainty]\nm1 = uniform 10%\nl2 = normal 5% truncate 0.03 0.05\n"
+         "[robustness]\nsamples = " + std::to_string(campaign_samples()) +
+         "\nseed = 4\nthreads = 1\nsweeps = false\nenvelope_samples = 0\n"
+         "final_error_limit1 = 1\nfinal_error_limit2 = 1\n"
+         "[sim]\nintegrator = rkf78\n[output]\nplots = false\n";
+}
 
 }  // namespace
 
 TEST(Faults, SigkillAtSeededRandomPointsResumesToIdenticalResults) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), fresh = dir.path() / "fresh", out = dir.path() / "out";
+  const fs::path study = dir.write("c.ini", campaign()), fresh = dir.path() / "fresh", out = dir.path() / "out";
   const fs::path checkpoint = dir.path() / ".out.checkpoint";
   const auto start = std::chrono::steady_clock::now();
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
@@ -213,7 +219,7 @@ TEST(Faults, SigkillAtSeededRandomPointsResumesToIdenticalResults) {
 
 TEST(Faults, SigintStopsCleanlyWithAPartialResultMarkedPartial) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), fresh = dir.path() / "fresh", out = dir.path() / "out";
+  const fs::path study = dir.write("c.ini", campaign()), fresh = dir.path() / "fresh", out = dir.path() / "out";
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
   Process p({"robustness", study.string(), "--out", out.string()}, dir.path());
   wait_until(p, [&] { return fs::exists(dir.path() / ".out.checkpoint"); });
@@ -223,8 +229,8 @@ TEST(Faults, SigintStopsCleanlyWithAPartialResultMarkedPartial) {
   const json partial = json::parse(read(out / "summary.json"));
   EXPECT_TRUE(partial["partial"].get<bool>());
   const std::size_t samples = partial["samples"].get<std::size_t>();
-  EXPECT_EQ(partial["samples_planned"], 10240);
-  EXPECT_LT(samples, 10240u);
+  EXPECT_EQ(partial["samples_planned"], campaign_samples());
+  EXPECT_LT(samples, campaign_samples());
   EXPECT_EQ(samples % 256, 0u) << "a partial result holds whole chunks";
   const auto rows = csv_rows(read(out / "samples.csv"));
   EXPECT_EQ(rows.size(), samples);
@@ -913,7 +919,7 @@ TEST(Faults, StudyFileNamesWithSpacesWork) {
 
 TEST(Faults, SymlinkPlantedAsTheCheckpointNeverHasItsTargetWritten) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), victim = dir.write("victim", "precious\n");
+  const fs::path study = dir.write("c.ini", campaign()), victim = dir.write("victim", "precious\n");
   fs::create_symlink(victim, dir.path() / ".out.checkpoint");
   std::string err;
   EXPECT_EQ(run({"robustness", study.string(), "--out", (dir.path() / "out").string()}, dir.path(), &err), 2) << err;
@@ -927,7 +933,7 @@ TEST(Faults, SymlinkPlantedAsTheCheckpointNeverHasItsTargetWritten) {
 
 TEST(Faults, CheckpointOfAnotherSeedIsRefusedAndAConcurrentRunIsLockedOut) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), out = dir.path() / "out", fresh = dir.path() / "fresh";
+  const fs::path study = dir.write("c.ini", campaign()), out = dir.path() / "out", fresh = dir.path() / "fresh";
   const fs::path checkpoint = dir.path() / ".out.checkpoint";
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
   // Campaign A (the study's seed 4) is killed after 2 chunks; campaign B (seed 5) into the same output.
@@ -959,7 +965,7 @@ TEST(Faults, CheckpointOfAnotherSeedIsRefusedAndAConcurrentRunIsLockedOut) {
 
 TEST(Faults, ZeroFilledCheckpointRecordsAreRecomputedAndSaid) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), out = dir.path() / "out", fresh = dir.path() / "fresh";
+  const fs::path study = dir.write("c.ini", campaign()), out = dir.path() / "out", fresh = dir.path() / "fresh";
   const fs::path checkpoint = dir.path() / ".out.checkpoint";
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
   ASSERT_EQ(run({"robustness", study.string(), "--abort-after-chunks", "4", "--out", out.string()}, dir.path()), 137);
@@ -1150,7 +1156,7 @@ TEST(Faults, SigintDuringTheEnvelopesLeavesAResumablePartialResult) {
 
 TEST(Faults, ACampaignLargerThanTheMemoryLimitIsRefusedBeforeAnyWork) {
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), out = dir.path() / "out";
+  const fs::path study = dir.write("c.ini", campaign()), out = dir.path() / "out";
   // 1e7 samples hold about 6 GB; under `ulimit -v` of 1 GB it used to die with std::bad_alloc (exit 1).
   const rlim_t limit = rlim_t{1} << 30;
   Child big({FLGRIP_EXE, "robustness", study.string(), "--robustness.samples", "10000000", "--out", out.string()},
@@ -1170,10 +1176,14 @@ TEST(Faults, ACampaignLargerThanTheMemoryLimitIsRefusedBeforeAnyWork) {
   EXPECT_EQ(small.wait(), 0) << small.err();
 }
 
-TEST(Faults, SigintToMpirunLeavesAResumablePartialResult) {
+TEST(Faults, SigintToMpirunMpiRanksLeaveAResumablePartialResult) {
   if (!on_path("mpirun")) GTEST_SKIP() << "mpirun is not installed";
   const TempDir dir;
-  const fs::path study = dir.write("c.ini", kCampaign), fresh = dir.path() / "fresh", out = dir.path() / "out";
+  // Four times the usual move length (the same chunks): two ranks finish the usual campaign in
+  // about a second, less than mpirun may take to pass the signal on.
+  std::string text = campaign();
+  text.replace(text.find("[sim]\n"), 6, "[sim]\nt_end = 32\n");
+  const fs::path study = dir.write("c.ini", text), fresh = dir.path() / "fresh", out = dir.path() / "out";
   ASSERT_EQ(run({"robustness", study.string(), "--out", fresh.string()}, dir.path()), 0);
   const std::vector<std::string> mpirun = {"mpirun", "--oversubscribe", "--bind-to", "none", "-np", "2", FLGRIP_EXE,
                                            "robustness", study.string(), "--out", out.string()};
@@ -1193,7 +1203,7 @@ TEST(Faults, SigintToMpirunLeavesAResumablePartialResult) {
   EXPECT_EQ(partial["ranks"], 2);
   const std::size_t samples = partial["samples"].get<std::size_t>();
   EXPECT_GT(samples, 0u);
-  EXPECT_LT(samples, 10240u);
+  EXPECT_LT(samples, campaign_samples());
   EXPECT_EQ(samples % 256, 0u) << "a partial result holds whole chunks";
   const auto rows = csv_rows(read(out / "samples.csv")), full = csv_rows(read(fresh / "samples.csv"));
   ASSERT_EQ(rows.size(), samples);
