@@ -1155,6 +1155,13 @@ TEST(Faults, SigintDuringTheEnvelopesLeavesAResumablePartialResult) {
 }
 
 TEST(Faults, ACampaignLargerThanTheMemoryLimitIsRefusedBeforeAnyWork) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer reserves terabytes of shadow memory at start, beyond any ulimit -v (build/ runs it)";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "AddressSanitizer reserves terabytes of shadow memory at start, beyond any ulimit -v (build/ runs it)";
+#endif
+#endif
   const TempDir dir;
   const fs::path study = dir.write("c.ini", campaign()), out = dir.path() / "out";
   // 1e7 samples hold about 6 GB; under `ulimit -v` of 1 GB it used to die with std::bad_alloc (exit 1).

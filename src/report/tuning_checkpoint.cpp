@@ -88,7 +88,7 @@ TuningCheckpoint::TuningCheckpoint(std::filesystem::path path, std::uint64_t key
   char header[kHeaderBytes];
   std::memcpy(header, kMagic, sizeof kMagic);
   std::memcpy(header + sizeof kMagic, &key, sizeof key);
-  const bool ours_prefix = std::memcmp(bytes.data(), kMagic, std::min(bytes.size(), sizeof kMagic)) == 0;
+  const bool ours_prefix = bytes.empty() || std::memcmp(bytes.data(), kMagic, std::min(bytes.size(), sizeof kMagic)) == 0;
   if (bytes.size() < kHeaderBytes) {
     // Empty, or torn while its header was written: (re)start it. Anything else is not ours.
     if (!ours_prefix) {
