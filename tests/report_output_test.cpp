@@ -11,22 +11,17 @@
 #include <sstream>
 #include <string>
 
+#include "test_files.hpp"
 #include "core/error.hpp"
 #include "report/output_dir.hpp"
 
 namespace fs = std::filesystem;
+using flgrip::test::read_file;
 using flgrip::InputError;
 using flgrip::report::OutputDir;
 using flgrip::report::OutputOwner;
 
 namespace {
-
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 class TempDir {
  public:
@@ -46,7 +41,7 @@ class TempDir {
 std::map<std::string, std::string> snapshot(const fs::path& dir) {
   std::map<std::string, std::string> files;
   for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir))
-    files[fs::relative(e.path(), dir).string()] = fs::is_regular_file(e.symlink_status()) ? read(e.path()) : "<other>";
+    files[fs::relative(e.path(), dir).string()] = fs::is_regular_file(e.symlink_status()) ? read_file(e.path()) : "<other>";
   return files;
 }
 
@@ -75,8 +70,8 @@ void make_result(const fs::path& dir, const OutputOwner& owner, const std::strin
 TEST(OutputDir, CommitsAFolderWithAMarkerThatHoldsNoPath) {
   const TempDir t;
   make_result(t.path() / "out", kA, "1");
-  EXPECT_EQ(read(t.path() / "out" / "result.txt"), "1");
-  const std::string marker = read(t.path() / "out" / flgrip::report::kResultMarker);
+  EXPECT_EQ(read_file(t.path() / "out" / "result.txt"), "1");
+  const std::string marker = read_file(t.path() / "out" / flgrip::report::kResultMarker);
   EXPECT_NE(marker.find("\"configuration_hash\": \"config-a\""), std::string::npos) << marker;
   EXPECT_NE(marker.find("\"study_file_hash\": \"file-a\""), std::string::npos) << marker;
   EXPECT_EQ(marker.find(t.path().string()), std::string::npos) << "an absolute path in the marker: " << marker;
@@ -87,13 +82,13 @@ TEST(OutputDir, ReplacesAnEmptyFolderAndItsOwnResultBySameFileOrSameConfiguratio
   const TempDir t;
   fs::create_directory(t.path() / "empty");
   make_result(t.path() / "empty", kA, "1");
-  EXPECT_EQ(read(t.path() / "empty" / "result.txt"), "1");
+  EXPECT_EQ(read_file(t.path() / "empty" / "result.txt"), "1");
   make_result(t.path() / "empty", kA, "2");  // the same study again
-  EXPECT_EQ(read(t.path() / "empty" / "result.txt"), "2");
+  EXPECT_EQ(read_file(t.path() / "empty" / "result.txt"), "2");
   make_result(t.path() / "empty", {"simulate", "a", "config-changed", "file-a"}, "3");  // same file, a changed key
-  EXPECT_EQ(read(t.path() / "empty" / "result.txt"), "3");
+  EXPECT_EQ(read_file(t.path() / "empty" / "result.txt"), "3");
   make_result(t.path() / "empty", {"simulate", "a", "config-changed", "file-copy"}, "4");  // same configuration
-  EXPECT_EQ(read(t.path() / "empty" / "result.txt"), "4");
+  EXPECT_EQ(read_file(t.path() / "empty" / "result.txt"), "4");
 }
 
 TEST(OutputDir, RefusesAUsersFolderAndAnotherStudysResultBeforeAnyWork) {
@@ -132,7 +127,7 @@ TEST(OutputDir, RefusesALinkAndEmptyDotAndDotDotNames) {
   EXPECT_FALSE(fs::exists(t.path() / "nowhere"));
   // Folders above may be links.
   make_result(t.path() / "link" / "out", kA, "x");
-  EXPECT_EQ(read(t.path() / "real" / "out" / "result.txt"), "x");
+  EXPECT_EQ(read_file(t.path() / "real" / "out" / "result.txt"), "x");
   for (const std::string bad : {"", ".", "..", "a/.", "a/..", "a/../", "/"})
     EXPECT_NE(refusal([&] { OutputDir out(bad.empty() ? fs::path() : t.path() / bad, kA); }), "") << "'" << bad << "'";
   EXPECT_NE(refusal([&] { OutputDir out(fs::path(), kA); }).find("output dir '': must name a folder"), std::string::npos);
@@ -150,7 +145,7 @@ TEST(OutputDir, RefusesAtCommitATargetThatChangedMeanwhile) {
     const std::string m = refusal([&] { out.commit(); });
     EXPECT_NE(m.find("changed while flgrip ran"), std::string::npos) << m;
   }
-  EXPECT_EQ(read(out_path / "notes.txt"), "keep me\n");
+  EXPECT_EQ(read_file(out_path / "notes.txt"), "keep me\n");
   EXPECT_FALSE(fs::exists(out_path / "result.txt"));
   const fs::path link_path = t.path() / "later-link";
   {
@@ -169,7 +164,7 @@ TEST(OutputDir, WriteDoesNotFollowALinkInsideItsFolder) {
   OutputDir out(t.path() / "out", kA);
   fs::create_symlink(t.path() / "victim", out.path("report.md"));
   EXPECT_THROW(out.write("report.md", "overwritten"), std::runtime_error);
-  EXPECT_EQ(read(t.path() / "victim"), "precious");
+  EXPECT_EQ(read_file(t.path() / "victim"), "precious");
 }
 
 TEST(OutputDir, RemovesOnlyItsOwnStaleStagingFolders) {
@@ -194,7 +189,7 @@ TEST(OutputDir, RemovesOnlyItsOwnStaleStagingFolders) {
     OutputDir out(t.path() / "out", kA);
   }
   EXPECT_FALSE(fs::exists(t.path() / stale));
-  EXPECT_EQ(read(t.path() / user / "data"), "mine");
+  EXPECT_EQ(read_file(t.path() / user / "data"), "mine");
   EXPECT_TRUE(fs::is_symlink(t.path() / link));
-  EXPECT_EQ(read(t.path() / "elsewhere" / "data"), "mine");
+  EXPECT_EQ(read_file(t.path() / "elsewhere" / "data"), "mine");
 }

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "test_files.hpp"
 #include "report/output_dir.hpp"
 #include "report/plots.hpp"
 #include "report/robustness_report.hpp"
@@ -20,17 +21,11 @@
 #include "robust/metrics.hpp"
 
 namespace fs = std::filesystem;
+using flgrip::test::read_file;
 using flgrip::report::csv_column;
 using flgrip::report::gnuplot_quote;
 
 namespace {
-
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 bool gnuplot_installed() {
   const char* path = std::getenv("PATH");
@@ -153,10 +148,10 @@ TEST(GnuplotQuote, HostileTextPrintsLiterallyInARealGnuplotRunFromAHostileFolder
   {
     const flgrip::report::OutputDir dir(out, {"simulate", "s", "0", "0"});
     flgrip::report::run_gnuplot_script(dir, gp.str(), set);
-    ASSERT_TRUE(set.made) << set.message << "\n" << read(dir.path("gnuplot.log"));
+    ASSERT_TRUE(set.made) << set.message << "\n" << read_file(dir.path("gnuplot.log"));
     std::string expected;
     for (const std::string& text : printed()) expected += text + "\n";
-    EXPECT_EQ(read(dir.path("printed.txt")), expected);
+    EXPECT_EQ(read_file(dir.path("printed.txt")), expected);
     for (std::size_t i = 0; i < hostile().size(); ++i) EXPECT_TRUE(fs::exists(dir.path("figure" + std::to_string(i) + ".svg")));
   }
   for (const fs::path& where : {scratch.path, fs::current_path()})
@@ -233,7 +228,7 @@ TEST(RobustnessPlots, EachEcdfDrawsTheColumnOfItsMetricForIndependentAndIdentifi
     {
       const flgrip::report::OutputDir dir(scratch.path / "out", {"simulate", "s", "0", "0"});
       flgrip::report::make_robustness_plots(dir, run);  // gnuplot's outcome does not matter here
-      gp = read(dir.path("plots.gp"));
+      gp = read_file(dir.path("plots.gp"));
     }
     for (const std::string metric : {"max_abs_error", "final_error"}) {
       const std::vector<std::string> expected = {metric + "1", metric + "2"};
