@@ -18,12 +18,12 @@
 #include <cmath>
 #include <string>
 
-#include "core/types.hpp"
-#include "ident/experiment.hpp"
-#include "ident/identify.hpp"
-#include "ident/nonlinear_ls.hpp"
-#include "ident/repetition.hpp"
-#include "sim/scenario.hpp"
+#include "flgrip/core/types.hpp"
+#include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/ident/repetition.hpp"
+#include "flgrip/sim/scenario.hpp"
 
 namespace {
 

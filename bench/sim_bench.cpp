@@ -13,14 +13,14 @@
 #include <cmath>
 #include <string>
 
-#include "control/controller.hpp"
-#include "core/error.hpp"
-#include "core/types.hpp"
-#include "model/dynamics.hpp"
-#include "sim/closed_loop.hpp"
-#include "sim/linear_error.hpp"
-#include "sim/simulate.hpp"
-#include "trajectory/trapezoid.hpp"
+#include "flgrip/control/controller.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/types.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/sim/closed_loop.hpp"
+#include "flgrip/sim/linear_error.hpp"
+#include "flgrip/sim/simulate.hpp"
+#include "flgrip/trajectory/trapezoid.hpp"
 
 namespace {
 

@@ -15,10 +15,10 @@
 // Run: build/tune_bench   (target: <= 5 s per nominal tuning)
 #include <benchmark/benchmark.h>
 
-#include "core/types.hpp"
-#include "robust/campaign.hpp"
-#include "sim/scenario.hpp"
-#include "tune/tuning.hpp"
+#include "flgrip/core/types.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/sim/scenario.hpp"
+#include "flgrip/tune/tuning.hpp"
 
 namespace {
 

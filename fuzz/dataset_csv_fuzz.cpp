@@ -8,9 +8,9 @@
 #include <string>
 #include <string_view>
 
-#include "core/error.hpp"
+#include "flgrip/core/error.hpp"
 #include "fuzz_support.hpp"
-#include "ident/dataset.hpp"
+#include "flgrip/ident/dataset.hpp"
 
 namespace {
 

@@ -9,10 +9,10 @@
 #include <string>
 #include <string_view>
 
-#include "core/error.hpp"
+#include "flgrip/core/error.hpp"
 #include "fuzz_support.hpp"
-#include "report/robustness_report.hpp"
-#include "robust/campaign.hpp"
+#include "flgrip/report/robustness_report.hpp"
+#include "flgrip/robust/campaign.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string path =

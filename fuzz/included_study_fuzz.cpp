@@ -7,8 +7,8 @@
 #include <string>
 #include <string_view>
 
-#include "cli/study_file.hpp"
-#include "core/error.hpp"
+#include "flgrip/cli/study_file.hpp"
+#include "flgrip/core/error.hpp"
 #include "fuzz_support.hpp"
 
 namespace {

@@ -11,9 +11,9 @@
 #include <string>
 #include <string_view>
 
-#include "cli/command_line.hpp"
-#include "cli/study_file.hpp"
-#include "core/error.hpp"
+#include "flgrip/cli/command_line.hpp"
+#include "flgrip/cli/study_file.hpp"
+#include "flgrip/core/error.hpp"
 #include "fuzz_support.hpp"
 
 namespace {

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED CONFIG)
 include(GoogleTest)
 
-# One executable per test file, mirroring src/<module>; LIBRARY is the module under test.
+# One executable per test file, mirroring src/flgrip/<module>; LIBRARY is the module under test.
 function(flgrip_add_test name library)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE ${library} GTest::gtest_main)

@@ -13,11 +13,11 @@
 #include <string>
 #include <vector>
 
-#include "cli/study_file.hpp"
-#include "core/error.hpp"
-#include "model/dynamics.hpp"
-#include "model/parameters.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/cli/study_file.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/model/parameters.hpp"
+#include "flgrip/sim/simulate.hpp"
 #include "smoke.hpp"
 
 namespace fs = std::filesystem;

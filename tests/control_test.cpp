@@ -7,8 +7,8 @@
 #include <limits>
 #include <vector>
 
-#include "control/controller.hpp"
-#include "model/dynamics.hpp"
+#include "flgrip/control/controller.hpp"
+#include "flgrip/model/dynamics.hpp"
 #include "test_support.hpp"
 
 namespace flgrip {

@@ -5,10 +5,10 @@
 
 #include <cmath>
 
-#include "core/error.hpp"
-#include "sim/simulate.hpp"
-#include "trajectory/fourier.hpp"
-#include "trajectory/trajectory.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/sim/simulate.hpp"
+#include "flgrip/trajectory/fourier.hpp"
+#include "flgrip/trajectory/trajectory.hpp"
 
 namespace flgrip {
 namespace {

@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <new>
 
-#include "sim/simulate.hpp"
+#include "flgrip/sim/simulate.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};

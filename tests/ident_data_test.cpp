@@ -15,10 +15,10 @@
 #include <string>
 #include <vector>
 
-#include "core/error.hpp"
-#include "core/random.hpp"
-#include "ident/dataset.hpp"
-#include "ident/differentiate.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
+#include "flgrip/ident/dataset.hpp"
+#include "flgrip/ident/differentiate.hpp"
 #include "test_support.hpp"
 
 namespace flgrip {

@@ -15,11 +15,11 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
-#include "core/error.hpp"
-#include "core/random.hpp"
-#include "ident/linear_ls.hpp"
-#include "ident/nonlinear_ls.hpp"
-#include "model/dynamics.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
+#include "flgrip/ident/linear_ls.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/model/dynamics.hpp"
 #include "smoke.hpp"
 #include "test_support.hpp"
 

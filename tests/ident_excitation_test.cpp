@@ -1,4 +1,4 @@
-// Excitation design of src/ident/excitation: the predicted (Cramer-Rao) accuracy of a reference
+// Excitation design of src/flgrip/ident/excitation: the predicted (Cramer-Rao) accuracy of a reference
 // and the NLopt design of Fourier coefficients under joint limits. Oracles: the independent
 // cramer_rao_bound on FitData sampled from the same reference, the exact scaling laws of the
 // Fisher information (samples, duration over whole periods, noise), the fine-grid limit check,
@@ -12,13 +12,13 @@
 #include <limits>
 #include <vector>
 
-#include "core/error.hpp"
-#include "core/random.hpp"
-#include "ident/excitation.hpp"
-#include "ident/linear_ls.hpp"
-#include "ident/nonlinear_ls.hpp"
-#include "model/dynamics.hpp"
-#include "sim/scenario.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
+#include "flgrip/ident/excitation.hpp"
+#include "flgrip/ident/linear_ls.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/sim/scenario.hpp"
 #include "test_support.hpp"
 
 namespace flgrip::ident {

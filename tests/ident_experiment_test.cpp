@@ -5,10 +5,10 @@
 
 #include <cmath>
 
-#include "core/error.hpp"
-#include "ident/experiment.hpp"
-#include "ident/nonlinear_ls.hpp"
-#include "model/dynamics.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/model/dynamics.hpp"
 
 namespace flgrip::ident {
 namespace {

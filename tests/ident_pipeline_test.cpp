@@ -13,12 +13,12 @@
 
 #include <Eigen/LU>
 
-#include "core/error.hpp"
-#include "ident/experiment.hpp"
-#include "ident/identify.hpp"
-#include "ident/nonlinear_ls.hpp"
-#include "ident/repetition.hpp"
-#include "model/dynamics.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/ident/repetition.hpp"
+#include "flgrip/model/dynamics.hpp"
 #include "smoke.hpp"
 #include "test_support.hpp"
 

@@ -9,8 +9,8 @@
 #include <cmath>
 #include <limits>
 
-#include "model/dynamics.hpp"
-#include "model/parameters.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/model/parameters.hpp"
 #include "test_support.hpp"
 
 namespace flgrip {

@@ -12,8 +12,8 @@
 #include <string>
 
 #include "test_files.hpp"
-#include "core/error.hpp"
-#include "report/output_dir.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/report/output_dir.hpp"
 
 namespace fs = std::filesystem;
 using flgrip::test::read_file;

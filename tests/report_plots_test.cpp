@@ -13,12 +13,12 @@
 #include <vector>
 
 #include "test_files.hpp"
-#include "report/output_dir.hpp"
-#include "report/plots.hpp"
-#include "report/robustness_report.hpp"
-#include "report/simulation_report.hpp"
-#include "robust/campaign.hpp"
-#include "robust/metrics.hpp"
+#include "flgrip/report/output_dir.hpp"
+#include "flgrip/report/plots.hpp"
+#include "flgrip/report/robustness_report.hpp"
+#include "flgrip/report/simulation_report.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/robust/metrics.hpp"
 
 namespace fs = std::filesystem;
 using flgrip::test::read_file;

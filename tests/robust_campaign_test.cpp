@@ -6,10 +6,10 @@
 #include <Eigen/Dense>
 #include <cmath>
 
-#include "model/dynamics.hpp"
-#include "robust/campaign.hpp"
-#include "robust/statistics.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/robust/statistics.hpp"
+#include "flgrip/sim/simulate.hpp"
 
 namespace flgrip::robust {
 namespace {

@@ -2,8 +2,8 @@
 // spread the bands are ordered and contain the nominal curve's sample-independent start.
 #include <gtest/gtest.h>
 
-#include "robust/envelopes.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/robust/envelopes.hpp"
+#include "flgrip/sim/simulate.hpp"
 
 namespace flgrip::robust {
 namespace {

@@ -7,9 +7,9 @@
 #include <boost/math/distributions/normal.hpp>
 #include <cmath>
 
-#include "core/error.hpp"
-#include "robust/campaign.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/sim/simulate.hpp"
 
 namespace flgrip::robust {
 namespace {

@@ -1,7 +1,7 @@
 // robust/sampling: distributions against their closed forms, the study-file syntax, the three
 // sampling designs (Monte Carlo, Latin hypercube, digitally shifted Sobol) and the correlated
 // multivariate normal. Every random test uses a fixed seed and says how many draws it makes.
-#include "robust/sampling.hpp"
+#include "flgrip/robust/sampling.hpp"
 
 #include <gtest/gtest.h>
 
@@ -14,8 +14,8 @@
 #include <utility>
 #include <vector>
 
-#include "core/error.hpp"
-#include "core/random.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
 
 namespace {
 

@@ -3,7 +3,7 @@
 // indices do not exceed total ones.
 #include <gtest/gtest.h>
 
-#include "robust/sensitivity.hpp"
+#include "flgrip/robust/sensitivity.hpp"
 
 namespace flgrip::robust {
 namespace {

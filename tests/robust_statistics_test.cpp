@@ -1,4 +1,4 @@
-// Tests of src/robust/statistics: Wilson intervals against Newcombe (1998), order-statistic
+// Tests of src/flgrip/robust/statistics: Wilson intervals against Newcombe (1998), order-statistic
 // intervals against the binomial computation done independently here and Conover's table,
 // coverage meta-tests over seeded replications, tail expectations against closed forms, Sobol
 // indices against the analytic Ishigami values and an additive model, and the 1/sqrt(n) law of
@@ -12,7 +12,7 @@
 #include <numeric>
 #include <vector>
 
-#include "robust/statistics.hpp"
+#include "flgrip/robust/statistics.hpp"
 #include "test_support.hpp"
 
 namespace flgrip {

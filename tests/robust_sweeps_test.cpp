@@ -2,8 +2,8 @@
 // parameter i high exactly when bit i of c is set, and the two computations agree where they meet.
 #include <gtest/gtest.h>
 
-#include "robust/sweeps.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/robust/sweeps.hpp"
+#include "flgrip/sim/simulate.hpp"
 
 namespace flgrip::robust {
 namespace {

@@ -1,4 +1,4 @@
-// Smooth evaluation with CVODES forward sensitivities (src/sim/sensitivity.hpp). Oracles: the
+// Smooth evaluation with CVODES forward sensitivities (src/flgrip/sim/sensitivity.hpp). Oracles: the
 // closed-form error of the exactly linearized loop (docs/model.md) for the ISE; the independent
 // Runge-Kutta simulator for the ISE and the torque; central finite differences of the same
 // evaluation for every derivative, including Ta, whose breakpoints move (docs/tuning.md).
@@ -8,10 +8,10 @@
 #include <string>
 #include <vector>
 
-#include "core/error.hpp"
-#include "sim/linear_error.hpp"
-#include "sim/sensitivity.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/sim/linear_error.hpp"
+#include "flgrip/sim/sensitivity.hpp"
+#include "flgrip/sim/simulate.hpp"
 
 namespace flgrip::sim {
 namespace {

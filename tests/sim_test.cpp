@@ -1,5 +1,5 @@
 // Tests of src/sim: the closed-loop simulator against the closed-form error of the exactly
-// linearized loop (derived here, independently of src/sim/linear_error.hpp), conservation of
+// linearized loop (derived here, independently of src/flgrip/sim/linear_error.hpp), conservation of
 // energy, agreement of the two integrators, the static equilibrium under model mismatch, the
 // digital zero-order hold, and failures reported as results.
 #include <gtest/gtest.h>
@@ -11,12 +11,12 @@
 #include <limits>
 #include <vector>
 
-#include "control/controller.hpp"
-#include "model/dynamics.hpp"
-#include "sim/linear_error.hpp"
-#include "sim/result.hpp"
-#include "sim/scenario.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/control/controller.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/sim/linear_error.hpp"
+#include "flgrip/sim/result.hpp"
+#include "flgrip/sim/scenario.hpp"
+#include "flgrip/sim/simulate.hpp"
 #include "test_support.hpp"
 
 namespace flgrip {
@@ -166,7 +166,7 @@ TEST(SimClosedForm, FlPdErrorEqualsClosedFormForBothIntegrators) {
   }
 }
 
-// src/sim/linear_error.hpp against the closed form above (under- and overdamped gains, 2000
+// src/flgrip/sim/linear_error.hpp against the closed form above (under- and overdamped gains, 2000
 // instants each), and, for critical damping too, against the ODE residual.
 TEST(SimClosedForm, LinearErrorHelpersMatchClosedFormAndSatisfyTheOde) {
   const TrapezoidProfile p = paper_scenario().reference.joint(0);
@@ -684,7 +684,7 @@ TEST(SimDigital, TorqueIsHeldBetweenSamplesAndEqualsControllerSample) {
 // still be the trajectory's value at every row.
 TEST(SimDigital, LoggedReferenceEqualsTrajectoryWhenSamplesFallJustBeforeAPhaseBreak) {
   // Regression test (FAILED at commit 4e19b52, see the test report): in Simulator::run
-  // (src/sim/simulate.cpp) the phase break 1.8000000000000003 was skipped at t = 1.8 as "the same
+  // (src/flgrip/sim/simulate.cpp) the phase break 1.8000000000000003 was skipped at t = 1.8 as "the same
   // instant" but the segment's phase was taken from phase_at(1.8) = cruise, so [1.8, 1.81) was
   // integrated with the cruise formula while the trajectory decelerates; the logged q_d was off by
   // up to |a| Ts^2 / 2 = 1.5e-5 rad and q = q_d - e jumped at 1.81 s.
@@ -713,8 +713,8 @@ TEST(SimDigital, LoggedReferenceEqualsTrajectoryWhenSamplesFallJustBeforeAPhaseB
 // trajectory and the error is the closed form (a triangle is the trapezoid with Tf - Ta = Ta).
 TEST(SimClosedForm, TimeOptimalTriangleFromLimitsFollowsClosedForm) {
   // Regression test (found while writing this suite; FAILED at commit 4e19b52, see the test
-  // report): from_limits returns Ta one ulp below Tf - Ta (src/trajectory/trapezoid.cpp), and
-  // Simulator::run (src/sim/simulate.cpp) skipped the break Tf - Ta as "the same instant" as Ta
+  // report): from_limits returns Ta one ulp below Tf - Ta (src/flgrip/trajectory/trapezoid.cpp), and
+  // Simulator::run (src/flgrip/sim/simulate.cpp) skipped the break Tf - Ta as "the same instant" as Ta
   // while taking the segment's phase from phase_at(Ta) = cruise, so the whole deceleration was
   // integrated with the cruise formula (logged q_d off by 0.065 rad).
   Scenario sc = paper_scenario();

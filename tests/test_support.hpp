@@ -8,10 +8,10 @@
 #include <string>
 #include <string_view>
 
-#include "core/error.hpp"
-#include "core/random.hpp"
-#include "core/types.hpp"
-#include "model/parameters.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
+#include "flgrip/core/types.hpp"
+#include "flgrip/model/parameters.hpp"
 
 namespace flgrip::test {
 

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "test_support.hpp"
-#include "trajectory/trapezoid.hpp"
+#include "flgrip/trajectory/trapezoid.hpp"
 
 namespace flgrip {
 namespace {

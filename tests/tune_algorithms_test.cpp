@@ -11,11 +11,11 @@
 #include <cmath>
 #include <string>
 
-#include "core/error.hpp"
-#include "sim/linear_error.hpp"
-#include "sim/simulate.hpp"
-#include "trajectory/trapezoid.hpp"
-#include "tune/tuning.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/sim/linear_error.hpp"
+#include "flgrip/sim/simulate.hpp"
+#include "flgrip/trajectory/trapezoid.hpp"
+#include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::tune {
 namespace {

@@ -3,10 +3,10 @@
 // returned point is re-checked by an independent simulation; infeasible limits are reported.
 #include <gtest/gtest.h>
 
-#include "core/error.hpp"
-#include "sim/simulate.hpp"
+#include "flgrip/core/error.hpp"
+#include "flgrip/sim/simulate.hpp"
 #include "smoke.hpp"
-#include "tune/tuning.hpp"
+#include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::tune {
 namespace {

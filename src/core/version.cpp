@@ -1,5 +1,0 @@
-#include "core/version.hpp"
-
-namespace flgrip {
-std::string_view version() { return FLGRIP_VERSION; }
-}  // namespace flgrip

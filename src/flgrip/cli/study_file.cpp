@@ -1,0 +1,1033 @@
+#include "flgrip/cli/study_file.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/user_file.hpp"
+#include "flgrip/report/robustness_report.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/robust/sampling.hpp"
+
+namespace flgrip::cli {
+namespace {
+
+using S = SimulationStudy;
+
+constexpr std::size_t kMaxStudyFileBytes = kMiB;  // study files and includes
+
+enum class Rule { finite, non_negative, positive, positive_or_inf };
+// Keys that only apply in one mode of the study.
+enum class Group { always, damping, direct, times, limits, move, fourier };
+
+const char* rule_text(Rule r) {
+  switch (r) {
+    case Rule::finite: return "must be a finite number";
+    case Rule::non_negative: return "must be a finite number >= 0";
+    case Rule::positive: return "must be a finite number > 0";
+    case Rule::positive_or_inf: return "must be a number > 0 (inf for none)";
+  }
+  return "";
+}
+
+bool obeys(Rule r, double v) {
+  switch (r) {
+    case Rule::finite: return std::isfinite(v);
+    case Rule::non_negative: return std::isfinite(v) && v >= 0.0;
+    case Rule::positive: return std::isfinite(v) && v > 0.0;
+    case Rule::positive_or_inf: return !std::isnan(v) && v > 0.0;
+  }
+  return false;
+}
+
+const char* group_text(Group g) {
+  switch (g) {
+    case Group::damping: return "controller.gains = damping";
+    case Group::direct: return "controller.gains = direct";
+    case Group::times: return "trajectory.mode = times";
+    case Group::limits: return "trajectory.mode = limits";
+    case Group::move: return "trajectory.mode = times or limits";
+    case Group::fourier: return "trajectory.mode = fourier";
+    case Group::always: return "";
+  }
+  return "";
+}
+
+bool group_active(Group g, const S& s) {
+  switch (g) {
+    case Group::always: return true;
+    case Group::damping: return s.gains.form == "damping";
+    case Group::direct: return s.gains.form == "direct";
+    case Group::times: return s.trajectory.mode == "times";
+    case Group::limits: return s.trajectory.mode == "limits";
+    case Group::move: return s.trajectory.mode != "fourier";
+    case Group::fourier: return s.trajectory.mode == "fourier";
+  }
+  return true;
+}
+
+const std::vector<std::string>& sections_of(StudyKind kind) {
+  static const std::vector<std::string> simulation = {"study", "plant", "controller_model", "controller",
+                                                      "trajectory", "sim", "output"};
+  static const std::vector<std::string> identification = {"study", "plant", "controller_model", "controller",
+                                                          "trajectory", "sim", "experiment", "identification",
+                                                          "output"};
+  static const std::vector<std::string> robustness = {"study", "plant", "controller_model", "controller",
+                                                      "trajectory", "sim", "uncertainty", "robustness", "output"};
+  static const std::vector<std::string> tuning = {"study", "plant", "controller_model", "controller", "trajectory",
+                                                  "sim", "uncertainty", "tuning", "output"};
+  static const std::vector<std::string> study = {"study", "plant", "controller_model", "controller", "trajectory",
+                                                 "sim", "excitation", "experiment", "identification", "uncertainty",
+                                                 "tuning", "robustness", "output"};
+  switch (kind) {
+    case StudyKind::study: return study;
+    case StudyKind::tuning: return tuning;
+    case StudyKind::simulation: return simulation;
+    case StudyKind::identification: return identification;
+    case StudyKind::robustness: return robustness;
+  }
+  return simulation;
+}
+
+}  // namespace
+
+const char* command_name(StudyKind kind) {
+  switch (kind) {
+    case StudyKind::simulation: return "simulate";
+    case StudyKind::identification: return "identify";
+    case StudyKind::robustness: return "robustness";
+    case StudyKind::tuning: return "tune";
+    case StudyKind::study: return "study";
+  }
+  return "?";
+}
+
+namespace {
+
+bool in_kind(const std::string& key, StudyKind kind) {
+  const std::string section = key.substr(0, key.find('.'));
+  for (const std::string& s : sections_of(kind))
+    if (s == section) return true;
+  return false;
+}
+
+// ---- the key tables ------------------------------------------------------------------------------
+
+struct NumberKey {
+  std::string key, unit, help;
+  Rule rule;
+  Group group;
+  std::function<double&(S&)> ref;
+  bool defaults_to_plant = false;  // controller_model keys: default is the plant's value
+};
+
+struct TextKey {
+  std::string key, help;
+  std::vector<std::string> choices;  // empty = free text; else the first is the default
+  std::function<std::string&(S&)> ref;  // empty for output.dir (a path)
+};
+
+struct IntegerKey {
+  std::string key, help;
+  long long min, max;
+  std::function<long long(const S&)> get;
+  std::function<void(S&, long long)> set;
+};
+
+void add_parameter_keys(std::vector<NumberKey>& keys, const std::string& section,
+                        std::function<model::Parameters&(S&)> sel, bool model) {
+  const auto add = [&](const char* name, const char* unit, const char* help, Rule rule,
+                       std::function<double&(model::Parameters&)> field) {
+    keys.push_back({section + "." + name, unit, help, rule, Group::always,
+                    [sel, field](S& s) -> double& { return field(sel(s)); }, model});
+  };
+  using P = model::Parameters;
+  add("m1", "kg", "mass of link 1", Rule::positive, [](P& p) -> double& { return p.m1; });
+  add("l1", "m", "length of link 1", Rule::positive, [](P& p) -> double& { return p.l1; });
+  add("m2", "kg", "mass of link 2", Rule::positive, [](P& p) -> double& { return p.m2; });
+  add("l2", "m", "length of link 2", Rule::positive, [](P& p) -> double& { return p.l2; });
+  add("g", "m/s^2", "gravity along -y (0 = none)", Rule::non_negative, [](P& p) -> double& { return p.g; });
+  add("payload_mass", "kg", "point mass at the tip", Rule::non_negative,
+      [](P& p) -> double& { return p.payload_mass; });
+  add("viscous1", "N m s/rad", "viscous friction, joint 1", Rule::non_negative,
+      [](P& p) -> double& { return p.viscous[0]; });
+  add("viscous2", "N m s/rad", "viscous friction, joint 2", Rule::non_negative,
+      [](P& p) -> double& { return p.viscous[1]; });
+  add("coulomb1", "N m", "Coulomb friction, joint 1", Rule::non_negative,
+      [](P& p) -> double& { return p.coulomb[0]; });
+  add("coulomb2", "N m", "Coulomb friction, joint 2", Rule::non_negative,
+      [](P& p) -> double& { return p.coulomb[1]; });
+  add("coulomb_velocity", "rad/s", "tanh smoothing velocity of Coulomb friction", Rule::positive,
+      [](P& p) -> double& { return p.coulomb_velocity; });
+}
+
+const std::vector<NumberKey>& number_keys() {
+  static const std::vector<NumberKey> keys = [] {
+    std::vector<NumberKey> k;
+    add_parameter_keys(k, "plant", [](S& s) -> model::Parameters& { return s.scenario.plant; }, false);
+    add_parameter_keys(k, "controller_model", [](S& s) -> model::Parameters& { return s.scenario.controller.model; },
+                       true);
+    const auto add = [&](std::string key, const char* unit, std::string help, Rule rule, Group group,
+                         std::function<double&(S&)> ref) {
+      k.push_back({std::move(key), unit, std::move(help), rule, group, std::move(ref)});
+    };
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative,
+          Group::damping, [i](S& s) -> double& { return s.gains.zeta[i]; });
+      add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)",
+          Rule::non_negative, Group::damping, [i](S& s) -> double& { return s.gains.omega0[i]; });
+      add("controller.kp" + n, "1/s^2", "proportional gain of joint " + n, Rule::non_negative, Group::direct,
+          [i](S& s) -> double& { return s.gains.kp[i]; });
+      add("controller.kd" + n, "1/s", "derivative gain of joint " + n, Rule::non_negative, Group::direct,
+          [i](S& s) -> double& { return s.gains.kd[i]; });
+    }
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("controller.ki" + n, "1/s^3", "integral gain of joint " + n + " (0 = none)", Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.scenario.controller.gains.ki[i]; });
+      add("controller.tau_max" + n, "N m", "torque limit of joint " + n + " (inf = none)", Rule::positive_or_inf,
+          Group::always, [i](S& s) -> double& { return s.scenario.controller.tau_max[i]; });
+    }
+    add("controller.sample_period", "s", "digital controller period Ts (0 = continuous)", Rule::non_negative,
+        Group::always, [](S& s) -> double& { return s.scenario.controller.digital.sample_period; });
+    add("controller.encoder_resolution_deg", "deg", "encoder quantum (0 = exact angles)", Rule::non_negative,
+        Group::always, [](S& s) -> double& { return s.scenario.controller.digital.encoder_resolution; });
+    add("controller.noise_std_deg", "deg", "Gaussian noise on measured angles", Rule::non_negative, Group::always,
+        [](S& s) -> double& { return s.scenario.controller.digital.noise_std; });
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n + " (Fourier: the centre q0)",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
+      add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::move,
+          [i](S& s) -> double& { return s.trajectory.q_goal_deg[i]; });
+    }
+    add("trajectory.tf", "s", "duration of the move Tf", Rule::positive, Group::times,
+        [](S& s) -> double& { return s.trajectory.tf; });
+    add("trajectory.ta", "s", "acceleration time Ta (<= tf/2)", Rule::positive, Group::times,
+        [](S& s) -> double& { return s.trajectory.ta; });
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive, Group::limits,
+          [i](S& s) -> double& { return s.trajectory.v_max_deg_s[i]; });
+      add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive,
+          Group::limits, [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
+    }
+    add("trajectory.base_frequency", "Hz", "base frequency of the Fourier excitation", Rule::positive,
+        Group::fourier, [](S& s) -> double& { return s.trajectory.base_frequency; });
+    for (int l = 0; l < trajectory::kMaxHarmonics; ++l)
+      for (int i = 0; i < 2; ++i) {
+        const std::string n = std::to_string(i + 1), h = std::to_string(l + 1);
+        add("trajectory.a" + n + "_" + h, "rad/s", "Fourier sine coefficient of joint " + n + ", harmonic " + h,
+            Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.a[l][i]; });
+        add("trajectory.b" + n + "_" + h, "rad/s", "Fourier cosine coefficient of joint " + n + ", harmonic " + h,
+            Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.b[l][i]; });
+      }
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.offset_deg[i]; });
+    }
+    add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
+    add("sim.rtol", "-", "relative tolerance", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.rtol; });
+    add("sim.atol", "rad", "absolute tolerance (on the errors e, de)", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.sim.atol; });
+    add("sim.output_dt", "s", "spacing of trajectory.csv rows", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.sim.output_dt; });
+    // [excitation]
+    add("excitation.base_frequency", "Hz", "base frequency of the designed Fourier excitation of the identification",
+        Rule::positive, Group::always, [](S& s) -> double& { return s.excitation.base_frequency; });
+    add("excitation.duration", "s", "length of the identification experiment", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.excitation.duration; });
+    add("excitation.sample_period", "s",
+        "controller period during the experiment (0 = continuous, exact angles; -1 = the [controller]'s)",
+        Rule::finite, Group::always, [](S& s) -> double& { return s.excitation.sample_period; });
+    // [experiment]
+    add("experiment.sample_rate", "Hz", "sampling rate of the measurements", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.experiment_spec.sample_rate; });
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("experiment.q" + n + "_noise_std_deg", "deg", "Gaussian noise on measured angle " + n, Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.experiment_spec.q_noise_std_deg[i]; });
+      add("experiment.tau" + n + "_noise_std", "N m", "Gaussian noise on measured torque " + n, Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.experiment_spec.tau_noise_std[i]; });
+    }
+    add("experiment.encoder_resolution_deg", "deg", "angle quantum of the measurements (0 = none)",
+        Rule::non_negative, Group::always, [](S& s) -> double& { return s.experiment_spec.encoder_resolution_deg; });
+    add("experiment.outlier_fraction", "-", "fraction of torque samples that are outliers", Rule::non_negative,
+        Group::always, [](S& s) -> double& { return s.experiment_spec.outlier_fraction; });
+    add("experiment.outlier_scale", "torque stds", "size of the outliers", Rule::non_negative, Group::always,
+        [](S& s) -> double& { return s.experiment_spec.outlier_scale; });
+    // [identification]
+    add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
+        [](S& s) -> double& { return s.identification.loss_scale; });
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("identification.tau" + n + "_std", "N m",
+          "torque noise std used as weight, joint " + n + " (0 = the experiment's, else 1e-5)", Rule::non_negative,
+          Group::always, [i](S& s) -> double& { return s.identification.tau_std[i]; });
+    }
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("identification.q" + n + "_min_deg", "deg", "lower position limit of joint " + n + " for the designed excitation",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.identification.q_min_deg[i]; });
+      add("identification.q" + n + "_max_deg", "deg", "upper position limit of joint " + n + " for the designed excitation",
+          Rule::finite, Group::always, [i](S& s) -> double& { return s.identification.q_max_deg[i]; });
+      add("identification.dq" + n + "_max", "rad/s", "velocity limit of joint " + n + " for the designed excitation",
+          Rule::positive, Group::always, [i](S& s) -> double& { return s.identification.dq_max[i]; });
+      add("identification.tau" + n + "_max", "N m", "torque limit of joint " + n + " for the designed excitation",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.tau_max[i]; });
+    }
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      add("robustness.final_error_limit" + n, "rad", "spec on |e(t_end)| of joint " + n + " whose exceedance is estimated",
+          Rule::positive, Group::always, [i](S& s) -> double& { return s.robustness.final_error_limit[i]; });
+      add("robustness.torque_limit" + n, "N m", "spec on the peak |tau| of joint " + n + " (inf = none)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
+      add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
+      add(std::string("tuning.dq_max") + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.dq_max[i]; });
+      add(std::string("tuning.overshoot_max") + n, "rad",
+          "limit on max |e| of joint " + n + " after Tf, the overshoot past the goal (inf = none; derivative-free)",
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.overshoot_max[i]; });
+    }
+    add("tuning.effort_weight", "objective / (N^2 m^2 s)",
+        "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
+        Group::always, [](S& s) -> double& { return s.tuning.effort_weight; });
+    add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.quantile; });
+    add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.alpha; });
+    return k;
+  }();
+  return keys;
+}
+
+std::vector<TextKey> base_text_keys();
+
+std::vector<TextKey> tuning_keys() {
+  std::vector<TextKey> keys = {
+      {"tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
+       {"rms_error", "max_error", "final_error", "ise"}, [](S& s) -> std::string& { return s.tuning.objective; }},
+      {"tuning.algorithm",
+       "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
+       "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
+       {"cobyla", "bobyqa", "slsqp", "mma", "mlsl", "isres", "direct"},
+       [](S& s) -> std::string& { return s.tuning.algorithm; }},
+      {"tuning.local_algorithm", "refinement after a global search; auto = slsqp where gradients exist, else cobyla",
+       {"auto", "cobyla", "bobyqa", "slsqp", "mma"}, [](S& s) -> std::string& { return s.tuning.local_algorithm; }}};
+  for (int i = 0; i < 5; ++i)
+    keys.push_back({std::string("tuning.") + kTuningVariables[i],
+                    std::string("tune ") + kTuningVariables[i] + " within LOWER UPPER (" +
+                        (i < 2 ? "rad/s" : i < 4 ? "-" : "s") + "); empty = keep the study's value",
+                    {}, [i](S& s) -> std::string& { return s.tuning.bounds[i]; }});
+  return keys;
+}
+
+std::vector<TextKey> uncertainty_keys() {
+  std::vector<TextKey> keys;
+  for (int i = 0; i < kNumUncertain; ++i)
+    keys.push_back({std::string("uncertainty.") + kUncertainNames[i],
+                    std::string("distribution of the ") + (i < 10 ? "plant's " : "digital controller's ") + kUncertainNames[i] +
+                        ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
+                        "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
+                    {}, [i](S& s) -> std::string& { return s.uncertainty[i]; }});
+  keys.push_back({"uncertainty.from_identification",
+                  "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
+                  "with its covariance",
+                  {}, [](S& s) -> std::string& { return s.uncertainty_from_identification; }});
+  keys.push_back({"uncertainty.non_physical",
+                  "a draw outside a parameter's physical range (mass, length, sample_period <= 0; g, payload, "
+                  "friction, noise std < 0): reject (a failed sample, not simulated), resample (redrawn, "
+                  "counter-based) or truncate (clipped to the bound); each counted in summary.json",
+                  {"reject", "resample", "truncate"}, [](S& s) -> std::string& { return s.non_physical; }});
+  return keys;
+}
+
+const std::vector<TextKey>& text_keys() {
+  static const std::vector<TextKey> keys = [] {
+    std::vector<TextKey> k = base_text_keys();
+    for (TextKey& u : uncertainty_keys()) k.push_back(std::move(u));
+    for (TextKey& t : tuning_keys()) k.push_back(std::move(t));
+    return k;
+  }();
+  return keys;
+}
+
+std::vector<TextKey> base_text_keys() {
+  return {
+      {"study.name", "study name; default: the file name without .ini", {}, [](S& s) -> std::string& { return s.name; }},
+      {"study.description", "one line shown in the report", {}, [](S& s) -> std::string& { return s.description; }},
+      {"study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
+       "one inherits; this file and the command line take precedence", {},
+       [](S& s) -> std::string& { return s.include; }},
+      {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}, [](S& s) -> std::string& { return s.law; }},
+      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
+       [](S& s) -> std::string& { return s.gains.form; }},
+      {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
+       {"difference", "state"}, [](S& s) -> std::string& { return s.velocity; }},
+      {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
+       "(excitation series)", {"times", "limits", "fourier"}, [](S& s) -> std::string& { return s.trajectory.mode; }},
+      {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
+       {"dopri5", "rkf78", "cvodes"}, [](S& s) -> std::string& { return s.integrator; }},
+      {"identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate", {},
+       [](S& s) -> std::string& { return s.identification.data; }},
+      {"identification.loss", "robust loss against outliers", {"none", "huber", "cauchy"},
+       [](S& s) -> std::string& { return s.identification.loss; }},
+      {"identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
+       {"linear", "model"}, [](S& s) -> std::string& { return s.identification.start; }},
+      {"identification.design_criterion", "criterion of the excitation design", {"max_relative_std", "d_optimal"},
+       [](S& s) -> std::string& { return s.identification.design_criterion; }},
+      {"robustness.design", "sampling design", {"monte_carlo", "latin_hypercube", "sobol"},
+       [](S& s) -> std::string& { return s.robustness.design; }},
+      // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
+      {"output.dir", "output directory; default results/<study name>", {}, nullptr},
+  };
+}
+
+// Boolean keys are text keys with choices {false, true} or {true, false}; kept apart for their type.
+struct BoolKey {
+  std::string key, help;
+  std::function<bool&(S&)> ref;
+};
+
+const std::vector<BoolKey>& bool_keys() {
+  static const std::vector<BoolKey> keys = {
+      {"identification.payload", "estimate the payload mass", [](S& s) -> bool& { return s.identification.payload; }},
+      {"identification.friction", "estimate viscous and Coulomb friction",
+       [](S& s) -> bool& { return s.identification.friction; }},
+      {"identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
+       "harmonics) with NLopt instead of using the given coefficients",
+       [](S& s) -> bool& { return s.identification.design; }},
+      {"robustness.sensitivity", "first-order and total Sobol indices of every metric (N (k + 2) more simulations)",
+       [](S& s) -> bool& { return s.robustness.sensitivity; }},
+      {"tuning.robust", "tune over the [uncertainty] ensemble (common random numbers) instead of the nominal plant",
+       [](S& s) -> bool& { return s.tuning.robust; }},
+      {"robustness.sweeps", "one-at-a-time sweeps and the worst-case corner search (2^k corners, k <= 12)",
+       [](S& s) -> bool& { return s.robustness.sweeps; }},
+      {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
+  };
+  return keys;
+}
+
+// An integer key bound to a field of any integer type through `ref` (S& -> field&).
+template <class Ref>
+IntegerKey integer_key(std::string key, std::string help, long long min, long long max, Ref ref) {
+  using Field = std::remove_reference_t<decltype(ref(std::declval<S&>()))>;
+  return {std::move(key), std::move(help), min, max,
+          [ref](const S& s) { return static_cast<long long>(ref(const_cast<S&>(s))); },  // read only
+          [ref](S& s, long long v) { ref(s) = static_cast<Field>(v); }};
+}
+
+const std::vector<IntegerKey>& integer_keys() {
+  static const std::vector<IntegerKey> keys = {
+      integer_key("controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1,
+                  [](S& s) -> int& { return s.scenario.controller.digital.delay_samples; }),
+      integer_key("controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.scenario.controller.digital.noise_seed; }),
+      integer_key("trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
+                  trajectory::kMaxHarmonics, [](S& s) -> int& { return s.trajectory.harmonics; }),
+      integer_key("excitation.harmonics", "harmonics of the designed Fourier excitation of the identification", 1,
+                  trajectory::kMaxHarmonics, [](S& s) -> int& { return s.excitation.harmonics; }),
+      integer_key("sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
+                  [](S& s) -> std::int64_t& { return s.sim.max_steps; }),
+      integer_key("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.experiment_spec.seed; }),
+      integer_key("identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
+                  [](S& s) -> int& { return s.identification.filter_half_window; }),
+      integer_key("identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
+                  [](S& s) -> int& { return s.identification.filter_order; }),
+      integer_key("identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0,
+                  1000000, [](S& s) -> int& { return s.identification.repetitions; }),
+      integer_key("identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
+                  [](S& s) -> int& { return s.identification.design_evaluations; }),
+      integer_key("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
+                  [](S& s) -> int& { return s.identification.threads; }),
+      integer_key("robustness.samples", "Monte-Carlo samples", 1, 100000000,
+                  [](S& s) -> long long& { return s.robustness.samples; }),
+      integer_key("robustness.seed", "seed of the sampling design", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.robustness.seed; }),
+      integer_key("robustness.threads", "threads (0 = all cores)", 0, 1024,
+                  [](S& s) -> int& { return s.robustness.threads; }),
+      integer_key("robustness.sensitivity_samples", "base samples N of the Sobol indices", 10, 10000000,
+                  [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
+      integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
+                  [](S& s) -> int& { return s.robustness.sweep_points; }),
+      integer_key("tuning.max_evaluations", "candidates the optimizer may evaluate", 1, 1000000,
+                  [](S& s) -> int& { return s.tuning.max_evaluations; }),
+      integer_key("tuning.global_evaluations", "evaluations of the global search (mlsl, isres, direct)", 1, 100000000,
+                  [](S& s) -> int& { return s.tuning.global_evaluations; }),
+      integer_key("tuning.seed", "seed of the stochastic algorithms (nlopt::srand)", 0, (1LL << 62),
+                  [](S& s) -> std::uint64_t& { return s.tuning.seed; }),
+      integer_key("tuning.constraint_samples",
+                  "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
+                  [](S& s) -> int& { return s.tuning.constraint_samples; }),
+      integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
+                  [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
+      integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
+                  10000000, [](S& s) -> long long& { return s.tuning.verification_samples; }),
+      integer_key("tuning.backoff_rounds",
+                  "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
+                  "chance constraint with its Wilson interval (0 = none)",
+                  0, 10, [](S& s) -> int& { return s.tuning.backoff_rounds; }),
+      integer_key("tuning.landscape_points",
+                  "two-variable nominal tuning: points per axis of the objective landscape (0 = none)", 0, 201,
+                  [](S& s) -> int& { return s.tuning.landscape_points; }),
+      integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
+                  100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
+  };
+  return keys;
+}
+
+bool is_integer_key(const std::string& key) {
+  for (const IntegerKey& k : integer_keys())
+    if (k.key == key) return true;
+  return false;
+}
+
+// The keys of the Fourier coefficients of harmonics first + 1 .. kMaxHarmonics.
+std::vector<std::string> fourier_coefficient_keys(int first) {
+  std::vector<std::string> keys;
+  for (int l = first; l < trajectory::kMaxHarmonics; ++l)
+    for (const char* c : {"a", "b"})
+      for (int i = 1; i <= 2; ++i) keys.push_back(std::string("trajectory.") + c + std::to_string(i) + "_" + std::to_string(l + 1));
+  return keys;
+}
+
+S defaults() {
+  S d;
+  d.sim.output_dt = 1e-3;
+  return d;
+}
+
+std::string default_text(const NumberKey& k) {
+  if (k.defaults_to_plant) return "the plant's value";
+  S d = defaults();
+  return format_number(k.ref(d));
+}
+
+// Where each key of the study file stands, and a syntax pre-check of sections.
+struct FileIndex {
+  std::string file;
+  std::map<std::string, int> line_of;  // "section.key" -> first line
+  int key_lines = 0;
+};
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r"), e = s.find_last_not_of(" \t\r");
+  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
+}
+
+FileIndex index_file(const std::string& file, const std::string& text, StudyKind kind) {
+  FileIndex idx{file, {}, 0};
+  std::istringstream in(text);
+  std::string line, section;
+  for (int n = 1; std::getline(in, line); ++n) {
+    const std::string t = trim(line);
+    if (t.empty() || t[0] == '#' || t[0] == ';') continue;
+    if (t[0] == '[') {
+      if (t.back() != ']')
+        throw InputError(file + ":" + std::to_string(n) + ": section header " + t + ": must be [name]");
+      section = trim(t.substr(1, t.size() - 2));
+      bool known = false;
+      for (const std::string& s : sections_of(kind)) known = known || s == section;
+      if (!known) {
+        std::string list;
+        for (const std::string& s : sections_of(kind)) list += (list.empty() ? "" : ", ") + s;
+        throw InputError(file + ":" + std::to_string(n) + ": unknown section [" + section + "]: must be one of " + list);
+      }
+      continue;
+    }
+    const auto eq = t.find('=');
+    if (eq == std::string::npos)
+      throw InputError(file + ":" + std::to_string(n) + ": '" + t + "': expected key = value");
+    if (section.empty())
+      throw InputError(file + ":" + std::to_string(n) + ": key " + trim(t.substr(0, eq)) +
+                       ": must be inside a [section]");
+    const std::string key = section + "." + trim(t.substr(0, eq));
+    ++idx.key_lines;
+    if (idx.line_of.count(key))
+      throw InputError(file + ":" + std::to_string(n) + ": duplicate key " + key + " (first at line " +
+                       std::to_string(idx.line_of[key]) + "): each key may appear once");
+    idx.line_of[key] = n;
+  }
+  return idx;
+}
+
+// Looks up a key's value: command-line override first, then the file, then the file it includes.
+class Source {
+ public:
+  Source(const FileIndex& idx, const po::variables_map& cli, const po::variables_map& file,
+         const FileIndex* included_idx = nullptr, const po::variables_map* included = nullptr)
+      : idx_(idx), cli_(cli), file_(file), included_idx_(included_idx), included_(included) {}
+
+  const po::variable_value* find(const std::string& key) const {
+    if (given(cli_, key)) return &cli_[key];
+    if (given(file_, key)) return &file_[key];
+    if (included_ != nullptr && given(*included_, key)) return &(*included_)[key];
+    return nullptr;
+  }
+  /// "file:line" or "command line (--key)".
+  std::string where(const std::string& key) const {
+    if (given(cli_, key)) return "command line (--" + key + ")";
+    const FileIndex& idx = !given(file_, key) && included_ != nullptr && given(*included_, key) ? *included_idx_ : idx_;
+    const auto it = idx.line_of.find(key);
+    return it == idx.line_of.end() ? idx.file : idx.file + ":" + std::to_string(it->second);
+  }
+  const FileIndex& index() const { return idx_; }
+
+ private:
+  static bool given(const po::variables_map& vm, const std::string& key) {
+    return vm.count(key) && !vm[key].defaulted();
+  }
+  const FileIndex& idx_;
+  const po::variables_map& cli_;
+  const po::variables_map& file_;
+  const FileIndex* included_idx_;
+  const po::variables_map* included_;
+};
+
+[[noreturn]] void fail(const Source& src, const std::string& key, const std::string& value, const std::string& rule) {
+  throw InputError(src.where(key) + ": " + key + " = " + value + ": " + rule);
+}
+
+// Maps a library validation message "section: field = value: rule" to the key's location.
+[[noreturn]] void relocate(const Source& src, const InputError& e) {
+  std::string msg = e.what();
+  const auto colon = msg.find(": ");
+  if (colon != std::string::npos) {
+    std::string section = msg.substr(0, colon);
+    if (const auto p = section.find(" ("); p != std::string::npos) section = section.substr(0, p);
+    const std::string rest = msg.substr(colon + 2);
+    const auto eq = rest.find(" = ");
+    if (eq != std::string::npos) {
+      std::string key = section + "." + rest.substr(0, eq), tail = rest.substr(eq);
+      // Fields that the study file gives in degrees: name the key and show the value as given.
+      for (const char* field : {"controller.encoder_resolution", "controller.noise_std", "experiment.encoder_resolution"}) {
+        if (key != field) continue;
+        key += "_deg";
+        const std::string value_and_rule = rest.substr(eq + 3);
+        const auto end = value_and_rule.find(": ");
+        tail = " = " + format_number(rad_to_deg(std::strtod(value_and_rule.c_str(), nullptr))) +
+               value_and_rule.substr(end == std::string::npos ? value_and_rule.size() : end);
+      }
+      throw InputError(src.where(key) + ": " + key + tail);
+    }
+  }
+  throw InputError(src.index().file + ": " + msg);
+}
+
+void build_scenario(S& s) {
+  const TrajectorySpec& t = s.trajectory;
+  const Vec2 q0(deg_to_rad(t.q_start_deg[0]), deg_to_rad(t.q_start_deg[1]));
+  const Vec2 qf(deg_to_rad(t.q_goal_deg[0]), deg_to_rad(t.q_goal_deg[1]));
+  if (t.mode == "times") {
+    s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, t.tf, t.ta, "trajectory");
+  } else if (t.mode == "limits") {
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      if (!std::isfinite(t.v_max_deg_s[i]))
+        throw InputError("trajectory: v" + n + "_max_deg_s = inf: must be given when mode = limits");
+      if (!std::isfinite(t.a_max_deg_s2[i]))
+        throw InputError("trajectory: a" + n + "_max_deg_s2 = inf: must be given when mode = limits");
+    }
+    s.scenario.reference = trajectory::TrapezoidTrajectory::from_limits(
+        q0, qf, t.v_max_deg_s * (kPi / 180.0), t.a_max_deg_s2 * (kPi / 180.0), 1e-3, "trajectory");
+  } else {
+    s.scenario.reference =
+        trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
+  }
+  s.scenario.initial_offset = t.offset_deg * (kPi / 180.0);
+  s.scenario.controller.law = control::parse_control_law(s.law, "controller");
+  s.scenario.controller.digital.velocity = control::parse_velocity_estimate(s.velocity, "controller");
+  s.sim.integrator = sim::parse_integrator(s.integrator, "sim");
+  control::Gains& g = s.scenario.controller.gains;
+  const Vec2 ki = g.ki;
+  if (s.gains.form == "damping") {
+    g = control::Gains::from_damping(s.gains.zeta, s.gains.omega0);
+  } else {
+    g.kp = s.gains.kp;
+    g.kd = s.gains.kd;
+  }
+  g.ki = ki;
+  // The study file gives angles in degrees; the library works in radians.
+  control::DigitalOptions& d = s.scenario.controller.digital;
+  d.encoder_resolution = deg_to_rad(d.encoder_resolution);
+  d.noise_std = deg_to_rad(d.noise_std);
+  const ExperimentSpec& e = s.experiment_spec;
+  s.experiment.sample_rate = e.sample_rate;
+  s.experiment.q_noise_std = e.q_noise_std_deg * (kPi / 180.0);
+  s.experiment.tau_noise_std = e.tau_noise_std;
+  s.experiment.encoder_resolution = deg_to_rad(e.encoder_resolution_deg);
+  s.experiment.outlier_fraction = e.outlier_fraction;
+  s.experiment.outlier_scale = e.outlier_scale;
+  s.experiment.seed = e.seed;
+}
+
+std::string choices_text(const std::vector<std::string>& choices, const char* separator) {
+  std::string list;
+  for (const std::string& c : choices) list += (list.empty() ? "" : separator) + c;
+  return list;
+}
+
+}  // namespace
+
+po::options_description study_options(StudyKind kind) {
+  po::options_description desc("Study keys ([section] key = value in the study file, or --section.key value)", 110, 60);
+  for (const TextKey& k : text_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    std::string help = k.help;
+    if (!k.choices.empty()) help += " {" + choices_text(k.choices, "|") + "} (default " + k.choices[0] + ")";
+    desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("TEXT"), help.c_str());
+  }
+  for (const BoolKey& k : bool_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    S d = defaults();
+    const std::string help = k.help + " {true|false} (default " + (k.ref(d) ? "true" : "false") + ")";
+    desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("BOOL"), help.c_str());
+  }
+  for (const IntegerKey& k : integer_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    const std::string help = k.help + " (default " + std::to_string(k.get(defaults())) + ")";
+    desc.add_options()(k.key.c_str(), po::value<long long>()->value_name("N"), help.c_str());
+  }
+  for (const NumberKey& k : number_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    // Whether a key takes inf comes from its rule, so its help cannot leave it out.
+    const bool says_inf = k.help.find("(inf = none)") != std::string::npos;
+    std::string help = k.help + (k.rule == Rule::positive_or_inf && !says_inf ? " (inf = none)" : "") + " [" + k.unit +
+                       "] (default " + default_text(k) + ")";
+    if (k.group != Group::always) help += std::string("; only with ") + group_text(k.group);
+    desc.add_options()(k.key.c_str(), po::value<double>()->value_name("X"), help.c_str());
+  }
+  return desc;
+}
+
+namespace {
+
+// A study file read and parsed: where its keys stand and their values.
+struct ParsedFile {
+  FileIndex index;
+  po::variables_map values;
+};
+
+ParsedFile parse_study_file(const std::string& file, StudyKind kind, const po::options_description& desc) {
+  // A regular file of at most 1 MiB (a FIFO or /dev/zero is refused before it is read), all UTF-8.
+  const std::string text = read_user_file(file, "study file", kMaxStudyFileBytes);
+  if (const std::optional<std::size_t> at = invalid_utf8_offset(text)) {
+    const long line = 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(*at), '\n');
+    require_utf8(text, file + ":" + std::to_string(line), "a study file");
+  }
+  ParsedFile parsed{index_file(file, text, kind), {}};
+  const FileIndex& idx = parsed.index;
+  if (idx.key_lines == 0)
+    throw InputError(file + ": no keys: a study file needs at least one [section] with key = value");
+  const char* command = command_name(kind);
+  try {
+    std::istringstream stream(text);
+    po::store(po::parse_config_file(stream, desc, /*allow_unregistered=*/false), parsed.values);
+  } catch (const po::unknown_option& e) {
+    const std::string key = e.get_option_name();
+    const auto it = idx.line_of.find(key);
+    throw InputError((it == idx.line_of.end() ? file : file + ":" + std::to_string(it->second)) + ": unknown key " +
+                     key + ": not a study key (flgrip " + command + " --help lists them)");
+  } catch (const po::invalid_option_value& e) {
+    const std::string key = e.get_option_name();
+    const auto it = idx.line_of.find(key);
+    std::string value;
+    if (it != idx.line_of.end()) {
+      std::istringstream lines(text);
+      std::string l;
+      for (int n = 1; std::getline(lines, l); ++n)
+        if (n == it->second) value = trim(l.substr(l.find('=') + 1));
+    }
+    throw InputError((it == idx.line_of.end() ? file : file + ":" + std::to_string(it->second)) + ": " + key +
+                     " = " + value + ": must be " + (is_integer_key(key) ? "an integer" : "a number"));
+  } catch (const po::error& e) {
+    throw InputError(file + ": " + e.what());
+  }
+  return parsed;
+}
+
+}  // namespace
+
+SimulationStudy load_study(const std::string& file, const po::variables_map& overrides, StudyKind kind) {
+  const po::options_description desc = study_options(kind);
+  const ParsedFile main = parse_study_file(file, kind, desc);
+  // [study] include = FILE (relative to this file's folder): its keys come below this file's.
+  std::optional<ParsedFile> included;
+  {
+    const Source plain(main.index, overrides, main.values);
+    if (const po::variable_value* v = plain.find("study.include")) {
+      std::filesystem::path path = v->as<std::string>();
+      if (path.is_relative()) path = (std::filesystem::path(file).parent_path() / path).lexically_normal();
+      included = parse_study_file(path.string(), kind, desc);
+      if (included->index.line_of.count("study.include"))
+        throw InputError(path.string() + ":" + std::to_string(included->index.line_of.at("study.include")) +
+                         ": study.include: an included file may not include another");
+    }
+  }
+  const FileIndex& idx = main.index;
+  const po::variables_map& file_vm = main.values;
+  const Source src = included ? Source(idx, overrides, file_vm, &included->index, &included->values)
+                              : Source(idx, overrides, file_vm);
+
+  S s = defaults();
+  s.kind = kind;
+  s.file = file;
+  // Text keys first: they select which number keys apply.
+  std::string output_dir;
+  for (const TextKey& k : text_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    const po::variable_value* v = src.find(k.key);
+    if (v == nullptr) continue;
+    // A study file drops what follows '#' and trims the value; hold command-line values to the
+    // same, so that resolved.ini repeats the run.
+    const std::string value = trim(v->as<std::string>());
+    if (value.find_first_of("#\n") != std::string::npos)
+      throw InputError(src.where(k.key) + ": " + k.key +
+                       ": may not contain '#' or a line break (a study file could not repeat it)");
+    if (!k.choices.empty()) {
+      bool ok = false;
+      for (const std::string& c : k.choices) ok = ok || c == value;
+      if (!ok) fail(src, k.key, value, "must be one of " + choices_text(k.choices, ", "));
+    }
+    if (k.key == "output.dir") output_dir = value;
+    else k.ref(s) = value;
+  }
+  for (const BoolKey& k : bool_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    const po::variable_value* v = src.find(k.key);
+    if (v == nullptr) continue;
+    const std::string value = v->as<std::string>();
+    if (value != "true" && value != "false") fail(src, k.key, value, "must be one of true, false");
+    k.ref(s) = value == "true";
+  }
+  const auto name_char = [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.';
+  };
+  if (src.find("study.name") == nullptr) {
+    // The default: the file name without .ini, every other character than a name's made '_'
+    // ("my study.ini" -> my_study); "study" if nothing usable is left.
+    s.name = std::filesystem::path(file).stem().string();
+    for (char& c : s.name)
+      if (!name_char(c)) c = '_';
+    if (s.name.empty() || s.name == "." || s.name == "..") s.name = "study";
+  }
+  for (char c : s.name)
+    if (!name_char(c)) fail(src, "study.name", s.name, "may contain only letters, digits, '-', '_' and '.'");
+  if (s.name.empty() || s.name == "." || s.name == "..")
+    fail(src, "study.name", s.name.empty() ? "''" : s.name, "must be a folder name: not empty, '.' or '..'");
+  s.output_dir = output_dir.empty() ? std::filesystem::path("results") / s.name : std::filesystem::path(output_dir);
+
+  for (const IntegerKey& k : integer_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    const po::variable_value* v = src.find(k.key);
+    if (v == nullptr) continue;
+    const long long value = v->as<long long>();
+    if (value < k.min || value > k.max)
+      fail(src, k.key, std::to_string(value), "must be an integer in [" + std::to_string(k.min) + ", " +
+                                                  std::to_string(k.max) + "]");
+    if (k.key == "trajectory.harmonics" && s.trajectory.mode != "fourier")
+      fail(src, k.key, std::to_string(value), "applies only with trajectory.mode = fourier");
+    k.set(s, value);
+  }
+
+  std::vector<const NumberKey*> model_defaults;
+  for (const NumberKey& k : number_keys()) {
+    if (!in_kind(k.key, kind)) continue;
+    const po::variable_value* v = src.find(k.key);
+    if (v == nullptr) {
+      if (k.defaults_to_plant) model_defaults.push_back(&k);
+      continue;
+    }
+    const double value = v->as<double>();
+    if (!group_active(k.group, s))
+      fail(src, k.key, format_number(value), std::string("applies only with ") + group_text(k.group));
+    if (!obeys(k.rule, value)) fail(src, k.key, format_number(value), rule_text(k.rule));
+    k.ref(s) = value;
+  }
+  // Unset controller_model keys take the plant's value: by default the controller knows the plant.
+  for (const NumberKey* k : model_defaults) {
+    const std::string plant_key = "plant." + k->key.substr(k->key.find('.') + 1);
+    for (const NumberKey& p : number_keys())
+      if (p.key == plant_key) k->ref(s) = p.ref(s);
+  }
+  // The excitation's position limits must leave room to move.
+  if (kind == StudyKind::identification)
+    for (int j = 0; j < 2; ++j) {
+      const std::string n = std::to_string(j + 1);
+      const IdentificationSpec& id = s.identification;
+      if (id.q_max_deg[j] > id.q_min_deg[j]) continue;
+      const std::string lo = "identification.q" + n + "_min_deg", hi = "identification.q" + n + "_max_deg";
+      if (src.find(hi) != nullptr)
+        fail(src, hi, format_number(id.q_max_deg[j]), "must be > " + lo + " = " + format_number(id.q_min_deg[j]));
+      fail(src, lo, format_number(id.q_min_deg[j]), "must be < " + hi + " = " + format_number(id.q_max_deg[j]));
+    }
+  // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
+  if (kind == StudyKind::study && src.find("identification.design") != nullptr)
+    fail(src, "identification.design", src.find("identification.design")->as<std::string>(),
+         "not a key of a study: its excitation is always designed ([excitation])");
+  if (s.identification.design) {
+    if (s.trajectory.mode != "fourier")
+      fail(src, "identification.design", "true", "needs trajectory.mode = fourier (it designs its coefficients)");
+    for (const std::string& key : fourier_coefficient_keys(0))
+      if (src.find(key) != nullptr)
+        fail(src, key, format_number(src.find(key)->as<double>()),
+             "not allowed with identification.design = true (the design chooses it)");
+  }
+  // Fourier coefficients beyond `harmonics` must not be given (they would be silently unused).
+  if (s.trajectory.mode == "fourier")
+    for (const std::string& key : fourier_coefficient_keys(s.trajectory.harmonics))
+      if (src.find(key) != nullptr)
+        fail(src, key, format_number(src.find(key)->as<double>()),
+             "harmonic " + key.substr(key.rfind('_') + 1) + " exceeds trajectory.harmonics = " +
+                 std::to_string(s.trajectory.harmonics));
+  try {
+    build_scenario(s);
+    s.scenario.validate();
+    s.sim.validate("sim");
+    if (kind == StudyKind::identification || kind == StudyKind::study) s.experiment.validate("experiment");
+  } catch (const InputError& e) {
+    relocate(src, e);
+  }
+  // [uncertainty]: each distribution must parse, relative to its nominal value (after the
+  // scenario is built, so that angles are in the units scenario_parameter expects).
+  if (kind == StudyKind::study && s.excitation.sample_period < 0.0 && s.excitation.sample_period != -1.0)
+    fail(src, "excitation.sample_period", format_number(s.excitation.sample_period), "must be >= 0 s, or -1 for the [controller]'s");
+  if (kind == StudyKind::study && s.trajectory.mode == "fourier")
+    fail(src, "trajectory.mode", "fourier", "must be times or limits in a study: [trajectory] is the move that is tuned "
+                                            "([excitation] describes the identification experiment)");
+  if (kind == StudyKind::robustness || kind == StudyKind::tuning || kind == StudyKind::study)
+    for (int i = 0; i < kNumUncertain; ++i) {
+      const std::string key = std::string("uncertainty.") + kUncertainNames[i];
+      if (s.uncertainty[i].empty()) continue;
+      try {
+        robust::Distribution d = robust::parse_distribution(
+            s.uncertainty[i], robust::scenario_parameter(s.scenario, kUncertainNames[i]), key);
+        d.validate(key);
+        // Only non-physical draws would be left: no policy can help (resample would never end).
+        const robust::PhysicalRange range = robust::physical_range(kUncertainNames[i]);
+        if (s.uncertainty[i] != "fixed" && !range.contains(d.quantile(1.0 - 1e-9)))
+          throw InputError(key + " = " + s.uncertainty[i] + ": no draw is physical (" + kUncertainNames[i] + " " +
+                           range.rule() + ")");
+      } catch (const InputError& e) {
+        const std::string message = e.what();
+        throw InputError(src.where(key) + ": " + message);
+      }
+    }
+  return s;
+}
+
+std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStudy& study) {
+  std::vector<robust::UncertainParameter> out;
+  for (int i = 0; i < kNumUncertain; ++i) {
+    const std::string& text = study.uncertainty[i];
+    if (text.empty() || text == "fixed") continue;
+    out.push_back({kUncertainNames[i],
+                   robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
+                                              std::string("uncertainty.") + kUncertainNames[i]),
+                   text, robust::parse_non_physical(study.non_physical, "uncertainty.non_physical")});
+  }
+  return out;
+}
+
+std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStudy& study) {
+  if (study.uncertainty_from_identification.empty()) return std::nullopt;
+  std::filesystem::path path = study.uncertainty_from_identification;
+  if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
+  robust::CorrelatedParameters correlated = report::read_identification_estimates(path.string());
+  correlated.non_physical = robust::parse_non_physical(study.non_physical, "uncertainty.non_physical");
+  // The nominal plant is the identification's estimate, around which the samples vary.
+  for (std::size_t d = 0; d < correlated.names.size(); ++d)
+    robust::plant_parameter(study.scenario.plant, correlated.names[d]) = correlated.mean[static_cast<Eigen::Index>(d)];
+  for (const std::string& name : correlated.names)
+    for (int i = 0; i < kNumUncertain; ++i)
+      if (name == kUncertainNames[i] && !study.uncertainty[i].empty() && study.uncertainty[i] != "fixed")
+        throw InputError(study.file + ": uncertainty." + name + " = " + study.uncertainty[i] + ": " + name +
+                         " already varies with the covariance of " + path.string());
+  return correlated;
+}
+
+SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
+  SimulationStudy s = pipeline;
+  s.kind = kind;
+  if (kind == StudyKind::identification) {
+    // The experiment: a Fourier excitation designed by the identify stage (unless data is given).
+    s.trajectory.mode = "fourier";
+    s.trajectory.base_frequency = pipeline.excitation.base_frequency;
+    s.trajectory.harmonics = pipeline.excitation.harmonics;
+    s.trajectory.a = s.trajectory.b = trajectory::FourierTrajectory::zero_coefficients();
+    s.trajectory.offset_deg = Vec2::Zero();
+    s.identification.design = s.identification.data.empty();
+    s.sim.t_end = pipeline.excitation.duration;
+    s.scenario.reference = trajectory::FourierTrajectory::make(s.trajectory.q_start_deg * (kPi / 180.0),
+                                                               s.trajectory.base_frequency, s.trajectory.harmonics,
+                                                               s.trajectory.a, s.trajectory.b, "excitation");
+    s.scenario.initial_offset = Vec2::Zero();
+    if (pipeline.excitation.sample_period >= 0.0 &&
+        pipeline.excitation.sample_period != pipeline.scenario.controller.digital.sample_period) {
+      control::DigitalOptions& d = s.scenario.controller.digital;
+      if (pipeline.excitation.sample_period == 0.0) d = control::DigitalOptions{};  // continuous, exact angles
+      else d.sample_period = pipeline.excitation.sample_period;
+    }
+  }
+  return s;
+}
+
+std::string resolved_ini(const SimulationStudy& s_in) {
+  S s = s_in;
+  // Back to the study file's units.
+  control::DigitalOptions& d = s.scenario.controller.digital;
+  d.encoder_resolution = rad_to_deg(d.encoder_resolution);
+  d.noise_std = rad_to_deg(d.noise_std);
+  const char* command = command_name(s.kind);
+  std::ostringstream out;
+  out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
+      << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";
+  for (const std::string& section : sections_of(s.kind)) {
+    out << "\n[" << section << "]\n";
+    const auto in_section = [&](const std::string& key) { return key.rfind(section + ".", 0) == 0; };
+    const auto name = [&](const std::string& key) { return key.substr(section.size() + 1); };
+    for (const TextKey& k : text_keys()) {
+      if (!in_section(k.key)) continue;
+      if (k.key == "study.include") {  // resolved.ini is self-contained: the included values are written out
+        if (!s.include.empty()) out << "# include = " << s.include << " (its values are resolved below)\n";
+        continue;
+      }
+      const std::string value = k.key == "output.dir" ? s.output_dir.string() : k.ref(s);
+      if (value.empty() && k.choices.empty() && k.key != "output.dir") continue;  // free text left empty
+      out << name(k.key) << " = " << value << "\n";
+    }
+    for (const BoolKey& k : bool_keys())
+      if (in_section(k.key) && !(s.kind == StudyKind::study && k.key == "identification.design"))  // implied there
+        out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
+    for (const IntegerKey& k : integer_keys())
+      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == "fourier"))
+        out << name(k.key) << " = " << k.get(s) << "\n";
+    for (const NumberKey& k : number_keys()) {
+      if (!in_section(k.key) || !group_active(k.group, s)) continue;
+      // Only the harmonics in use of a Fourier excitation.
+      if (k.group == Group::fourier && k.key != "trajectory.base_frequency") {
+        const int harmonic = std::stoi(k.key.substr(k.key.rfind('_') + 1));
+        if (harmonic > s.trajectory.harmonics || s.identification.design) continue;
+      }
+      out << name(k.key) << " = " << format_number(k.ref(s)) << "\n";
+    }
+  }
+  return out.str();
+}
+
+}  // namespace flgrip::cli

@@ -1,0 +1,181 @@
+#pragma once
+// INI study files for every subcommand. One table of keys serves the Boost.Program_options
+// description (so `--plant.m1 0.008` overrides `[plant] m1 = 0.008`), the --help text with units
+// and defaults, validation with file:line messages, and resolved.ini. Each subcommand accepts the
+// sections of its StudyKind.
+#include <boost/program_options.hpp>
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "flgrip/ident/experiment.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/sim/scenario.hpp"
+
+namespace flgrip::cli {
+
+namespace po = boost::program_options;
+
+/// Which subcommand a study file is read for; it decides the accepted sections. `study` (the
+/// identify -> tune -> robustness pipeline) accepts them all, plus [excitation].
+enum class StudyKind { simulation, identification, robustness, tuning, study };
+
+/// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
+const char* command_name(StudyKind kind);
+
+/// Trajectory keys as the user gives them (degrees), before the reference is built.
+struct TrajectorySpec {
+  std::string mode = "times";  ///< "times" (tf, ta), "limits" (v_max, a_max) or "fourier"
+  Vec2 q_start_deg{80.0, -30.0}, q_goal_deg{45.0, -45.0};
+  double tf = 6.0, ta = 2.0;
+  Vec2 v_max_deg_s = Vec2::Constant(kInf), a_max_deg_s2 = Vec2::Constant(kInf);
+  Vec2 offset_deg = Vec2::Zero();
+  double base_frequency = 0.1;  ///< Fourier [Hz]
+  int harmonics = 5;            ///< Fourier
+  trajectory::FourierTrajectory::Coefficients a = trajectory::FourierTrajectory::zero_coefficients(),
+                                              b = trajectory::FourierTrajectory::zero_coefficients();
+};
+
+/// Gains as given: damping form (zeta, omega0; paper eq. 29) or direct (Kp, Kd).
+struct GainSpec {
+  std::string form = "damping";
+  Vec2 zeta = Vec2::Constant(0.9815), omega0 = Vec2::Constant(9.3731);
+  Vec2 kp = Vec2::Constant(9.3731 * 9.3731), kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
+};
+
+/// [experiment]: the sensors of a simulated identification experiment (angles in degrees).
+struct ExperimentSpec {
+  double sample_rate = 1000.0;
+  Vec2 q_noise_std_deg = Vec2::Zero(), tau_noise_std = Vec2::Zero();
+  double encoder_resolution_deg = 0.0, outlier_fraction = 0.0, outlier_scale = 20.0;
+  std::uint64_t seed = 1;
+};
+
+/// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
+/// (the pipeline's [trajectory] is the move that is tuned).
+struct ExcitationSpec {
+  double base_frequency = 0.125;  ///< [Hz]
+  int harmonics = 5;
+  double duration = 8.0;          ///< [s], the experiment's length
+  double sample_period = -1.0;    ///< [s] of the controller during the experiment; < 0 = [controller]'s
+};
+
+/// [identification]: what to estimate and how.
+struct IdentificationSpec {
+  std::string data;                 ///< measured CSV; empty = simulate the experiment
+  bool payload = false, friction = false;
+  std::string loss = "none";        ///< none, huber, cauchy
+  double loss_scale = 3.0;          ///< [torque noise stds]
+  int filter_half_window = 12, filter_order = 4;
+  std::string start = "linear";     ///< linear (from the linear estimate) or model ([controller_model])
+  Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
+  int repetitions = 0;              ///< validation by repetition; 0 = none
+  int threads = 0;                  ///< 0 = all cores
+  bool design = false;              ///< design the Fourier excitation (NLopt) instead of using a, b
+  std::string design_criterion = "max_relative_std";  ///< or d_optimal
+  int design_evaluations = 3000;
+  Vec2 q_min_deg{20.0, -90.0}, q_max_deg{100.0, 0.0};  ///< excitation position limits
+  Vec2 dq_max = Vec2::Constant(2.0);                   ///< [rad/s]
+  Vec2 tau_max = Vec2(8e-3, 2e-3);                     ///< [N m], nominal model along the reference
+};
+
+/// [robustness]: the Monte-Carlo campaign and the specs whose exceedance it estimates.
+struct RobustnessSpec {
+  long long samples = 1000;
+  std::string design = "monte_carlo";  ///< monte_carlo, latin_hypercube, sobol
+  std::uint64_t seed = 1;
+  int threads = 0;
+  Vec2 final_error_limit = Vec2::Constant(1e-3);  ///< [rad]
+  Vec2 torque_limit = Vec2::Constant(kInf);       ///< [N m]; inf = no torque spec
+  bool sensitivity = false;                       ///< Sobol indices (N (k + 2) more simulations)
+  long long sensitivity_samples = 1000;           ///< N of the Sobol scheme
+  bool sweeps = true;                             ///< one-at-a-time sweeps and worst-case corners
+  int sweep_points = 11;
+  long long envelope_samples = 1000;              ///< samples behind the e(t) bands; 0 = none
+};
+
+/// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
+inline constexpr const char* kTuningVariables[] = {"omega0_1", "omega0_2", "zeta1", "zeta2", "ta"};
+struct TuningSpec {
+  std::string objective = "rms_error";
+  std::array<std::string, 5> bounds;  ///< per kTuningVariables
+  Vec2 tau_max = Vec2::Constant(kInf);
+  Vec2 dq_max = Vec2::Constant(kInf);
+  Vec2 overshoot_max = Vec2::Constant(kInf);
+  int max_evaluations = 300;
+  bool robust = false;                 ///< over the [uncertainty] ensemble
+  long long ensemble_samples = 64;
+  double quantile = 0.95, alpha = 0.05;
+  long long verification_samples = 1000;
+  int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
+  int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
+  std::string algorithm = "cobyla", local_algorithm = "auto";
+  int global_evaluations = 1000;
+  std::uint64_t seed = 1;                ///< nlopt::srand before each optimization
+  double effort_weight = 0.0;
+  int constraint_samples = 200;
+};
+
+/// The plant parameters a [uncertainty] section may name, in order.
+inline constexpr const char* kUncertainNames[] = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
+                                                  "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
+                                                  "delay_samples"};
+inline constexpr int kNumUncertain = 13;
+
+/// A fully resolved study.
+struct SimulationStudy {
+  StudyKind kind = StudyKind::simulation;
+  std::string name, description;
+  std::string file;  ///< the study file as given on the command line
+  std::string include;  ///< [study] include, as given
+  TrajectorySpec trajectory;
+  GainSpec gains;
+  std::string law = "fl-pd", velocity = "difference", integrator = "dopri5";
+  sim::Scenario scenario;
+  sim::SimOptions sim;
+  ExperimentSpec experiment_spec;
+  ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
+  ExcitationSpec excitation;
+  IdentificationSpec identification;
+  RobustnessSpec robustness;
+  TuningSpec tuning;
+  std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
+  std::string uncertainty_from_identification;         ///< estimates.json of an identify run
+  std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
+  std::filesystem::path output_dir;
+  bool plots = true;
+};
+
+/// The study keys (section.key) of `kind` with defaults, units and help.
+po::options_description study_options(StudyKind kind);
+inline po::options_description simulation_study_options() { return study_options(StudyKind::simulation); }
+
+/// Loads `file`, with `overrides` (from the command line, parsed with study_options(kind)) taking
+/// precedence. Throws InputError with a one-line message naming the file and line (or the
+/// command-line option), the key, the value and the rule.
+SimulationStudy load_study(const std::string& file, const po::variables_map& overrides, StudyKind kind);
+inline SimulationStudy load_simulation_study(const std::string& file, const po::variables_map& overrides) {
+  return load_study(file, overrides, StudyKind::simulation);
+}
+
+/// The study's [uncertainty] distributions (absolute, relative forms resolved against the nominal
+/// scenario), skipping unset and "fixed" keys; each keeps the user's text as its description.
+std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStudy& study);
+
+/// The jointly normal parameters of [uncertainty] from_identification (an identify run's
+/// estimates.json, relative to the study file), with the study's nominal plant moved to their mean;
+/// nullopt without the key. Throws InputError for a bad file or a parameter that also has its own
+/// distribution.
+std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStudy& study);
+
+/// One stage of a `study` pipeline (kind identification, tuning or robustness): the pipeline with
+/// that kind; for identification, [trajectory] becomes the [excitation] experiment (a Fourier
+/// series the identify stage designs, unless identification.data is given).
+SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind);
+
+/// The INI text that repeats the study: every key of its kind with its effective value.
+std::string resolved_ini(const SimulationStudy& study);
+
+}  // namespace flgrip::cli

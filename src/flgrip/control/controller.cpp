@@ -1,0 +1,117 @@
+#include "flgrip/control/controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
+
+namespace flgrip::control {
+
+std::string_view to_string(ControlLaw law) {
+  switch (law) {
+    case ControlLaw::none: return "none";
+    case ControlLaw::fl_pd: return "fl-pd";
+    case ControlLaw::computed_torque: return "computed-torque";
+  }
+  return "?";
+}
+
+ControlLaw parse_control_law(std::string_view text, std::string_view where) {
+  if (text == "none") return ControlLaw::none;
+  if (text == "fl-pd") return ControlLaw::fl_pd;
+  if (text == "computed-torque") return ControlLaw::computed_torque;
+  throw InputError(std::string(where) + ": law = " + std::string(text) +
+                   ": must be one of none, fl-pd, computed-torque");
+}
+
+std::string_view to_string(VelocityEstimate v) {
+  return v == VelocityEstimate::state ? "state" : "difference";
+}
+
+VelocityEstimate parse_velocity_estimate(std::string_view text, std::string_view where) {
+  if (text == "state") return VelocityEstimate::state;
+  if (text == "difference") return VelocityEstimate::difference;
+  throw InputError(std::string(where) + ": velocity = " + std::string(text) +
+                   ": must be one of state, difference");
+}
+
+Gains Gains::from_damping(const Vec2& zeta, const Vec2& omega0) {
+  Gains g;
+  g.kp = omega0.cwiseProduct(omega0);
+  g.kd = 2.0 * zeta.cwiseProduct(omega0);
+  return g;
+}
+
+void ControllerOptions::validate(std::string_view where) const {
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    require(std::isfinite(gains.kp[i]) && gains.kp[i] >= 0.0, where, "kp" + n, gains.kp[i],
+            "must be a finite number >= 0 [1/s^2]");
+    require(std::isfinite(gains.kd[i]) && gains.kd[i] >= 0.0, where, "kd" + n, gains.kd[i],
+            "must be a finite number >= 0 [1/s]");
+    require(std::isfinite(gains.ki[i]) && gains.ki[i] >= 0.0, where, "ki" + n, gains.ki[i],
+            "must be a finite number >= 0 [1/s^3]");
+    require(!std::isnan(tau_max[i]) && tau_max[i] > 0.0, where, "tau_max" + n, tau_max[i],
+            "must be > 0 N m (inf for no limit)");
+  }
+  const DigitalOptions& d = digital;
+  require(std::isfinite(d.sample_period) && d.sample_period >= 0.0, where, "sample_period",
+          d.sample_period, "must be a finite number >= 0 s (0 = continuous)");
+  require(d.delay_samples == 0 || d.delay_samples == 1, where, "delay_samples", d.delay_samples,
+          "must be 0 or 1");
+  require(d.delay_samples == 0 || d.enabled(), where, "delay_samples", d.delay_samples,
+          "needs sample_period > 0");
+  require(std::isfinite(d.encoder_resolution) && d.encoder_resolution >= 0.0, where,
+          "encoder_resolution", d.encoder_resolution, "must be a finite number >= 0");
+  require(d.encoder_resolution == 0.0 || d.enabled(), where, "encoder_resolution",
+          d.encoder_resolution, "needs sample_period > 0");
+  require(std::isfinite(d.noise_std) && d.noise_std >= 0.0, where, "noise_std", d.noise_std,
+          "must be a finite number >= 0");
+  require(d.noise_std == 0.0 || d.enabled(), where, "noise_std", d.noise_std,
+          "needs sample_period > 0");
+  model.validate(std::string(where) + "_model");
+}
+
+Controller::Controller(const ControllerOptions& options)
+    : options_(options), model_(options.model) {}
+
+
+
+Command Controller::sample(DigitalState& s, std::uint64_t k, const Vec2& q, const Vec2& dq,
+                           const trajectory::Reference& ref) const {
+  const DigitalOptions& d = options_.digital;
+  Vec2 q_meas = q;
+  if (d.noise_std > 0.0) {
+    const CounterRng rng(d.noise_seed, /*stream=*/0);
+    q_meas += d.noise_std * Vec2(rng.normal(2 * k), rng.normal(2 * k + 1));
+  }
+  if (d.encoder_resolution > 0.0) {
+    const double r = d.encoder_resolution;
+    q_meas = Vec2(r * std::round(q_meas[0] / r), r * std::round(q_meas[1] / r));
+  }
+  if (!s.started) s.q_meas_prev = q_meas;  // at rest before the first sample
+  const Vec2 dq_meas =
+      d.velocity == VelocityEstimate::state ? dq : Vec2((q_meas - s.q_meas_prev) / d.sample_period);
+  s.q_meas_prev = q_meas;
+
+  const Vec2 e = ref.q - q_meas, de = ref.dq - dq_meas;
+  const Command now = evaluate(model::Trig::of(q_meas), dq_meas, e, de, s.integral, ref.ddq);
+  if (has_integral()) s.integral += d.sample_period * integral_rate(e, now);
+  if (d.delay_samples == 0) {
+    s.started = true;
+    return now;
+  }
+  // One-sample delay: apply what was computed at the previous sample. Before t = 0 the gripper
+  // rested at the start pose under a controller holding it there (reference at rest: no
+  // velocity or acceleration feedforward), which is what the first interval applies.
+  const Command applied =
+      s.started ? s.pending
+                : evaluate(model::Trig::of(q_meas), dq_meas, e, -dq_meas, Vec2::Zero(), Vec2::Zero());
+  s.pending = now;
+  s.started = true;
+  return applied;
+}
+
+}  // namespace flgrip::control

@@ -1,0 +1,125 @@
+#pragma once
+// Feedback linearization + PD (paper eq. 26-29) and computed torque, acting on the controller's
+// own model of the gripper (the "hats"), which the simulator keeps separate from the plant.
+//   tau = M^(q) z + C^(q, dq) dq + G^(q) + F^(dq)
+//   fl-pd:            z = Kp e + Kd de + Ki xi          (the paper: no acceleration feedforward)
+//   computed-torque:  z = ddq_d + Kp e + Kd de + Ki xi
+// with e = q_d - q, de = dq_d - dq and xi = integral of e. Optional per-joint saturation, and an
+// optional digital implementation (sample period, zero-order hold, one-sample delay, encoder
+// quantization, measurement noise).
+#include <algorithm>
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "flgrip/core/types.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/model/parameters.hpp"
+#include "flgrip/trajectory/trapezoid.hpp"
+
+namespace flgrip::control {
+
+enum class ControlLaw { none, fl_pd, computed_torque };
+std::string_view to_string(ControlLaw law);
+/// Parses "none", "fl-pd", "computed-torque"; throws InputError naming `where` otherwise.
+ControlLaw parse_control_law(std::string_view text, std::string_view where);
+
+/// How the digital controller obtains joint velocities.
+enum class VelocityEstimate { state, difference };
+std::string_view to_string(VelocityEstimate v);
+VelocityEstimate parse_velocity_estimate(std::string_view text, std::string_view where);
+
+/// Per-joint gains. Kp [1/s^2], Kd [1/s], Ki [1/s^3] act on the linearized error dynamics.
+struct Gains {
+  Vec2 kp = Vec2::Constant(9.3731 * 9.3731);
+  Vec2 kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
+  Vec2 ki = Vec2::Zero();
+  /// Paper eq. 29: Kp = omega0^2, Kd = 2 zeta omega0 (omega0 [rad/s], zeta [-]).
+  static Gains from_damping(const Vec2& zeta, const Vec2& omega0);
+};
+
+/// Digital implementation; off when sample_period == 0.
+struct DigitalOptions {
+  double sample_period = 0.0;      ///< Ts [s]; 0 = continuous-time controller
+  int delay_samples = 0;           ///< 0 or 1: torque computed at t_k is applied from t_k or t_{k+1}
+  double encoder_resolution = 0.0; ///< angle quantum [rad]; 0 = exact angles
+  double noise_std = 0.0;          ///< Gaussian noise on measured angles [rad]
+  std::uint64_t noise_seed = 1;    ///< seed of the measurement noise (counter-based, per sample)
+  VelocityEstimate velocity = VelocityEstimate::difference;
+  bool enabled() const { return sample_period > 0.0; }
+};
+
+struct ControllerOptions {
+  ControlLaw law = ControlLaw::fl_pd;
+  Gains gains;
+  Vec2 tau_max = Vec2::Constant(kInf);  ///< per-joint saturation [N m]; inf = none
+  model::Parameters model;              ///< the controller's estimate of the plant
+  DigitalOptions digital;
+  /// Throws InputError naming `where` and the field for negative or non-finite gains,
+  /// non-positive tau_max, invalid digital options or an invalid model.
+  void validate(std::string_view where) const;
+};
+
+/// The output of one control evaluation.
+struct Command {
+  Vec2 tau = Vec2::Zero();        ///< applied torque (saturated) [N m]
+  Vec2 tau_unsat = Vec2::Zero();  ///< torque before saturation [N m]
+};
+
+/// Mutable per-run state of a digital controller (one per simulation; the Controller is const).
+struct DigitalState {
+  Vec2 q_meas_prev = Vec2::Zero();
+  Vec2 integral = Vec2::Zero();
+  Command pending;  ///< computed, waiting one sample when delay_samples == 1
+  bool started = false;
+};
+
+class Controller {
+ public:
+  explicit Controller(const ControllerOptions& options);
+
+  const ControllerOptions& options() const { return options_; }
+  const model::Model& model() const { return model_; }
+  bool has_integral() const { return options_.gains.ki.any(); }
+
+  /// The control law on measured angles (via their trig), velocities, errors and integral state.
+  Command evaluate(const model::Trig& trig, const Vec2& dq, const Vec2& e, const Vec2& de,
+                   const Vec2& xi, const Vec2& ddq_d) const;
+
+  /// Rate of the integral state xi with conditional integration (anti-windup): a joint's
+  /// integral is frozen while it is saturated and the error would drive it further into saturation.
+  Vec2 integral_rate(const Vec2& e, const Command& command) const;
+
+  /// Digital controller at sample k (time t_k): measures q (noise, quantization), estimates dq,
+  /// evaluates the law and returns the torque to hold over [t_k, t_{k+1}).
+  Command sample(DigitalState& state, std::uint64_t k, const Vec2& q, const Vec2& dq,
+                 const trajectory::Reference& ref) const;
+
+ private:
+  ControllerOptions options_;
+  model::Model model_;
+};
+
+inline Command Controller::evaluate(const model::Trig& trig, const Vec2& dq, const Vec2& e,
+                             const Vec2& de, const Vec2& xi, const Vec2& ddq_d) const {
+  if (options_.law == ControlLaw::none) return {Vec2::Zero(), Vec2::Zero()};
+  const Gains& k = options_.gains;
+  Vec2 z = k.kp.cwiseProduct(e) + k.kd.cwiseProduct(de) + k.ki.cwiseProduct(xi);
+  if (options_.law == ControlLaw::computed_torque) z += ddq_d;
+  // eq. 26 (with the model's friction, zero unless the controller model declares it).
+  const Vec2 tau = model_.mass_matrix(trig) * z + model_.coriolis_torque(trig, dq) +
+                   model_.gravity_torque(trig) + model_.friction_torque(dq);
+  const Vec2& lim = options_.tau_max;
+  return {Vec2(std::clamp(tau[0], -lim[0], lim[0]), std::clamp(tau[1], -lim[1], lim[1])), tau};
+}
+
+inline Vec2 Controller::integral_rate(const Vec2& e, const Command& c) const {
+  Vec2 rate = e;
+  for (int i = 0; i < 2; ++i) {
+    const bool saturated = c.tau[i] != c.tau_unsat[i];
+    if (saturated && e[i] * c.tau_unsat[i] > 0.0) rate[i] = 0.0;
+  }
+  return rate;
+}
+
+}  // namespace flgrip::control

@@ -1,0 +1,5 @@
+#include "flgrip/core/version.hpp"
+
+namespace flgrip {
+std::string_view version() { return FLGRIP_VERSION; }
+}  // namespace flgrip

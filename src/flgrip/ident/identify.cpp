@@ -1,0 +1,133 @@
+#include "flgrip/ident/identify.hpp"
+
+#include <algorithm>
+#include <string>
+
+#include "flgrip/core/error.hpp"
+#include "flgrip/model/dynamics.hpp"
+
+namespace flgrip::ident {
+namespace {
+
+constexpr std::string_view kWhere = "identify";
+
+/// Dataset shape rules (the CSV loader enforces them for files; in-memory data may break them).
+void validate_dataset(const Dataset& d) {
+  const double n = static_cast<double>(d.t.size());
+  const std::string rule = "must equal data.t.size() = " + format_number(n);
+  require(d.q.size() == d.t.size(), kWhere, "data.q.size()", static_cast<double>(d.q.size()), rule);
+  require(d.tau.size() == d.t.size(), kWhere, "data.tau.size()", static_cast<double>(d.tau.size()),
+          rule);
+  require(d.dq.empty() || d.dq.size() == d.t.size(), kWhere, "data.dq.size()",
+          static_cast<double>(d.dq.size()), "must be 0 (not measured) or data.t.size() = " +
+                                                format_number(n));
+  require(d.ddq.empty() || d.ddq.size() == d.t.size(), kWhere, "data.ddq.size()",
+          static_cast<double>(d.ddq.size()), "must be 0 (not measured) or data.t.size() = " +
+                                                 format_number(n));
+}
+
+bool is_valid_start(const model::Parameters& p, std::string* reason) {
+  try {
+    p.validate("linear estimate");
+    return true;
+  } catch (const InputError& e) {
+    *reason = e.what();
+    return false;
+  }
+}
+
+}  // namespace
+
+void IdentificationOptions::validate(std::string_view where) const {
+  const std::string w(where);
+  noise.validate(where);
+  filter.validate(w + ": filter");
+  nls.validate(w + ": nls");
+  known.validate(w + ": known");
+}
+
+std::string_view to_string(IdentificationStatus status) {
+  switch (status) {
+    case IdentificationStatus::ok: return "ok";
+    case IdentificationStatus::no_convergence: return "no_convergence";
+    case IdentificationStatus::covariance_failed: return "covariance_failed";
+  }
+  return "unknown";
+}
+
+IdentificationResult identify(const Dataset& data, const IdentificationOptions& options) {
+  options.validate(kWhere);
+  validate_dataset(data);
+  IdentificationResult result;
+  const Unknowns& unknowns = options.unknowns;
+
+  // 1. The samples to fit.
+  FitData& fit = result.fit;
+  if (data.has_velocities() && data.has_accelerations()) {
+    result.t = data.t;
+    fit = FitData{data.q, data.dq, data.ddq, data.tau};
+  } else {
+    // Zero-phase filter; only its centred interior is free of the end effects (differentiate.hpp).
+    const DerivativeEstimate d = savitzky_golay(data.t, data.q, options.filter);
+    result.derivatives_estimated = true;
+    const double dt = (data.t.back() - data.t.front()) / static_cast<double>(data.size() - 1);
+    result.filter_noise_gain = savitzky_golay_noise_gain(options.filter, dt);
+    const auto b = static_cast<std::ptrdiff_t>(d.first), e = static_cast<std::ptrdiff_t>(d.last) + 1;
+    const auto slice = [&](const auto& v) { return std::vector(v.begin() + b, v.begin() + e); };
+    result.t = slice(data.t);
+    fit.q = slice(d.q);
+    fit.dq = data.has_velocities() ? slice(data.dq) : slice(d.dq);
+    fit.ddq = data.has_accelerations() ? slice(data.ddq) : slice(d.ddq);
+    fit.tau = slice(data.tau);
+  }
+
+  // 2. Linear least squares on the lumped parameters (throws InputError for invalid data).
+  result.linear = linear_least_squares(fit, options.known, unknowns, options.noise);
+
+  // 3. The Ceres start: the linear estimate when usable. Its friction comes straight from pi and
+  // may be slightly negative on noisy data; Ceres bounds friction at 0, so start there instead.
+  model::Parameters start = options.known;
+  if (!options.start_from_linear) {
+    result.start_note = "start_from_linear is off";
+  } else if (result.linear.status != LinearStatus::ok) {
+    result.start_note = "linear estimate unusable (" + std::string(to_string(result.linear.status)) +
+                        ": " + result.linear.message + "); started from the known parameters";
+  } else {
+    model::Parameters candidate = result.linear.parameters;
+    candidate.viscous = candidate.viscous.cwiseMax(0.0);
+    candidate.coulomb = candidate.coulomb.cwiseMax(0.0);
+    std::string reason;
+    if (is_valid_start(candidate, &reason)) {
+      start = candidate;
+      result.started_from_linear = true;
+    } else {
+      result.start_note = reason + "; started from the known parameters";
+    }
+  }
+
+  // 4. Nonlinear least squares on the physical parameters.
+  result.nls = nonlinear_least_squares(fit, start, unknowns, options.noise, options.nls);
+  const NlsResult& nls = result.nls;
+  const bool solver_converged = nls.termination.starts_with("CONVERGENCE") ||
+                                nls.termination.starts_with("USER_SUCCESS");
+  if (nls.converged) {
+    result.status = IdentificationStatus::ok;
+  } else if (solver_converged && !nls.covariance_ok) {
+    result.status = IdentificationStatus::covariance_failed;
+  } else {
+    result.status = IdentificationStatus::no_convergence;
+  }
+  result.ok = result.status == IdentificationStatus::ok;
+  if (!result.ok) result.message = std::string(to_string(result.status)) + ": " + nls.termination;
+
+  // 5. Torques explained by the estimate, Y pi(theta_hat) (docs/model.md, "Regressor").
+  const model::LumpedVector pi = model::lumped_parameters(nls.parameters);
+  const double g = options.known.g, v = options.known.coulomb_velocity;
+  result.tau_predicted.resize(fit.size());
+  for (std::size_t k = 0; k < fit.size(); ++k) {
+    result.tau_predicted[k] = model::regressor(g, v, fit.q[k], fit.dq[k], fit.ddq[k]) * pi;
+  }
+  return result;
+}
+
+}  // namespace flgrip::ident

@@ -1,0 +1,203 @@
+#include "flgrip/ident/repetition.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <system_error>
+#include <thread>
+#include <tuple>
+#include <utility>
+
+#include "flgrip/core/error.hpp"
+#include "flgrip/core/random.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
+
+namespace flgrip::ident {
+namespace {
+
+constexpr std::string_view kWhere = "repeat_identification";
+constexpr std::uint64_t kRepetitionStream = 0x5265706574ULL;  // "Repet": stream of the seeds
+constexpr int kMaxThreads = 1024;
+constexpr double kZ95 = 1.959963984540054;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// What one repetition leaves behind (small: the full IdentificationResult holds the data).
+struct Outcome {
+  bool ok = false;
+  std::string reason;  // failure key when !ok
+  Eigen::VectorXd value, std, lower, upper;
+  double residual_std = 0.0;
+};
+
+Outcome run_one(const Dataset& truth, const ExperimentOptions& sensors,
+                const IdentificationOptions& options, const RepetitionOptions& repetition, int r) {
+  Outcome out;
+  // Tier 4 boundary: nothing may escape a worker thread (std::terminate); count it instead.
+  try {
+    Dataset measured = measure(truth, sensors, repetition_seed(repetition.seed, r));
+    if (repetition.true_derivatives) {
+      measured.dq = truth.dq;
+      measured.ddq = truth.ddq;
+    }
+    const IdentificationResult id = identify(measured, options);
+    out.ok = id.ok;
+    if (!id.ok) {
+      out.reason = std::string(to_string(id.status));
+      return out;
+    }
+    const auto p = static_cast<Eigen::Index>(id.nls.estimates.size());
+    out.value.resize(p);
+    out.std.resize(p);
+    out.lower.resize(p);
+    out.upper.resize(p);
+    for (Eigen::Index i = 0; i < p; ++i) {
+      const ParameterEstimate& e = id.nls.estimates[static_cast<std::size_t>(i)];
+      out.value[i] = e.value;
+      out.std[i] = e.std;
+      out.lower[i] = e.lower95;
+      out.upper[i] = e.upper95;
+    }
+    out.residual_std = id.nls.residual_std;
+  } catch (const std::exception& e) {
+    out.ok = false;
+    out.reason = std::string("exception: ") + e.what();
+  } catch (...) {
+    out.ok = false;
+    out.reason = "exception: unknown";
+  }
+  return out;
+}
+
+/// Wilson score interval for `hits` successes in `n` trials at z = 1.96.
+std::pair<double, double> wilson95(int hits, int n) {
+  if (n <= 0) return {kNaN, kNaN};
+  const double nn = n, ph = hits / nn, z2 = kZ95 * kZ95;
+  const double denom = 1.0 + z2 / nn;
+  const double centre = (ph + z2 / (2.0 * nn)) / denom;
+  const double half = kZ95 / denom * std::sqrt(ph * (1.0 - ph) / nn + z2 / (4.0 * nn * nn));
+  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+}
+
+}  // namespace
+
+void RepetitionOptions::validate(std::string_view where) const {
+  require(repetitions >= 2, where, "repetitions", repetitions, "must be >= 2 (for a std)");
+  require(threads >= 0 && threads <= kMaxThreads, where, "threads", threads,
+          "must be in [0, " + std::to_string(kMaxThreads) + "] (0 = hardware concurrency)");
+}
+
+std::uint64_t repetition_seed(std::uint64_t seed, int r) {
+  return CounterRng(seed, kRepetitionStream).bits(static_cast<std::uint64_t>(r));
+}
+
+RepetitionSummary repeat_identification(const Dataset& truth, const model::Parameters& true_parameters,
+                                        const ExperimentOptions& sensors,
+                                        const IdentificationOptions& options,
+                                        const RepetitionOptions& repetition) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string where(kWhere);
+  repetition.validate(kWhere);
+  sensors.validate(where + ": sensors");
+  options.validate(where + ": identification");
+  true_parameters.validate(where + ": true parameters");
+  const double n = static_cast<double>(truth.size());
+  require(truth.has_velocities() && truth.dq.size() == truth.size(), kWhere, "truth.dq.size()",
+          static_cast<double>(truth.dq.size()),
+          "must equal truth.t.size() = " + format_number(n) + " (the noise-free experiment)");
+  require(truth.has_accelerations() && truth.ddq.size() == truth.size(), kWhere,
+          "truth.ddq.size()", static_cast<double>(truth.ddq.size()),
+          "must equal truth.t.size() = " + format_number(n) + " (the noise-free experiment)");
+  require(truth.q.size() == truth.size() && truth.tau.size() == truth.size(), kWhere,
+          "truth.q.size()", static_cast<double>(truth.q.size()),
+          "must equal truth.t.size() = truth.tau.size() = " + format_number(n));
+
+  // The samples identify() will fit: all, or the filter's centred interior. Filtering the truth
+  // once also checks the sampling before any thread starts.
+  std::size_t first = 0, last = truth.size() - 1;
+  if (!repetition.true_derivatives) {
+    const DerivativeEstimate d = savitzky_golay(truth.t, truth.q, options.filter);
+    first = d.first;
+    last = d.last;
+  }
+  const auto b = static_cast<std::ptrdiff_t>(first), e = static_cast<std::ptrdiff_t>(last) + 1;
+  const auto slice = [&](const std::vector<Vec2>& v) { return std::vector(v.begin() + b, v.begin() + e); };
+  const FitData exact{slice(truth.q), slice(truth.dq), slice(truth.ddq), slice(truth.tau)};
+
+  RepetitionSummary summary;
+  summary.repetitions = repetition.repetitions;
+  summary.crb = cramer_rao_bound(exact, true_parameters, options.unknowns, options.noise);
+
+  // Workers pull indices from a shared counter and write outcome r at index r only.
+  const int R = repetition.repetitions;
+  std::vector<Outcome> outcomes(static_cast<std::size_t>(R));
+  std::atomic<int> next{0};
+  const auto worker = [&] {
+    for (int r = next.fetch_add(1); r < R; r = next.fetch_add(1)) {
+      outcomes[static_cast<std::size_t>(r)] = run_one(truth, sensors, options, repetition, r);
+    }
+  };
+  int threads = repetition.threads;
+  if (threads == 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min(threads, R);
+  std::vector<std::thread> pool;
+  for (int i = 1; i < threads; ++i) {
+    try {
+      pool.emplace_back(worker);
+    } catch (const std::system_error&) {
+      break;  // fewer threads than asked: the others share the work, the result is the same
+    }
+  }
+  summary.threads_used = 1 + static_cast<int>(pool.size());
+  worker();  // the calling thread works too
+  for (std::thread& t : pool) t.join();
+
+  // Reduce in index order (independent of which thread ran what).
+  const std::vector<std::string> names = parameter_names(options.unknowns);
+  const Eigen::VectorXd theta = parameter_values(true_parameters, options.unknowns);
+  const auto p = static_cast<Eigen::Index>(names.size());
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(p), sum_var = Eigen::VectorXd::Zero(p);
+  Eigen::VectorXi covered = Eigen::VectorXi::Zero(p);
+  double sum_residual_std = 0.0;
+  for (int r = 0; r < R; ++r) {
+    const Outcome& o = outcomes[static_cast<std::size_t>(r)];
+    if (!o.ok) {
+      ++summary.failures;
+      ++summary.failure_reasons[o.reason];
+      if (summary.first_failure < 0) summary.first_failure = r;
+      continue;
+    }
+    summary.estimates.push_back(o.value);
+    sum += o.value;
+    sum_var += o.std.cwiseAbs2();
+    for (Eigen::Index i = 0; i < p; ++i) {
+      covered[i] += (o.lower[i] <= theta[i] && theta[i] <= o.upper[i]) ? 1 : 0;
+    }
+    sum_residual_std += o.residual_std;
+  }
+  const int ok = static_cast<int>(summary.estimates.size());
+  const Eigen::VectorXd mean = ok > 0 ? Eigen::VectorXd(sum / ok) : Eigen::VectorXd::Constant(p, kNaN);
+  Eigen::VectorXd sum_sq = Eigen::VectorXd::Zero(p);
+  for (const Eigen::VectorXd& v : summary.estimates) sum_sq += (v - mean).cwiseAbs2();
+  summary.mean_residual_std = ok > 0 ? sum_residual_std / ok : kNaN;
+  for (Eigen::Index i = 0; i < p; ++i) {
+    ParameterStatistics s;
+    s.name = names[static_cast<std::size_t>(i)];
+    s.truth = theta[i];
+    s.mean = mean[i];
+    s.bias = mean[i] - theta[i];
+    s.relative_bias = theta[i] != 0.0 ? s.bias / std::abs(theta[i]) : kNaN;
+    s.empirical_std = ok > 1 ? std::sqrt(sum_sq[i] / (ok - 1)) : kNaN;
+    s.mean_reported_std = ok > 0 ? std::sqrt(sum_var[i] / ok) : kNaN;
+    s.crb_std = std::sqrt(std::max(0.0, summary.crb(i, i)));
+    s.coverage95 = ok > 0 ? static_cast<double>(covered[i]) / ok : kNaN;
+    std::tie(s.coverage_low, s.coverage_high) = wilson95(covered[i], ok);
+    summary.parameters.push_back(std::move(s));
+  }
+  summary.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return summary;
+}
+
+}  // namespace flgrip::ident

@@ -1,0 +1,52 @@
+#pragma once
+// Physical parameters of the two-link gripper (paper Table 1 as defaults) plus the plant-only
+// effects the paper ignores: a point payload at the tip and smooth joint friction.
+#include <string_view>
+
+#include "flgrip/core/types.hpp"
+
+namespace flgrip::model {
+
+/// Link masses and lengths, gravity, payload and friction. Units: kg, m, m/s^2, N*m*s/rad, N*m.
+/// Links are uniform rods (centre of mass at mid-length, I = m l^2 / 12 about it, paper eq. 1).
+struct Parameters {
+  double m1 = 0.00799;  ///< mass of link 1 [kg]
+  double l1 = 0.05831;  ///< length of link 1 [m]
+  double m2 = 0.00521;  ///< mass of link 2 [kg]
+  double l2 = 0.0422;   ///< length of link 2 [m]
+  double g = 9.81;      ///< gravitational acceleration along -y [m/s^2]; 0 disables gravity
+  double payload_mass = 0.0;            ///< point mass at the tip [kg]
+  Vec2 viscous = Vec2::Zero();          ///< viscous friction per joint [N*m*s/rad]
+  Vec2 coulomb = Vec2::Zero();          ///< Coulomb friction level per joint [N*m]
+  double coulomb_velocity = 1e-3;       ///< tanh smoothing velocity of Coulomb friction [rad/s]
+
+  /// Throws InputError naming `where` and the field unless masses and lengths are positive and
+  /// finite, g, payload and friction are finite and non-negative, coulomb_velocity is positive.
+  void validate(std::string_view where) const;
+
+  bool has_friction() const { return viscous.any() || coulomb.any(); }
+  bool operator==(const Parameters&) const = default;
+};
+
+/// Number of lumped (base) parameters in the linear-in-parameters form tau = Y pi.
+inline constexpr int kNumLumped = 9;
+using LumpedVector = Eigen::Matrix<double, kNumLumped, 1>;
+
+/// The five inertial lumped parameters (p1..p5 below) of link masses and lengths and a tip
+/// payload; templated so that Ceres can differentiate it (AutoDiff Jets).
+template <class T>
+Eigen::Matrix<T, 5, 1> inertial_lumped_parameters(const T& m1, const T& l1, const T& m2, const T& l2,
+                                                  const T& mp) {
+  Eigen::Matrix<T, 5, 1> p;
+  p << (m1 / 3.0 + m2 + mp) * l1 * l1, (m2 / 3.0 + mp) * l2 * l2, (m2 / 2.0 + mp) * l1 * l2,
+      (m1 / 2.0 + m2 + mp) * l1, (m2 / 2.0 + mp) * l2;
+  return p;
+}
+
+/// Lumped parameters pi, in docs/model.md notation:
+///   p1 = (m1/3 + m2 + mp) l1^2, p2 = (m2/3 + mp) l2^2, p3 = (m2/2 + mp) l1 l2,
+///   p4 = (m1/2 + m2 + mp) l1,   p5 = (m2/2 + mp) l2,
+///   then viscous1, viscous2, coulomb1, coulomb2.
+LumpedVector lumped_parameters(const Parameters& p);
+
+}  // namespace flgrip::model

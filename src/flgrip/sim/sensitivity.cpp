@@ -1,0 +1,538 @@
+#include "flgrip/sim/sensitivity.hpp"
+
+#include <cvodes/cvodes.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "flgrip/core/error.hpp"
+#include "flgrip/model/parameters.hpp"
+
+namespace flgrip::sim {
+
+std::string_view to_string(Parameter p) {
+  switch (p) {
+    case Parameter::omega0_1: return "omega0_1";
+    case Parameter::omega0_2: return "omega0_2";
+    case Parameter::zeta1: return "zeta1";
+    case Parameter::zeta2: return "zeta2";
+    case Parameter::ta: return "ta";
+  }
+  return "?";
+}
+
+double parameter_value(const Scenario& sc, Parameter p) {
+  const control::Gains& g = sc.controller.gains;
+  switch (p) {
+    case Parameter::omega0_1: return std::sqrt(g.kp[0]);
+    case Parameter::omega0_2: return std::sqrt(g.kp[1]);
+    case Parameter::zeta1: return g.kd[0] / (2.0 * std::sqrt(g.kp[0]));
+    case Parameter::zeta2: return g.kd[1] / (2.0 * std::sqrt(g.kp[1]));
+    case Parameter::ta: return sc.reference.Ta();
+  }
+  return 0.0;
+}
+
+void require_smooth(const Scenario& sc, std::string_view where) {
+  const std::string w(where);
+  const control::ControllerOptions& c = sc.controller;
+  if (c.law != control::ControlLaw::fl_pd && c.law != control::ControlLaw::computed_torque)
+    throw InputError(w + ": needs controller.law = fl-pd or computed-torque");
+  if (c.digital.enabled() || c.digital.encoder_resolution > 0.0 || c.digital.noise_std > 0.0)
+    throw InputError(w + ": needs a continuous-time controller (controller.sample_period = 0, no encoder "
+                         "quantization or measurement noise): a digital loop is not differentiable in the gains");
+  if (std::isfinite(c.tau_max[0]) || std::isfinite(c.tau_max[1]))
+    throw InputError(w + ": needs an unsaturated controller (controller.tau_max = inf): saturation is not "
+                         "differentiable; use tuning.tau_max1/2 as constraints instead");
+  if (!sc.reference.is_trapezoid()) throw InputError(w + ": needs a trapezoidal move (trajectory.mode = times or limits)");
+  FLGRIP_DEMAND(c.gains.kp[0] > 0.0 && c.gains.kp[1] > 0.0);
+}
+
+namespace {
+
+// ---- forward-mode dual numbers: a value and its derivatives along kMaxParameters directions ----
+
+struct Dual {
+  double v = 0.0;
+  std::array<double, kMaxParameters> d{};
+  Dual() = default;
+  Dual(double value) : v(value) {}  // NOLINT: constants mix freely with duals
+};
+
+inline Dual operator+(const Dual& a, const Dual& b) {
+  Dual r(a.v + b.v);
+  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = a.d[k] + b.d[k];
+  return r;
+}
+inline Dual operator-(const Dual& a, const Dual& b) {
+  Dual r(a.v - b.v);
+  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = a.d[k] - b.d[k];
+  return r;
+}
+inline Dual operator-(const Dual& a) {
+  Dual r(-a.v);
+  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = -a.d[k];
+  return r;
+}
+inline Dual operator*(const Dual& a, const Dual& b) {
+  Dual r(a.v * b.v);
+  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = a.d[k] * b.v + a.v * b.d[k];
+  return r;
+}
+inline Dual operator/(const Dual& a, const Dual& b) {
+  const double inv = 1.0 / b.v;
+  Dual r(a.v * inv);
+  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = (a.d[k] - r.v * b.d[k]) * inv;
+  return r;
+}
+// Scales the derivative part by f'(v): the chain rule for a scalar function.
+inline Dual chain(double value, double slope, const Dual& a) {
+  Dual r(value);
+  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = slope * a.d[k];
+  return r;
+}
+inline Dual sin(const Dual& a) { return chain(std::sin(a.v), std::cos(a.v), a); }
+inline Dual cos(const Dual& a) { return chain(std::cos(a.v), -std::sin(a.v), a); }
+inline Dual tanh(const Dual& a) {
+  const double t = std::tanh(a.v);
+  return chain(t, 1.0 - t * t, a);
+}
+
+// ---- the closed loop on any scalar type (double, Dual) -------------------------------------------
+
+// State: e1, e2, de1, de2, xi1, xi2, E1 = int e1^2, E2, U1 = int tau1^2, U2.
+constexpr int kNy = 10;
+
+struct Coefficients {  // docs/model.md, "Lumped parameters"
+  double p[5], g, viscous[2], coulomb[2], v_eps;
+  bool friction;
+  static Coefficients of(const model::Parameters& m) {
+    const model::LumpedVector pi = model::lumped_parameters(m);
+    Coefficients c{};
+    for (int i = 0; i < 5; ++i) c.p[i] = pi[i];
+    c.g = m.g;
+    for (int j = 0; j < 2; ++j) {
+      c.viscous[j] = m.viscous[j];
+      c.coulomb[j] = m.coulomb[j];
+    }
+    c.v_eps = m.coulomb_velocity;
+    c.friction = m.has_friction();
+    return c;
+  }
+};
+
+struct Setup {
+  Coefficients plant, model;
+  bool computed_torque = false;
+  double ki[2] = {0.0, 0.0};
+  double q_start[2] = {0.0, 0.0}, q_goal[2] = {0.0, 0.0}, Tf = 1.0;
+};
+
+template <class T>
+struct Parameters {
+  T omega0[2], zeta[2], ta;
+};
+
+template <class T>
+struct Outputs {
+  T tau[2], dq[2];
+};
+
+// The reference of the given phase, with Ta a (possibly dual) parameter: paper eq. 14-18 as in
+// trajectory::TrapezoidProfile::at.
+template <class T>
+void reference(const Setup& s, const T& ta, double t, trajectory::Phase phase, T q[2], T dq[2], T ddq[2]) {
+  using trajectory::Phase;
+  for (int j = 0; j < 2; ++j) {
+    const T a = T(s.q_goal[j] - s.q_start[j]) / (ta * (T(s.Tf) - ta));
+    switch (phase) {
+      case Phase::accelerate:
+        q[j] = T(s.q_start[j]) + T(0.5 * t * t) * a;
+        dq[j] = a * T(t);
+        ddq[j] = a;
+        break;
+      case Phase::cruise:
+        q[j] = T(s.q_start[j]) + a * ta * (T(t) - T(0.5) * ta);
+        dq[j] = a * ta;
+        ddq[j] = T(0.0);
+        break;
+      case Phase::decelerate: {
+        const double r = s.Tf - t;
+        q[j] = T(s.q_goal[j]) - T(0.5 * r * r) * a;
+        dq[j] = a * T(r);
+        ddq[j] = -a;
+        break;
+      }
+      case Phase::hold:
+        q[j] = T(s.q_goal[j]);
+        dq[j] = T(0.0);
+        ddq[j] = T(0.0);
+        break;
+    }
+  }
+}
+
+// M ddq + C dq + G + F of model c at (q via trig, dq) with acceleration `acc`: docs/model.md.
+template <class T>
+void inverse_dynamics(const Coefficients& c, const T& c2, const T& s2, const T& c1, const T& c12, const T dq[2],
+                      const T acc[2], T tau[2]) {
+  const T m11 = T(c.p[0] + c.p[1]) + T(2.0 * c.p[2]) * c2, m12 = T(c.p[1]) + T(c.p[2]) * c2, m22 = T(c.p[1]);
+  const T h = T(c.p[2]) * s2;
+  tau[0] = m11 * acc[0] + m12 * acc[1] - h * dq[1] * (T(2.0) * dq[0] + dq[1]) + T(c.g) * (T(c.p[3]) * c1 + T(c.p[4]) * c12);
+  tau[1] = m12 * acc[0] + m22 * acc[1] + h * dq[0] * dq[0] + T(c.g * c.p[4]) * c12;
+  if (c.friction) {
+    using std::tanh;
+    for (int j = 0; j < 2; ++j) tau[j] = tau[j] + T(c.viscous[j]) * dq[j] + T(c.coulomb[j]) * tanh(dq[j] / T(c.v_eps));
+  }
+}
+
+// dy/dt of the closed loop (sim/closed_loop.hpp with a continuous, unsaturated controller),
+// plus the applied torque and the joint velocity.
+template <class T>
+void loop(const Setup& s, const Parameters<T>& p, double t, trajectory::Phase phase, const T* y, T* dy, Outputs<T>* out) {
+  using std::cos;
+  using std::sin;
+  T qd[2], dqd[2], ddqd[2];
+  reference(s, p.ta, t, phase, qd, dqd, ddqd);
+  T q[2], dq[2], z[2];
+  for (int j = 0; j < 2; ++j) {
+    q[j] = qd[j] - y[j];
+    dq[j] = dqd[j] - y[2 + j];
+    const T kp = p.omega0[j] * p.omega0[j], kd = T(2.0) * p.zeta[j] * p.omega0[j];
+    z[j] = kp * y[j] + kd * y[2 + j] + T(s.ki[j]) * y[4 + j];
+    if (s.computed_torque) z[j] = z[j] + ddqd[j];
+  }
+  const T s1 = sin(q[0]), c1 = cos(q[0]), s2 = sin(q[1]), c2 = cos(q[1]);
+  const T c12 = c1 * c2 - s1 * s2;
+  T tau[2];
+  inverse_dynamics(s.model, c2, s2, c1, c12, dq, z, tau);  // eq. 26 on the controller's model
+  // Plant: ddq = M^-1 (tau - C dq - G - F), i.e. the inverse dynamics at zero acceleration.
+  const T zero[2] = {T(0.0), T(0.0)};
+  T bias[2];
+  inverse_dynamics(s.plant, c2, s2, c1, c12, dq, zero, bias);
+  const Coefficients& c = s.plant;
+  const T m11 = T(c.p[0] + c.p[1]) + T(2.0 * c.p[2]) * c2, m12 = T(c.p[1]) + T(c.p[2]) * c2, m22 = T(c.p[1]);
+  const T r0 = tau[0] - bias[0], r1 = tau[1] - bias[1];
+  const T inv_det = T(1.0) / (m11 * m22 - m12 * m12);
+  const T ddq[2] = {(m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det};
+  for (int j = 0; j < 2; ++j) {
+    dy[j] = y[2 + j];
+    dy[2 + j] = ddqd[j] - ddq[j];
+    dy[4 + j] = s.ki[j] != 0.0 ? y[j] : T(0.0);
+    dy[6 + j] = y[j] * y[j];
+    dy[8 + j] = tau[j] * tau[j];
+  }
+  if (out != nullptr)
+    for (int j = 0; j < 2; ++j) {
+      out->tau[j] = tau[j];
+      out->dq[j] = dq[j];
+    }
+}
+
+bool same_instant(double a, double b) {
+  return std::abs(a - b) <= 8.0 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::abs(b));
+}
+
+}  // namespace
+
+// ---- CVODES workspace ------------------------------------------------------------------------
+
+struct SmoothEvaluator::Impl {
+  SUNContext ctx = nullptr;
+  void* mem = nullptr;
+  N_Vector y = nullptr, atol = nullptr;
+  N_Vector* yS = nullptr;
+  SUNMatrix A = nullptr;
+  SUNLinearSolver ls = nullptr;
+  int ns = 0;
+  bool initialized = false, sens_initialized = false;
+  std::array<double, kMaxParameters> pbar{};
+  std::array<int, kMaxParameters> param_index{};  // parameter k -> slot in Parameters (0..4)
+  // The evaluation being integrated.
+  Setup setup;
+  Parameters<double> values{};
+  trajectory::Phase phase = trajectory::Phase::accelerate;
+
+  Parameters<Dual> dual_parameters() const {
+    Parameters<Dual> p;
+    for (int j = 0; j < 2; ++j) {
+      p.omega0[j] = Dual(values.omega0[j]);
+      p.zeta[j] = Dual(values.zeta[j]);
+    }
+    p.ta = Dual(values.ta);
+    for (int k = 0; k < ns; ++k) {
+      switch (param_index[k]) {
+        case 0: p.omega0[0].d[k] = 1.0; break;
+        case 1: p.omega0[1].d[k] = 1.0; break;
+        case 2: p.zeta[0].d[k] = 1.0; break;
+        case 3: p.zeta[1].d[k] = 1.0; break;
+        case 4: p.ta.d[k] = 1.0; break;
+        default: break;
+      }
+    }
+    return p;
+  }
+
+  static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
+    try {
+      const Impl& self = *static_cast<const Impl*>(user);
+      const double* py = N_VGetArrayPointer(y);
+      double* pd = N_VGetArrayPointer(ydot);
+      loop<double>(self.setup, self.values, t, self.phase, py, pd, nullptr);
+      for (int i = 0; i < kNy; ++i)
+        if (!std::isfinite(pd[i])) return 1;  // recoverable: CVODES retries with a smaller step
+      return 0;
+    } catch (...) {
+      return -1;  // never let an exception cross the C boundary
+    }
+  }
+
+  // All sensitivity right-hand sides at once: dual state y + eps yS_k, dual parameters p + eps e_k.
+  static int sens_rhs(int ns, sunrealtype t, N_Vector y, N_Vector /*ydot*/, N_Vector* yS, N_Vector* ySdot, void* user,
+                      N_Vector /*tmp1*/, N_Vector /*tmp2*/) {
+    try {
+      const Impl& self = *static_cast<const Impl*>(user);
+      Dual yd[kNy], dyd[kNy];
+      self.dual_state(N_VGetArrayPointer(y), yS, yd);
+      loop<Dual>(self.setup, self.dual_parameters(), t, self.phase, yd, dyd, nullptr);
+      for (int k = 0; k < ns; ++k) {
+        double* out = N_VGetArrayPointer(ySdot[k]);
+        for (int i = 0; i < kNy; ++i) {
+          out[i] = dyd[i].d[k];
+          if (!std::isfinite(out[i])) return 1;
+        }
+      }
+      return 0;
+    } catch (...) {
+      return -1;
+    }
+  }
+
+  void dual_state(const double* py, N_Vector* sensitivities, Dual* yd) const {
+    for (int i = 0; i < kNy; ++i) {
+      yd[i] = Dual(py[i]);
+      for (int k = 0; k < ns; ++k) yd[i].d[k] = N_VGetArrayPointer(sensitivities[k])[i];
+    }
+  }
+};
+
+SmoothEvaluator::SmoothEvaluator(const SimOptions& options, std::vector<Parameter> parameters, int samples)
+    : options_(options), parameters_(std::move(parameters)), impl_(std::make_unique<Impl>()) {
+  FLGRIP_DEMAND(samples >= 1 && parameters_.size() <= static_cast<std::size_t>(kMaxParameters));
+  Impl& m = *impl_;
+  m.ns = static_cast<int>(parameters_.size());
+  for (int k = 0; k < m.ns; ++k) m.param_index[k] = static_cast<int>(parameters_[k]);
+  FLGRIP_DEMAND(SUNContext_Create(nullptr, &m.ctx) == 0);
+  m.y = N_VNew_Serial(kNy, m.ctx);
+  m.atol = N_VNew_Serial(kNy, m.ctx);
+  m.A = SUNDenseMatrix(kNy, kNy, m.ctx);
+  m.ls = SUNLinSol_Dense(m.y, m.A, m.ctx);
+  m.mem = CVodeCreate(CV_ADAMS, m.ctx);
+  FLGRIP_DEMAND(m.y && m.atol && m.A && m.ls && m.mem);
+  if (m.ns > 0) {
+    m.yS = N_VCloneVectorArray(m.ns, m.y);
+    FLGRIP_DEMAND(m.yS != nullptr);
+  }
+  // Absolute tolerances: the errors as given; the quadratures start at 0 and grow, so a tiny
+  // floor lets the relative tolerance govern them.
+  double* a = N_VGetArrayPointer(m.atol);
+  for (int i = 0; i < 6; ++i) a[i] = options_.atol;
+  for (int i = 6; i < kNy; ++i) a[i] = 1e-6 * options_.atol;
+  const std::size_t n = static_cast<std::size_t>(samples) + 1;
+  result_.sample_times.resize(n);
+  for (std::size_t k = 0; k < n; ++k)
+    result_.sample_times[k] = k + 1 == n ? options_.t_end : options_.t_end * static_cast<double>(k) / samples;
+  result_.tau.assign(2 * n, 0.0);
+  result_.dq.assign(2 * n, 0.0);
+  result_.d_tau.assign(2 * n * kMaxParameters, 0.0);
+  result_.d_dq.assign(2 * n * kMaxParameters, 0.0);
+}
+
+SmoothEvaluator::~SmoothEvaluator() {
+  Impl& m = *impl_;
+  CVodeFree(&m.mem);
+  if (m.yS != nullptr) N_VDestroyVectorArray(m.yS, m.ns);
+  SUNLinSolFree(m.ls);
+  SUNMatDestroy(m.A);
+  N_VDestroy(m.atol);
+  N_VDestroy(m.y);
+  SUNContext_Free(&m.ctx);
+}
+
+const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
+  using trajectory::Phase;
+  Impl& m = *impl_;
+  SmoothResult& r = result_;
+  r.status = Status::success;
+  r.message.clear();
+  r.steps = 0;
+  gradient = gradient && m.ns > 0;
+
+  // The setup of this evaluation.
+  Setup& s = m.setup;
+  s.plant = Coefficients::of(sc.plant);
+  s.model = Coefficients::of(sc.controller.model);
+  s.computed_torque = sc.controller.law == control::ControlLaw::computed_torque;
+  const trajectory::TrapezoidTrajectory& tr = sc.reference.trapezoid();
+  for (int j = 0; j < 2; ++j) {
+    s.ki[j] = sc.controller.gains.ki[j];
+    s.q_start[j] = tr.joint(j).q_start();
+    s.q_goal[j] = tr.joint(j).q_goal();
+  }
+  s.Tf = tr.Tf();
+  for (int j = 0; j < 2; ++j) {
+    m.values.omega0[j] = std::sqrt(sc.controller.gains.kp[j]);
+    m.values.zeta[j] = sc.controller.gains.kd[j] / (2.0 * m.values.omega0[j]);
+  }
+  m.values.ta = tr.Ta();
+  const double* pv[5] = {&m.values.omega0[0], &m.values.omega0[1], &m.values.zeta[0], &m.values.zeta[1], &m.values.ta};
+  for (int k = 0; k < m.ns; ++k) m.pbar[k] = std::max(std::abs(*pv[m.param_index[k]]), 1e-3);
+  int ta_slot = -1;
+  for (int k = 0; k < m.ns; ++k)
+    if (m.param_index[k] == 4) ta_slot = k;
+
+  // Initial state (the start at rest on the reference plus the offset) and zero sensitivities.
+  double* y = N_VGetArrayPointer(m.y);
+  std::fill(y, y + kNy, 0.0);
+  for (int j = 0; j < 2; ++j) y[j] = -sc.initial_offset[j];
+  for (int k = 0; k < m.ns; ++k) N_VConst(0.0, m.yS[k]);
+  r.ise.setZero();
+  r.effort.setZero();
+  for (int k = 0; k < kMaxParameters; ++k) {
+    r.d_ise[k].setZero();
+    r.d_effort[k].setZero();
+  }
+
+  // Segments [start_i, start_{i+1}) of the four phases, clipped to t_end. Breakpoint i moves with
+  // Ta by d(start_i)/d(Ta) = 0, 1, -1, 0.
+  const double t_end = options_.t_end;
+  const double starts[5] = {0.0, tr.Ta(), tr.Tf() - tr.Ta(), tr.Tf(), kInf};
+  const double dstart_dta[4] = {0.0, 1.0, -1.0, 0.0};
+  const Phase phases[4] = {Phase::accelerate, Phase::cruise, Phase::decelerate, Phase::hold};
+  const std::size_t n_samples = r.sample_times.size();
+  std::size_t next_sample = 0;
+
+  const auto record = [&](std::size_t k, double t) {
+    if (gradient) {
+      Dual yd[kNy], dyd[kNy];
+      m.dual_state(y, m.yS, yd);
+      Outputs<Dual> o;
+      loop<Dual>(s, m.dual_parameters(), t, m.phase, yd, dyd, &o);
+      for (int j = 0; j < 2; ++j) {
+        r.tau[2 * k + j] = o.tau[j].v;
+        r.dq[2 * k + j] = o.dq[j].v;
+        for (int p = 0; p < kMaxParameters; ++p) {
+          r.d_tau[(2 * k + j) * kMaxParameters + p] = p < m.ns ? o.tau[j].d[p] : 0.0;
+          r.d_dq[(2 * k + j) * kMaxParameters + p] = p < m.ns ? o.dq[j].d[p] : 0.0;
+        }
+      }
+    } else {
+      double dy[kNy];
+      Outputs<double> o;
+      loop<double>(s, m.values, t, m.phase, y, dy, &o);
+      for (int j = 0; j < 2; ++j) {
+        r.tau[2 * k + j] = o.tau[j];
+        r.dq[2 * k + j] = o.dq[j];
+      }
+    }
+  };
+
+  double t = 0.0;
+  for (int i = 0; i < 4 && r.ok(); ++i) {
+    const double t_a = std::min(starts[i], t_end), t_b = std::min(starts[i + 1], t_end);
+    m.phase = phases[i];
+    if (i > 0 && starts[i] <= t_end && ta_slot >= 0 && gradient && dstart_dta[i] != 0.0) {
+      // Jump of the sensitivities where the breakpoint moves with Ta: s+ = s- + (f- - f+) d(tb)/d(Ta).
+      double f_minus[kNy], f_plus[kNy];
+      loop<double>(s, m.values, t_a, phases[i - 1], y, f_minus, nullptr);
+      loop<double>(s, m.values, t_a, phases[i], y, f_plus, nullptr);
+      double* st = N_VGetArrayPointer(m.yS[ta_slot]);
+      for (int q = 0; q < kNy; ++q) st[q] += (f_minus[q] - f_plus[q]) * dstart_dta[i];
+    }
+    if (t_a >= t_end && i > 0) break;
+    const bool last = t_b >= t_end;
+    if (!(t_b > t_a) && !last) continue;  // an empty phase (the triangle's cruise)
+    // Restart the integrator at the segment start.
+    if (!m.initialized) {
+      FLGRIP_DEMAND(CVodeInit(m.mem, &Impl::rhs, t_a, m.y) == CV_SUCCESS);
+      FLGRIP_DEMAND(CVodeSVtolerances(m.mem, options_.rtol, m.atol) == CV_SUCCESS);
+      FLGRIP_DEMAND(CVodeSetUserData(m.mem, &m) == CV_SUCCESS);
+      FLGRIP_DEMAND(CVodeSetLinearSolver(m.mem, m.ls, m.A) == CV_SUCCESS);
+      FLGRIP_DEMAND(CVodeSetMaxNumSteps(m.mem, static_cast<long>(std::min<std::int64_t>(options_.max_steps, 1L << 30))) ==
+                    CV_SUCCESS);
+      m.initialized = true;
+    } else {
+      FLGRIP_DEMAND(CVodeReInit(m.mem, t_a, m.y) == CV_SUCCESS);
+    }
+    if (gradient) {
+      if (!m.sens_initialized) {
+        FLGRIP_DEMAND(CVodeSensInit(m.mem, m.ns, CV_STAGGERED, &Impl::sens_rhs, m.yS) == CV_SUCCESS);
+        FLGRIP_DEMAND(CVodeSensEEtolerances(m.mem) == CV_SUCCESS);
+        FLGRIP_DEMAND(CVodeSetSensErrCon(m.mem, SUNTRUE) == CV_SUCCESS);
+        m.sens_initialized = true;
+      } else {
+        FLGRIP_DEMAND(CVodeSensReInit(m.mem, CV_STAGGERED, m.yS) == CV_SUCCESS);
+      }
+      FLGRIP_DEMAND(CVodeSetSensParams(m.mem, nullptr, m.pbar.data(), nullptr) == CV_SUCCESS);
+    } else if (m.sens_initialized) {
+      FLGRIP_DEMAND(CVodeSensToggleOff(m.mem) == CV_SUCCESS);
+    }
+    FLGRIP_DEMAND(CVodeSetStopTime(m.mem, t_b) == CV_SUCCESS);
+    t = t_a;
+    // Samples in [t_a, t_b) (the last segment also takes t_end), then the segment end.
+    while (r.ok()) {
+      const bool have_sample = next_sample < n_samples &&
+                               (r.sample_times[next_sample] < t_b || (last && next_sample + 1 == n_samples));
+      const double target = have_sample ? std::max(r.sample_times[next_sample], t) : t_b;
+      if (target > t && !same_instant(t, target)) {
+        sunrealtype t_out = t;
+        const int flag = CVode(m.mem, target, m.y, &t_out, CV_NORMAL);
+        long steps = 0;
+        if (flag < 0) {
+          r.status = flag == CV_TOO_MUCH_WORK ? Status::max_steps : Status::integrator_failure;
+          r.message = std::string("cvodes: ") + CVodeGetReturnFlagName(flag) + " at t = " + format_number(t_out) + " s";
+          CVodeGetNumSteps(m.mem, &steps);
+          r.steps += steps;
+          break;
+        }
+        if (gradient) FLGRIP_DEMAND(CVodeGetSens(m.mem, &t_out, m.yS) == CV_SUCCESS);
+        t = target;
+        if (std::abs(y[0]) > 1e3 || std::abs(y[1]) > 1e3 || !std::isfinite(y[0]) || !std::isfinite(y[1])) {
+          r.status = Status::diverged;
+          r.message = std::string("state diverged (|e| > 1e3 rad) at t = ").append(format_number(t)).append(" s");
+          break;
+        }
+      }
+      if (!have_sample) break;
+      record(next_sample++, t);
+    }
+    long steps = 0;
+    CVodeGetNumSteps(m.mem, &steps);
+    r.steps += steps;
+    if (r.steps > options_.max_steps && r.ok()) {
+      r.status = Status::max_steps;
+      r.message = std::string("more than max_steps = ").append(std::to_string(options_.max_steps)).append(" steps");
+    }
+    t = t_b;
+    if (last) break;
+  }
+  if (!r.ok()) return r;
+  for (int j = 0; j < 2; ++j) {
+    r.ise[j] = y[6 + j];
+    r.effort[j] = y[8 + j];
+    if (gradient)
+      for (int k = 0; k < m.ns; ++k) {
+        const double* st = N_VGetArrayPointer(m.yS[k]);
+        r.d_ise[k][j] = st[6 + j];
+        r.d_effort[k][j] = st[8 + j];
+      }
+  }
+  return r;
+}
+
+}  // namespace flgrip::sim

@@ -1,0 +1,28 @@
+#include "flgrip/trajectory/trajectory.hpp"
+
+#include "flgrip/core/error.hpp"
+
+namespace flgrip::trajectory {
+
+const TrapezoidTrajectory& Trajectory::trapezoid() const {
+  const auto* tr = std::get_if<TrapezoidTrajectory>(&kind_);
+  FLGRIP_DEMAND(tr != nullptr);
+  return *tr;
+}
+
+const FourierTrajectory& Trajectory::fourier() const {
+  const auto* f = std::get_if<FourierTrajectory>(&kind_);
+  FLGRIP_DEMAND(f != nullptr);
+  return *f;
+}
+
+Trajectory::Breakpoints Trajectory::breakpoints() const {
+  Breakpoints b;
+  if (!is_trapezoid()) return b;
+  const auto starts = trapezoid().phase_starts();
+  for (int k = 1; k < kNumPhases; ++k)
+    if (starts[k] > 0.0 && (b.count == 0 || starts[k] > b.times[b.count - 1])) b.times[b.count++] = starts[k];
+  return b;
+}
+
+}  // namespace flgrip::trajectory
