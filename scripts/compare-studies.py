@@ -2,7 +2,8 @@
 """Runs every shipped study with one flgrip binary, or compares two such runs bit for bit.
 
   python3 scripts/compare-studies.py run  FLGRIP OUT    # runs studies/*.ini into OUT/
-  python3 scripts/compare-studies.py diff OUT_A OUT_B   # exit 1 if any output differs
+  python3 scripts/compare-studies.py diff OUT_A OUT_B [NAME...]  # exit 1 if any output differs
+  python3 scripts/compare-studies.py run  FLGRIP OUT NAME...     # only these studies
 
 Each study runs with the subcommand its kind names (paper* -> simulate and verify, identification*
 -> identify, robustness* -> robustness, tuning* -> tune, gripper -> study), into OUT/results/NAME,
@@ -33,14 +34,14 @@ def subcommands(name):
     raise SystemExit(f"compare-studies: no subcommand known for studies/{name}.ini")
 
 
-def run(flgrip, out):
+def run(flgrip, out, only=()):
     repo = pathlib.Path(__file__).resolve().parent.parent
     out = pathlib.Path(out).resolve()
     if out.exists():
         raise SystemExit(f"compare-studies: {out} exists; give a new folder")
     shutil.copytree(repo / "studies", out / "studies")
     (out / "results").mkdir()
-    names = sorted(p.stem for p in (out / "studies").glob("*.ini"))
+    names = sorted(p.stem for p in (out / "studies").glob("*.ini") if not only or p.stem in only)
     # robustness-identified needs the identification's result.
     names.sort(key=lambda n: n == "robustness-identified")
     for name in names:
@@ -92,12 +93,14 @@ def verify_table(text):
     return re.sub(r"[0-9.]+ (ms|us|s)\b", "T", text)
 
 
-def diff(a, b):
+def diff(a, b, only=()):
     a, b = pathlib.Path(a) / "results", pathlib.Path(b) / "results"
     files = sorted({p.relative_to(a) for p in a.rglob("*") if p.is_file()} |
                    {p.relative_to(b) for p in b.rglob("*") if p.is_file()})
     compared = differing = 0
     for rel in files:
+        if only and rel.parts[0].split(".")[0] not in only:
+            continue
         if rel.suffix not in (".json", ".csv", ".rc") and not rel.name.endswith(".verify.txt"):
             continue
         if rel.name.startswith(".flgrip"):
@@ -122,9 +125,9 @@ def diff(a, b):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 4 or sys.argv[1] not in ("run", "diff"):
+    if len(sys.argv) < 4 or sys.argv[1] not in ("run", "diff"):
         raise SystemExit(__doc__)
     if sys.argv[1] == "run":
-        run(os.path.abspath(sys.argv[2]), sys.argv[3])
+        run(os.path.abspath(sys.argv[2]), sys.argv[3], set(sys.argv[4:]))
     else:
-        sys.exit(diff(sys.argv[2], sys.argv[3]))
+        sys.exit(diff(sys.argv[2], sys.argv[3], set(sys.argv[4:])))
