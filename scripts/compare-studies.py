@@ -21,7 +21,7 @@ import shutil
 import subprocess
 import sys
 
-TIMING_KEYS = {"time_s", "samples_per_s", "threads", "ranks", "study_file"}
+TIMING_KEYS = {"time_s", "wall_time_s", "samples_per_s", "threads", "ranks", "study_file"}
 
 
 def subcommands(name):
