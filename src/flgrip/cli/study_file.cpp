@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/field_error.hpp"
 #include "flgrip/core/user_file.hpp"
 #include "flgrip/report/robustness_report.hpp"
 #include "flgrip/robust/campaign.hpp"
@@ -124,19 +125,49 @@ bool in_kind(const std::string& key, StudyKind kind) {
 
 // ---- the key tables ------------------------------------------------------------------------------
 
+// A number key bound to a field of the library's own structs (model::Parameters,
+// control::ControllerOptions, sim::SimOptions, ident::ExperimentOptions, ...) or of the study.
 struct NumberKey {
   std::string key, unit, help;
   Rule rule;
   Group group;
-  std::function<double&(S&)> ref;
+  std::function<double&(S&)> ref;  // the bound field, in the library's units
   bool defaults_to_plant = false;  // controller_model keys: default is the plant's value
+  bool degrees = false;            // the key is in degrees, the field in radians: converted at the key
+  std::string field{};             // the field's name in the library's validate() messages; empty = the key's
 };
 
+// A text key: a string of the study, or an enum of the library's structs (read through its parse
+// function, written through its to_string), or output.dir (a path; get and set are empty).
 struct TextKey {
   std::string key, help;
   std::vector<std::string> choices;  // empty = free text; else the first is the default
-  std::function<std::string&(S&)> ref;  // empty for output.dir (a path)
+  std::function<std::string&(S&)> ref;  // a string field; empty for an enum (get, set) or output.dir
+  std::function<std::string(const S&)> get = nullptr;
+  std::function<void(S&, const std::string&)> set = nullptr;
 };
+
+// The field's value in the key's units; a converted key repeats its value as given while the field
+// still holds what was read from it (resolved.ini must repeat the run bit for bit).
+double key_value(const NumberKey& k, const S& s) {
+  const double field = k.ref(const_cast<S&>(s));  // read only
+  if (!k.degrees) return field;
+  const auto given = s.given.find(k.key);
+  if (given != s.given.end() && deg_to_rad(given->second) == field) return given->second;
+  return rad_to_deg(field);
+}
+
+// Reads `value` (key units) into the bound field.
+void set_key(const NumberKey& k, S& s, double value) {
+  if (!k.degrees) {
+    k.ref(s) = value;
+    return;
+  }
+  k.ref(s) = deg_to_rad(value);
+  s.given[k.key] = value;
+}
+
+std::string text_value(const TextKey& k, const S& s) { return k.get ? k.get(s) : k.ref(const_cast<S&>(s)); }
 
 struct IntegerKey {
   std::string key, help;
@@ -202,10 +233,12 @@ const std::vector<NumberKey>& number_keys() {
     }
     add("controller.sample_period", "s", "digital controller period Ts (0 = continuous)", Rule::non_negative,
         Group::always, [](S& s) -> double& { return s.scenario.controller.digital.sample_period; });
-    add("controller.encoder_resolution_deg", "deg", "encoder quantum (0 = exact angles)", Rule::non_negative,
-        Group::always, [](S& s) -> double& { return s.scenario.controller.digital.encoder_resolution; });
-    add("controller.noise_std_deg", "deg", "Gaussian noise on measured angles", Rule::non_negative, Group::always,
-        [](S& s) -> double& { return s.scenario.controller.digital.noise_std; });
+    k.push_back({"controller.encoder_resolution_deg", "deg", "encoder quantum (0 = exact angles)", Rule::non_negative,
+                 Group::always, [](S& s) -> double& { return s.scenario.controller.digital.encoder_resolution; },
+                 false, true, "encoder_resolution"});
+    k.push_back({"controller.noise_std_deg", "deg", "Gaussian noise on measured angles", Rule::non_negative,
+                 Group::always, [](S& s) -> double& { return s.scenario.controller.digital.noise_std; }, false, true,
+                 "noise_std"});
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
       add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n + " (Fourier: the centre q0)",
@@ -253,22 +286,29 @@ const std::vector<NumberKey>& number_keys() {
     add("excitation.sample_period", "s",
         "controller period during the experiment (0 = continuous, exact angles; -1 = the [controller]'s)",
         Rule::finite, Group::always, [](S& s) -> double& { return s.excitation.sample_period; });
-    // [experiment]
+    // [experiment]: ident::ExperimentOptions, angles in degrees at the key
+    const auto add_field = [&](std::string key, const char* unit, std::string help, Rule rule, bool degrees,
+                               std::string field, std::function<double&(S&)> ref) {
+      k.push_back({std::move(key), unit, std::move(help), rule, Group::always, std::move(ref), false, degrees,
+                   std::move(field)});
+    };
     add("experiment.sample_rate", "Hz", "sampling rate of the measurements", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.experiment_spec.sample_rate; });
+        [](S& s) -> double& { return s.experiment.sample_rate; });
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("experiment.q" + n + "_noise_std_deg", "deg", "Gaussian noise on measured angle " + n, Rule::non_negative,
-          Group::always, [i](S& s) -> double& { return s.experiment_spec.q_noise_std_deg[i]; });
+      add_field("experiment.q" + n + "_noise_std_deg", "deg", "Gaussian noise on measured angle " + n,
+                Rule::non_negative, true, "q" + n + "_noise_std",
+                [i](S& s) -> double& { return s.experiment.q_noise_std[i]; });
       add("experiment.tau" + n + "_noise_std", "N m", "Gaussian noise on measured torque " + n, Rule::non_negative,
-          Group::always, [i](S& s) -> double& { return s.experiment_spec.tau_noise_std[i]; });
+          Group::always, [i](S& s) -> double& { return s.experiment.tau_noise_std[i]; });
     }
-    add("experiment.encoder_resolution_deg", "deg", "angle quantum of the measurements (0 = none)",
-        Rule::non_negative, Group::always, [](S& s) -> double& { return s.experiment_spec.encoder_resolution_deg; });
+    add_field("experiment.encoder_resolution_deg", "deg", "angle quantum of the measurements (0 = none)",
+              Rule::non_negative, true, "encoder_resolution",
+              [](S& s) -> double& { return s.experiment.encoder_resolution; });
     add("experiment.outlier_fraction", "-", "fraction of torque samples that are outliers", Rule::non_negative,
-        Group::always, [](S& s) -> double& { return s.experiment_spec.outlier_fraction; });
+        Group::always, [](S& s) -> double& { return s.experiment.outlier_fraction; });
     add("experiment.outlier_scale", "torque stds", "size of the outliers", Rule::non_negative, Group::always,
-        [](S& s) -> double& { return s.experiment_spec.outlier_scale; });
+        [](S& s) -> double& { return s.experiment.outlier_scale; });
     // [identification]
     add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
         [](S& s) -> double& { return s.identification.loss_scale; });
@@ -373,15 +413,22 @@ std::vector<TextKey> base_text_keys() {
       {"study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
        "one inherits; this file and the command line take precedence", {},
        [](S& s) -> std::string& { return s.include; }},
-      {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}, [](S& s) -> std::string& { return s.law; }},
+      {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}, nullptr,
+       [](const S& s) { return std::string(control::to_string(s.scenario.controller.law)); },
+       [](S& s, const std::string& v) { s.scenario.controller.law = control::parse_control_law(v, "controller"); }},
       {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
        [](S& s) -> std::string& { return s.gains.form; }},
       {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
-       {"difference", "state"}, [](S& s) -> std::string& { return s.velocity; }},
+       {"difference", "state"}, nullptr,
+       [](const S& s) { return std::string(control::to_string(s.scenario.controller.digital.velocity)); },
+       [](S& s, const std::string& v) {
+         s.scenario.controller.digital.velocity = control::parse_velocity_estimate(v, "controller");
+       }},
       {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
        "(excitation series)", {"times", "limits", "fourier"}, [](S& s) -> std::string& { return s.trajectory.mode; }},
       {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
-       {"dopri5", "rkf78", "cvodes"}, [](S& s) -> std::string& { return s.integrator; }},
+       {"dopri5", "rkf78", "cvodes"}, nullptr, [](const S& s) { return std::string(sim::to_string(s.sim.integrator)); },
+       [](S& s, const std::string& v) { s.sim.integrator = sim::parse_integrator(v, "sim"); }},
       {"identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate", {},
        [](S& s) -> std::string& { return s.identification.data; }},
       {"identification.loss", "robust loss against outliers", {"none", "huber", "cauchy"},
@@ -444,7 +491,7 @@ const std::vector<IntegerKey>& integer_keys() {
       integer_key("sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
                   [](S& s) -> std::int64_t& { return s.sim.max_steps; }),
       integer_key("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
-                  [](S& s) -> std::uint64_t& { return s.experiment_spec.seed; }),
+                  [](S& s) -> std::uint64_t& { return s.experiment.seed; }),
       integer_key("identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
                   [](S& s) -> int& { return s.identification.filter_half_window; }),
       integer_key("identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
@@ -514,8 +561,7 @@ S defaults() {
 
 std::string default_text(const NumberKey& k) {
   if (k.defaults_to_plant) return "the plant's value";
-  S d = defaults();
-  return format_number(k.ref(d));
+  return format_number(key_value(k, defaults()));
 }
 
 // Where each key of the study file stands, and a syntax pre-check of sections.
@@ -603,30 +649,31 @@ class Source {
   throw InputError(src.where(key) + ": " + key + " = " + value + ": " + rule);
 }
 
-// Maps a library validation message "section: field = value: rule" to the key's location.
-[[noreturn]] void relocate(const Source& src, const InputError& e) {
-  std::string msg = e.what();
-  const auto colon = msg.find(": ");
-  if (colon != std::string::npos) {
-    std::string section = msg.substr(0, colon);
-    if (const auto p = section.find(" ("); p != std::string::npos) section = section.substr(0, p);
-    const std::string rest = msg.substr(colon + 2);
-    const auto eq = rest.find(" = ");
-    if (eq != std::string::npos) {
-      std::string key = section + "." + rest.substr(0, eq), tail = rest.substr(eq);
-      // Fields that the study file gives in degrees: name the key and show the value as given.
-      for (const char* field : {"controller.encoder_resolution", "controller.noise_std", "experiment.encoder_resolution"}) {
-        if (key != field) continue;
-        key += "_deg";
-        const std::string value_and_rule = rest.substr(eq + 3);
-        const auto end = value_and_rule.find(": ");
-        tail = " = " + format_number(rad_to_deg(std::strtod(value_and_rule.c_str(), nullptr))) +
-               value_and_rule.substr(end == std::string::npos ? value_and_rule.size() : end);
-      }
-      throw InputError(src.where(key) + ": " + key + tail);
-    }
+// A library validate() found `e`: names the key bound to the field (in the key's units), or, for a
+// field no key binds, "section.field" at the study file.
+[[noreturn]] void fail_bound(const Source& src, const InputError& e) {
+  const auto* f = dynamic_cast<const FieldError*>(&e);
+  if (f == nullptr) throw InputError(src.index().file + ": " + e.what());
+  std::string section = f->where();
+  if (const auto p = section.find(" ("); p != std::string::npos) section = section.substr(0, p);
+  const std::string field = section + "." + f->field();
+  for (const NumberKey& k : number_keys()) {
+    const std::string bound = k.field.empty() ? k.key : k.key.substr(0, k.key.find('.') + 1) + k.field;
+    if (bound == field) fail(src, k.key, format_number(k.degrees ? rad_to_deg(f->value()) : f->value()), f->rule());
   }
-  throw InputError(src.index().file + ": " + msg);
+  fail(src, field, format_number(f->value()), f->rule());  // integer keys bind their field's name
+}
+
+// Limits mode needs both limits of each joint (their default, inf, means "not given").
+void check_limits_given(const Source& src, const S& s) {
+  if (s.trajectory.mode != "limits") return;
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    if (!std::isfinite(s.trajectory.v_max_deg_s[i]))
+      fail(src, "trajectory.v" + n + "_max_deg_s", "inf", "must be given when mode = limits");
+    if (!std::isfinite(s.trajectory.a_max_deg_s2[i]))
+      fail(src, "trajectory.a" + n + "_max_deg_s2", "inf", "must be given when mode = limits");
+  }
 }
 
 void build_scenario(S& s) {
@@ -636,13 +683,6 @@ void build_scenario(S& s) {
   if (t.mode == "times") {
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, t.tf, t.ta, "trajectory");
   } else if (t.mode == "limits") {
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      if (!std::isfinite(t.v_max_deg_s[i]))
-        throw InputError("trajectory: v" + n + "_max_deg_s = inf: must be given when mode = limits");
-      if (!std::isfinite(t.a_max_deg_s2[i]))
-        throw InputError("trajectory: a" + n + "_max_deg_s2 = inf: must be given when mode = limits");
-    }
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_limits(
         q0, qf, t.v_max_deg_s * (kPi / 180.0), t.a_max_deg_s2 * (kPi / 180.0), 1e-3, "trajectory");
   } else {
@@ -650,9 +690,6 @@ void build_scenario(S& s) {
         trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
   }
   s.scenario.initial_offset = t.offset_deg * (kPi / 180.0);
-  s.scenario.controller.law = control::parse_control_law(s.law, "controller");
-  s.scenario.controller.digital.velocity = control::parse_velocity_estimate(s.velocity, "controller");
-  s.sim.integrator = sim::parse_integrator(s.integrator, "sim");
   control::Gains& g = s.scenario.controller.gains;
   const Vec2 ki = g.ki;
   if (s.gains.form == "damping") {
@@ -662,18 +699,6 @@ void build_scenario(S& s) {
     g.kd = s.gains.kd;
   }
   g.ki = ki;
-  // The study file gives angles in degrees; the library works in radians.
-  control::DigitalOptions& d = s.scenario.controller.digital;
-  d.encoder_resolution = deg_to_rad(d.encoder_resolution);
-  d.noise_std = deg_to_rad(d.noise_std);
-  const ExperimentSpec& e = s.experiment_spec;
-  s.experiment.sample_rate = e.sample_rate;
-  s.experiment.q_noise_std = e.q_noise_std_deg * (kPi / 180.0);
-  s.experiment.tau_noise_std = e.tau_noise_std;
-  s.experiment.encoder_resolution = deg_to_rad(e.encoder_resolution_deg);
-  s.experiment.outlier_fraction = e.outlier_fraction;
-  s.experiment.outlier_scale = e.outlier_scale;
-  s.experiment.seed = e.seed;
 }
 
 std::string choices_text(const std::vector<std::string>& choices, const char* separator) {
@@ -805,6 +830,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
       if (!ok) fail(src, k.key, value, "must be one of " + choices_text(k.choices, ", "));
     }
     if (k.key == "output.dir") output_dir = value;
+    else if (k.set) k.set(s, value);
     else k.ref(s) = value;
   }
   for (const BoolKey& k : bool_keys()) {
@@ -857,7 +883,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     if (!group_active(k.group, s))
       fail(src, k.key, format_number(value), std::string("applies only with ") + group_text(k.group));
     if (!obeys(k.rule, value)) fail(src, k.key, format_number(value), rule_text(k.rule));
-    k.ref(s) = value;
+    set_key(k, s, value);
   }
   // Unset controller_model keys take the plant's value: by default the controller knows the plant.
   for (const NumberKey* k : model_defaults) {
@@ -895,13 +921,14 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
         fail(src, key, format_number(src.find(key)->as<double>()),
              "harmonic " + key.substr(key.rfind('_') + 1) + " exceeds trajectory.harmonics = " +
                  std::to_string(s.trajectory.harmonics));
+  check_limits_given(src, s);
   try {
     build_scenario(s);
     s.scenario.validate();
     s.sim.validate("sim");
     if (kind == StudyKind::identification || kind == StudyKind::study) s.experiment.validate("experiment");
   } catch (const InputError& e) {
-    relocate(src, e);
+    fail_bound(src, e);
   }
   // [uncertainty]: each distribution must parse, relative to its nominal value (after the
   // scenario is built, so that angles are in the units scenario_parameter expects).
@@ -989,10 +1016,6 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
 
 std::string resolved_ini(const SimulationStudy& s_in) {
   S s = s_in;
-  // Back to the study file's units.
-  control::DigitalOptions& d = s.scenario.controller.digital;
-  d.encoder_resolution = rad_to_deg(d.encoder_resolution);
-  d.noise_std = rad_to_deg(d.noise_std);
   const char* command = command_name(s.kind);
   std::ostringstream out;
   out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
@@ -1007,7 +1030,7 @@ std::string resolved_ini(const SimulationStudy& s_in) {
         if (!s.include.empty()) out << "# include = " << s.include << " (its values are resolved below)\n";
         continue;
       }
-      const std::string value = k.key == "output.dir" ? s.output_dir.string() : k.ref(s);
+      const std::string value = k.key == "output.dir" ? s.output_dir.string() : text_value(k, s);
       if (value.empty() && k.choices.empty() && k.key != "output.dir") continue;  // free text left empty
       out << name(k.key) << " = " << value << "\n";
     }
@@ -1024,7 +1047,7 @@ std::string resolved_ini(const SimulationStudy& s_in) {
         const int harmonic = std::stoi(k.key.substr(k.key.rfind('_') + 1));
         if (harmonic > s.trajectory.harmonics || s.identification.design) continue;
       }
-      out << name(k.key) << " = " << format_number(k.ref(s)) << "\n";
+      out << name(k.key) << " = " << format_number(key_value(k, s)) << "\n";
     }
   }
   return out.str();

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 
@@ -43,14 +44,6 @@ struct GainSpec {
   std::string form = "damping";
   Vec2 zeta = Vec2::Constant(0.9815), omega0 = Vec2::Constant(9.3731);
   Vec2 kp = Vec2::Constant(9.3731 * 9.3731), kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
-};
-
-/// [experiment]: the sensors of a simulated identification experiment (angles in degrees).
-struct ExperimentSpec {
-  double sample_rate = 1000.0;
-  Vec2 q_noise_std_deg = Vec2::Zero(), tau_noise_std = Vec2::Zero();
-  double encoder_resolution_deg = 0.0, outlier_fraction = 0.0, outlier_scale = 20.0;
-  std::uint64_t seed = 1;
 };
 
 /// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
@@ -132,11 +125,9 @@ struct SimulationStudy {
   std::string include;  ///< [study] include, as given
   TrajectorySpec trajectory;
   GainSpec gains;
-  std::string law = "fl-pd", velocity = "difference", integrator = "dopri5";
-  sim::Scenario scenario;
-  sim::SimOptions sim;
-  ExperimentSpec experiment_spec;
-  ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
+  sim::Scenario scenario;               ///< [plant], [controller_model], [controller] (law, limits, digital)
+  sim::SimOptions sim;                  ///< [sim]
+  ident::ExperimentOptions experiment;  ///< [experiment]
   ExcitationSpec excitation;
   IdentificationSpec identification;
   RobustnessSpec robustness;
@@ -146,6 +137,9 @@ struct SimulationStudy {
   std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
   std::filesystem::path output_dir;
   bool plots = true;
+  /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
+  /// resolved.ini repeats them as given while the field still holds their conversion.
+  std::map<std::string, double> given;
 };
 
 /// The study keys (section.key) of `kind` with defaults, units and help.
