@@ -40,39 +40,21 @@ ident::IdentificationOptions identification_options(const SimulationStudy& s) {
   return o;
 }
 
-}  // namespace
+const char* const kUsage = "flgrip identify STUDY.ini [--data FILE.csv] [--out DIR] [--section.key value ...]";
+const char* const kAbout =
+    "Estimates the gripper's link masses and lengths (and, on request, payload and friction) from an\n"
+    "experiment: measured data (--data) or a simulated experiment in which [plant] tracks [trajectory]\n"
+    "under [controller] with its nominal [controller_model], sampled with the [experiment] sensors.\n"
+    "Linear least squares on the lumped parameters starts a Ceres fit on the physical ones; the report\n"
+    "gives standard errors, 95 % intervals, correlations and identifiability, and with\n"
+    "identification.repetitions > 0 validates them by repetition against the Cramer-Rao bound.\n"
+    "Writes estimates.json, identified.ini, fit.csv, resolved.ini, figures and report.md atomically.\n"
+    "Writes summary.json (with its flags) too. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: the\n"
+    "fit failed, the parameters are not (or poorly) identifiable, the designed excitation violates its limits or\n"
+    "the validation failed (result written, flags in summary.json and on the report's first screen), 1 I/O failure.";
 
-int identify_command(const std::vector<std::string>& args) {
-  const po::options_description keys = study_options(StudyKind::identification);
-  po::options_description extra("Identify options");
-  extra.add_options()("data", po::value<std::string>()->value_name("FILE.csv"),
-                      "measured data (overrides identification.data): t, q1, q2, tau1, tau2 [, dq1, dq2, ddq1, ddq2]");
-  const StudyCommandLine cl = parse_study_command_line(args, keys, extra);
-  if (cl.help) {
-    print_study_help(
-        "flgrip identify STUDY.ini [--data FILE.csv] [--out DIR] [--section.key value ...]",
-        "Estimates the gripper's link masses and lengths (and, on request, payload and friction) from an\n"
-        "experiment: measured data (--data) or a simulated experiment in which [plant] tracks [trajectory]\n"
-        "under [controller] with its nominal [controller_model], sampled with the [experiment] sensors.\n"
-        "Linear least squares on the lumped parameters starts a Ceres fit on the physical ones; the report\n"
-        "gives standard errors, 95 % intervals, correlations and identifiability, and with\n"
-        "identification.repetitions > 0 validates them by repetition against the Cramer-Rao bound.\n"
-        "Writes estimates.json, identified.ini, fit.csv, resolved.ini, figures and report.md atomically.\n"
-        "Writes summary.json (with its flags) too. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: the\n"
-        "fit failed, the parameters are not (or poorly) identifiable, the designed excitation violates its limits or\n"
-        "the validation failed (result written, flags in summary.json and on the report's first screen), 1 I/O failure.",
-        keys, extra);
-    return kExitOk;
-  }
-  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::identification);
-  if (cl.overrides.count("data")) study.identification.data = cl.overrides["data"].as<std::string>();
-  if (cl.out_dir) study.output_dir = *cl.out_dir;
-  const ident::IdentificationOptions options = identification_options(study);
-  if (!study.identification.data.empty() && study.identification.repetitions > 0)
-    throw InputError(study.file + ": identification.repetitions = " + std::to_string(study.identification.repetitions) +
-                     ": validation by repetition needs a simulated experiment (no identification.data / --data)");
-
-  // The excitation: designed (NLopt) within the study's limits, or as given.
+// The limits of a designed excitation ([identification], angles in degrees).
+ident::ExcitationLimits excitation_limits(const SimulationStudy& study) {
   ident::ExcitationLimits limits;
   const IdentificationSpec& spec = study.identification;
   for (int j = 0; j < 2; ++j) {
@@ -81,107 +63,107 @@ int identify_command(const std::vector<std::string>& args) {
   }
   limits.dq_max = spec.dq_max;
   limits.tau_max = spec.tau_max;
-  std::optional<ident::ExcitationDesign> design;
-  const model::Parameters& nominal = study.scenario.controller.model;
-  ident::ExcitationDesignOptions d;
-  if (spec.design) {
-    limits.validate("identification");
-    d.harmonics = study.trajectory.harmonics;
-    d.base_frequency = study.trajectory.base_frequency;
-    d.criterion = ident::parse_design_criterion(spec.design_criterion, "identification");
-    d.max_evaluations = spec.design_evaluations;
-    d.seed = study.experiment.seed;
-    d.validate("identification");
-  }
-  // The data: measured, or a simulated experiment whose truth is known.
-  ident::Dataset measured;
-  std::optional<ident::Experiment> experiment;
-  std::string source;
-  if (!study.identification.data.empty()) {
-    measured = ident::load_dataset_csv(study.identification.data);
-    source = study.identification.data;
-  }
-  report::OutputDir out(study.output_dir, output_owner(study));  // bad output directory: exit 2 before any work
-  if (spec.design) {
-    if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
-    design = ident::design_excitation(nominal, options.unknowns, options.noise, limits, d);
-    study.scenario.reference = design->excitation;
-  }
-  if (study.identification.data.empty()) {
-    experiment = ident::simulate_experiment(study.scenario, study.sim, study.experiment);
-    if (!experiment->summary.ok()) {
-      std::fprintf(stderr, "flgrip identify: the simulated experiment failed: %s: %s\n",
-                   std::string(sim::to_string(experiment->summary.status)).c_str(),
-                   experiment->summary.message.c_str());
-      out.write("resolved.ini", resolved_ini(study));
-      out.write("experiment_failure.txt", experiment->summary.message + "\n");
-      const report::Flags flags = {{"identify", "experiment_failed",
-                                    "The simulated experiment failed (" + std::string(sim::to_string(experiment->summary.status)) +
-                                        ": " + experiment->summary.message +
-                                        "), so nothing was identified. Change the excitation ([trajectory] or [excitation]), "
-                                        "the [controller] or [sim] so that the experiment runs to the end."}};
-      out.write("summary.json", report::identification_failure_summary_json(study.name, study.file, flags));
-      report::write_reports(out, "# Identification report: " + study.name + "\n\n" + report::flags_markdown(flags),
-                            "flgrip identification: " + study.name);
-      out.commit();
-      std::printf("%s", report::flags_text(flags).c_str());
-      return kExitNumerical;
-    }
-    measured = experiment->measured;
-    source = "simulated experiment";
-  }
+  return limits;
+}
 
-  const ident::IdentificationResult result = ident::identify(measured, options);
-  std::optional<ident::RepetitionSummary> repetitions;
+// The excitation design's settings (identification.design = true), validated with its limits.
+ident::ExcitationDesignOptions design_options(const SimulationStudy& study, const ident::ExcitationLimits& limits) {
+  ident::ExcitationDesignOptions d;
+  limits.validate("identification");
+  d.harmonics = study.trajectory.harmonics;
+  d.base_frequency = study.trajectory.base_frequency;
+  d.criterion = ident::parse_design_criterion(study.identification.design_criterion, "identification");
+  d.max_evaluations = study.identification.design_evaluations;
+  d.seed = study.experiment.seed;
+  d.validate("identification");
+  return d;
+}
+
+// A simulated experiment that did not run to the end: resolved.ini, the failure and its flag are
+// written, nothing is identified.
+int experiment_failed(report::OutputDir& out, const SimulationStudy& study, const sim::SimSummary& summary) {
+  std::fprintf(stderr, "flgrip identify: the simulated experiment failed: %s: %s\n",
+               std::string(sim::to_string(summary.status)).c_str(), summary.message.c_str());
+  out.write("resolved.ini", resolved_ini(study));
+  out.write("experiment_failure.txt", summary.message + "\n");
+  const report::Flags flags = {{"identify", "experiment_failed",
+                                "The simulated experiment failed (" + std::string(sim::to_string(summary.status)) +
+                                    ": " + summary.message +
+                                    "), so nothing was identified. Change the excitation ([trajectory] or [excitation]), "
+                                    "the [controller] or [sim] so that the experiment runs to the end."}};
+  out.write("summary.json", report::identification_failure_summary_json(study.name, study.file, flags));
+  report::write_reports(out, "# Identification report: " + study.name + "\n\n" + report::flags_markdown(flags),
+                        "flgrip identification: " + study.name);
+  out.commit();
+  std::printf("%s", report::flags_text(flags).c_str());
+  return kExitNumerical;
+}
+
+// A simulated experiment's truth, its Cramer-Rao bound and, with identification.repetitions > 0,
+// the validation by repetition.
+struct Validation {
   std::optional<model::Parameters> truth;
   std::optional<Eigen::MatrixXd> crb;
-  if (experiment) {
-    truth = study.scenario.plant;
-    const ident::Dataset& t = experiment->truth;
-    crb = ident::cramer_rao_bound(ident::FitData{t.q, t.dq, t.ddq, t.tau}, *truth, options.unknowns, options.noise);
-    if (study.identification.repetitions > 0) {
-      ident::RepetitionOptions r;
-      r.repetitions = study.identification.repetitions;
-      r.seed = study.experiment.seed;
-      r.threads = study.identification.threads;
-      r.validate("identification");
-      if (::isatty(STDERR_FILENO))
-        std::fprintf(stderr, "flgrip identify: %d repetitions...\n", r.repetitions);
-      repetitions = ident::repeat_identification(t, *truth, study.experiment, options, r);
-      crb = repetitions->crb;  // on the samples identify() fits
-    }
-  }
+  std::optional<ident::RepetitionSummary> repetitions;
+};
 
-  report::IdentificationRun run{study.name, study.file, source, measured, options, result, truth, crb,
-                                repetitions ? &*repetitions : nullptr, {}, design ? &*design : nullptr};
+Validation validation(const SimulationStudy& study, const ident::Experiment& experiment,
+                      const ident::IdentificationOptions& options) {
+  Validation v;
+  v.truth = study.scenario.plant;
+  const ident::Dataset& t = experiment.truth;
+  v.crb = ident::cramer_rao_bound(ident::FitData{t.q, t.dq, t.ddq, t.tau}, *v.truth, options.unknowns, options.noise);
+  if (study.identification.repetitions > 0) {
+    ident::RepetitionOptions r;
+    r.repetitions = study.identification.repetitions;
+    r.seed = study.experiment.seed;
+    r.threads = study.identification.threads;
+    r.validate("identification");
+    if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: %d repetitions...\n", r.repetitions);
+    v.repetitions = ident::repeat_identification(t, *v.truth, study.experiment, options, r);
+    v.crb = v.repetitions->crb;  // on the samples identify() fits
+  }
+  return v;
+}
+
+// The excitation's frequencies and, for a simulated experiment, the predicted accuracy of the
+// candidates for the same sampling and noise.
+void add_experiment_facts(report::IdentificationRun& run, const SimulationStudy& study,
+                          const ident::ExcitationLimits& limits, bool simulated, bool designed) {
   if (study.scenario.reference.is_fourier()) {
     const trajectory::FourierTrajectory& f = study.scenario.reference.fourier();
     for (int l = 1; l <= f.harmonics(); ++l) run.signal_frequencies.push_back(l * f.base_frequency());
   } else {
     run.signal_frequencies = {0.25, 0.5, 1.0, 2.0};
   }
-  if (experiment) run.angle_noise_std = study.experiment.q_noise_std;
-  // Predicted accuracy of the candidates, for the same sampling and noise as the experiment.
-  if (experiment) {
-    const double rate = study.experiment.sample_rate, duration = study.sim.t_end;
-    run.predictions.push_back({"paper's move", ident::predict_accuracy(sim::Scenario{}.reference, nominal,
-                                                                         options.unknowns, options.noise, rate, duration)});
-    if (limits.q_min[0] < limits.q_max[0] && limits.q_min[1] < limits.q_max[1])
-      run.predictions.push_back(
-          {"hand-picked excitation",
-           ident::predict_accuracy(ident::hand_picked_excitation(limits, study.trajectory.base_frequency,
-                                                                 std::max(3, study.trajectory.harmonics)),
-                                   nominal, options.unknowns, options.noise, rate, duration)});
-    run.predictions.push_back({design ? "designed excitation (used)" : "this experiment",
-                               ident::predict_accuracy(study.scenario.reference, nominal, options.unknowns,
-                                                       options.noise, rate, duration)});
-  }
+  if (!simulated) return;
+  run.angle_noise_std = study.experiment.q_noise_std;
+  const model::Parameters& nominal = study.scenario.controller.model;
+  const ident::IdentificationOptions& options = run.options;
+  const double rate = study.experiment.sample_rate, duration = study.sim.t_end;
+  run.predictions.push_back({"paper's move", ident::predict_accuracy(sim::Scenario{}.reference, nominal,
+                                                                       options.unknowns, options.noise, rate, duration)});
+  if (limits.q_min[0] < limits.q_max[0] && limits.q_min[1] < limits.q_max[1])
+    run.predictions.push_back(
+        {"hand-picked excitation",
+         ident::predict_accuracy(ident::hand_picked_excitation(limits, study.trajectory.base_frequency,
+                                                               std::max(3, study.trajectory.harmonics)),
+                                 nominal, options.unknowns, options.noise, rate, duration)});
+  run.predictions.push_back({designed ? "designed excitation (used)" : "this experiment",
+                             ident::predict_accuracy(study.scenario.reference, nominal, options.unknowns,
+                                                     options.noise, rate, duration)});
+}
+
+// Writes the results and prints the estimates; returns the exit code.
+int write_results(report::OutputDir& out, const SimulationStudy& study, const report::IdentificationRun& run,
+                  bool simulated) {
+  const ident::IdentificationResult& result = run.result;
   out.write("estimates.json", report::estimates_json(run));
   out.write("summary.json", report::identification_summary_json(run));
   out.write("identified.ini", report::identified_ini(run));
   out.write("fit.csv", report::fit_csv(run));
-  if (experiment) out.write("measured.csv", ident::dataset_csv(measured));
-  if (repetitions) out.write("repetitions.csv", report::repetitions_csv(*repetitions));
+  if (simulated) out.write("measured.csv", ident::dataset_csv(run.measured));
+  if (run.repetitions != nullptr) out.write("repetitions.csv", report::repetitions_csv(*run.repetitions));
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;
   if (study.plots) plots = report::make_identification_plots(out, run);
@@ -197,21 +179,77 @@ int identify_command(const std::vector<std::string>& args) {
     for (const report::Flag& f : flags) checks += (checks.empty() ? "" : ", ") + f.check;
     outcome = "FLAGGED: " + checks + " (fit status " + outcome + ")";
   }
-  std::printf("study %s: identification %s (%s, %zu samples)\n", study.name.c_str(), outcome.c_str(), source.c_str(),
-              measured.size());
+  std::printf("study %s: identification %s (%s, %zu samples)\n", study.name.c_str(), outcome.c_str(),
+              run.data_source.c_str(), run.measured.size());
   for (std::size_t i = 0; i < result.nls.estimates.size(); ++i) {
     const ident::ParameterEstimate& e = result.nls.estimates[i];
     std::printf("  %-13s %.6g +- %.2g (95 %%)", e.name.c_str(), e.value, 1.96 * e.std);
-    if (truth) std::printf("   truth %.6g", ident::parameter_values(*truth, options.unknowns)[static_cast<Eigen::Index>(i)]);
+    if (run.truth)
+      std::printf("   truth %.6g",
+                  ident::parameter_values(*run.truth, run.options.unknowns)[static_cast<Eigen::Index>(i)]);
     std::printf("\n");
   }
-  if (repetitions)
-    std::printf("  %d repetitions, %d failed, %.3g s\n", repetitions->repetitions, repetitions->failures,
-                repetitions->time_s);
+  if (run.repetitions != nullptr)
+    std::printf("  %d repetitions, %d failed, %.3g s\n", run.repetitions->repetitions, run.repetitions->failures,
+                run.repetitions->time_s);
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
   std::printf("%s", report::flags_text(flags).c_str());
   std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());
   return flags.empty() ? kExitOk : kExitNumerical;
+}
+
+}  // namespace
+
+int identify_command(const std::vector<std::string>& args) {
+  const po::options_description keys = study_options(StudyKind::identification);
+  po::options_description extra("Identify options");
+  extra.add_options()("data", po::value<std::string>()->value_name("FILE.csv"),
+                      "measured data (overrides identification.data): t, q1, q2, tau1, tau2 [, dq1, dq2, ddq1, ddq2]");
+  const StudyCommandLine cl = parse_study_command_line(args, keys, extra);
+  if (cl.help) {
+    print_study_help(kUsage, kAbout, keys, extra);
+    return kExitOk;
+  }
+  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::identification);
+  if (cl.overrides.count("data")) study.identification.data = cl.overrides["data"].as<std::string>();
+  if (cl.out_dir) study.output_dir = *cl.out_dir;
+  const ident::IdentificationOptions options = identification_options(study);
+  if (!study.identification.data.empty() && study.identification.repetitions > 0)
+    throw InputError(study.file + ": identification.repetitions = " + std::to_string(study.identification.repetitions) +
+                     ": validation by repetition needs a simulated experiment (no identification.data / --data)");
+
+  // The excitation: designed (NLopt) within the study's limits, or as given.
+  const ident::ExcitationLimits limits = excitation_limits(study);
+  const bool designed = study.identification.design;
+  const ident::ExcitationDesignOptions d = designed ? design_options(study, limits) : ident::ExcitationDesignOptions{};
+  // The data: measured, or a simulated experiment whose truth is known.
+  ident::Dataset measured;
+  std::optional<ident::Experiment> experiment;
+  std::string source;
+  if (!study.identification.data.empty()) {
+    measured = ident::load_dataset_csv(study.identification.data);
+    source = study.identification.data;
+  }
+  report::OutputDir out(study.output_dir, output_owner(study));  // bad output directory: exit 2 before any work
+  std::optional<ident::ExcitationDesign> design;
+  if (designed) {
+    if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
+    design = ident::design_excitation(study.scenario.controller.model, options.unknowns, options.noise, limits, d);
+    study.scenario.reference = design->excitation;
+  }
+  if (study.identification.data.empty()) {
+    experiment = ident::simulate_experiment(study.scenario, study.sim, study.experiment);
+    if (!experiment->summary.ok()) return experiment_failed(out, study, experiment->summary);
+    measured = experiment->measured;
+    source = "simulated experiment";
+  }
+
+  const ident::IdentificationResult result = ident::identify(measured, options);
+  const Validation v = experiment ? validation(study, *experiment, options) : Validation{};
+  report::IdentificationRun run{study.name, study.file, source, measured, options, result, v.truth, v.crb,
+                                v.repetitions ? &*v.repetitions : nullptr, {}, design ? &*design : nullptr};
+  add_experiment_facts(run, study, limits, experiment.has_value(), designed);
+  return write_results(out, study, run, experiment.has_value());
 }
 
 }  // namespace flgrip::cli

@@ -102,61 +102,48 @@ tune::TuningOptions tuning_options(const SimulationStudy& study) {
   return options;
 }
 
-int tune_command(const std::vector<std::string>& args) {
-  const po::options_description keys = study_options(StudyKind::tuning);
-  const po::options_description extra("");
-  // Hidden, for fault tests: exit abruptly (as if killed) after this many checkpointed evaluations.
-  po::options_description hidden("");
-  hidden.add_options()("abort-after-evaluations", po::value<int>(), "");
-  const StudyCommandLine cl = parse_study_command_line(args, keys, hidden);
-  if (cl.help) {
-    print_study_help("flgrip tune STUDY.ini [--out DIR] [--section.key value ...]",
-                     "Tunes the FL-PD gains (omega0, zeta per joint; Kp = omega0^2, Kd = 2 zeta omega0) and the\n"
-                     "acceleration time Ta of the study's move with NLopt ([tuning] algorithm: COBYLA by default; SLSQP\n"
-                     "and MMA with exact gradients from CVODES forward sensitivities; global MLSL, ISRES, DIRECT-L) so as\n"
-                     "to minimize [tuning] objective under the torque limits; every evaluation is one simulation of the\n"
-                     "study, and the result is re-checked by an independent one. Writes tuned.ini\n"
-                     "(a [controller] and [trajectory] section to include), summary.json, history.csv, resolved.ini and\n"
-                     "report.md/html atomically; killed, the same command resumes from the checkpoint of its\n"
-                     "evaluations. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: no feasible\n"
-                     "point, tuned values on the search bounds, or (robust) the chance constraint not demonstrated on the\n"
-                     "fresh ensemble (result written, flags in summary.json and on the report's first screen), 1 I/O failure.",
-                     keys, extra);
-    return kExitOk;
-  }
-  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
-  if (cl.out_dir) study.output_dir = *cl.out_dir;
-  tune::TuningOptions options = tuning_options(study);
-  const bool terminal = ::isatty(STDERR_FILENO) != 0;
-  if (terminal) options.progress = print_progress;
-  g_start = std::chrono::steady_clock::now();
-  report::OutputDir out(study.output_dir, output_owner(study));
+namespace {
 
-  // Robust: the [uncertainty] ensemble (common random numbers for every candidate).
+const char* const kUsage = "flgrip tune STUDY.ini [--out DIR] [--section.key value ...]";
+const char* const kAbout =
+    "Tunes the FL-PD gains (omega0, zeta per joint; Kp = omega0^2, Kd = 2 zeta omega0) and the\n"
+    "acceleration time Ta of the study's move with NLopt ([tuning] algorithm: COBYLA by default; SLSQP\n"
+    "and MMA with exact gradients from CVODES forward sensitivities; global MLSL, ISRES, DIRECT-L) so as\n"
+    "to minimize [tuning] objective under the torque limits; every evaluation is one simulation of the\n"
+    "study, and the result is re-checked by an independent one. Writes tuned.ini\n"
+    "(a [controller] and [trajectory] section to include), summary.json, history.csv, resolved.ini and\n"
+    "report.md/html atomically; killed, the same command resumes from the checkpoint of its\n"
+    "evaluations. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: no feasible\n"
+    "point, tuned values on the search bounds, or (robust) the chance constraint not demonstrated on the\n"
+    "fresh ensemble (result written, flags in summary.json and on the report's first screen), 1 I/O failure.";
+
+// Robust tuning (tuning.robust): the [uncertainty] ensemble, common random numbers for every candidate.
+std::optional<tune::RobustTuning> robust_tuning(SimulationStudy& study, const tune::TuningOptions& options) {
+  if (!study.tuning.robust) return std::nullopt;
   std::optional<tune::RobustTuning> robust;
-  if (study.tuning.robust) {
-    robust.emplace();
-    robust->uncertain = uncertain_parameters(study);
-    robust->correlated = identified_uncertainty(study);
-    if (robust->uncertain.empty() && !robust->correlated)
-      throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution "
-                       "or from_identification");
-    robust->samples = static_cast<std::size_t>(study.tuning.ensemble_samples);
-    robust->quantile = study.tuning.quantile;
-    robust->alpha = study.tuning.alpha;
-    robust->seed = study.robustness.seed;
-    robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
-    robust->backoff_rounds = study.tuning.backoff_rounds;
-    require(robust->quantile < 1.0, study.file, "tuning.quantile", robust->quantile, "must be in (0, 1)");
-    require(robust->alpha < 1.0, study.file, "tuning.alpha", robust->alpha, "must be in (0, 1)");
-  }
-  if (robust && options.uses_smooth_evaluator(study.scenario))
+  robust.emplace();
+  robust->uncertain = uncertain_parameters(study);
+  robust->correlated = identified_uncertainty(study);
+  if (robust->uncertain.empty() && !robust->correlated)
+    throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution "
+                     "or from_identification");
+  robust->samples = static_cast<std::size_t>(study.tuning.ensemble_samples);
+  robust->quantile = study.tuning.quantile;
+  robust->alpha = study.tuning.alpha;
+  robust->seed = study.robustness.seed;
+  robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
+  robust->backoff_rounds = study.tuning.backoff_rounds;
+  require(robust->quantile < 1.0, study.file, "tuning.quantile", robust->quantile, "must be in (0, 1)");
+  require(robust->alpha < 1.0, study.file, "tuning.alpha", robust->alpha, "must be in (0, 1)");
+  if (options.uses_smooth_evaluator(study.scenario))
     throw InputError(study.file + ": tuning.algorithm = " + study.tuning.algorithm +
                      ": robust tuning is derivative-free (cobyla, bobyqa, or a global search with local_algorithm = "
                      "cobyla) and has no effort_weight");
+  return robust;
+}
 
-  // Every evaluation is appended to a checkpoint next to the output folder; a restart of the same
-  // configuration replays the optimizer's path from it (docs/tuning.md, "Resuming").
+// The checkpoint's key: the flgrip version, the resolved configuration and a covariance read from a file.
+std::string tuning_identity(const SimulationStudy& study, const std::optional<tune::RobustTuning>& robust) {
   std::string identity = std::string("flgrip ") + std::string(version()) + "\n" + resolved_ini(study);
   if (robust && robust->correlated) {
     std::ostringstream extra_identity;
@@ -164,31 +151,13 @@ int tune_command(const std::vector<std::string>& args) {
     extra_identity << robust->correlated->mean.transpose() << "\n" << robust->correlated->covariance << "\n";
     identity += extra_identity.str();
   }
-  report::TuningCheckpoint checkpoint(
-      out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".tune-checkpoint"),
-      report::hash_text(identity));
-  if (checkpoint.loaded() > 0)
-    std::fprintf(stderr, "flgrip tune: resuming: %zu checkpointed evaluations replay without simulating\n",
-                 checkpoint.loaded());
-  if (checkpoint.dropped_corrupt())
-    std::fprintf(stderr, "flgrip tune: checkpoint %s: a corrupt record (bad checksum) and all after it were dropped; "
-                 "they are recomputed\n", checkpoint.path().string().c_str());
-  std::optional<AbortingJournal> aborting;
-  if (cl.overrides.count("abort-after-evaluations"))
-    aborting.emplace(checkpoint, cl.overrides["abort-after-evaluations"].as<int>());
-  options.journal = aborting ? static_cast<tune::EvaluationJournal*>(&*aborting) : &checkpoint;
-  tune::TuningResult r;
-  try {
-    r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust) : tune::tune(study.scenario, study.sim, options);
-  } catch (const InputError&) {
-    if (checkpoint.loaded() == 0 && checkpoint.recorded() == 0) checkpoint.remove();  // bad input: nothing written
-    throw;
-  }
-  options.journal = nullptr;
-  if (checkpoint.loaded() > 0)
-    std::fprintf(stderr, "flgrip tune: %zu evaluations replayed from the checkpoint, %zu evaluated live\n",
-                 checkpoint.replayed(), checkpoint.recorded());
-  if (terminal) std::fprintf(stderr, "\r  %d evaluations in %.3g s; checking the result...%20s\n", r.evaluations, r.time_s, "");
+  return identity;
+}
+
+// After the optimization: the independent checks, the results written, the summary printed; the exit code.
+int write_results(report::OutputDir& out, report::TuningCheckpoint& checkpoint, const SimulationStudy& study,
+                  const tune::TuningOptions& options, const std::optional<tune::RobustTuning>& robust,
+                  const tune::TuningResult& r) {
   sim::TrajectoryLog study_log, tuned_log;
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim, study.plots ? &study_log : nullptr);
   const sim::Scenario tuned = tune::apply(study.scenario, options.variables, r.x);
@@ -232,6 +201,58 @@ int tune_command(const std::vector<std::string>& args) {
               r.feasible ? "feasible" : "INFEASIBLE", r.evaluations, r.time_s, report::flags_text(flags).c_str(),
               (out.final_dir() / "report.md").string().c_str());
   return flags.empty() ? kExitOk : kExitNumerical;
+}
+
+}  // namespace
+
+int tune_command(const std::vector<std::string>& args) {
+  const po::options_description keys = study_options(StudyKind::tuning);
+  const po::options_description extra("");
+  // Hidden, for fault tests: exit abruptly (as if killed) after this many checkpointed evaluations.
+  po::options_description hidden("");
+  hidden.add_options()("abort-after-evaluations", po::value<int>(), "");
+  const StudyCommandLine cl = parse_study_command_line(args, keys, hidden);
+  if (cl.help) {
+    print_study_help(kUsage, kAbout, keys, extra);
+    return kExitOk;
+  }
+  SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
+  if (cl.out_dir) study.output_dir = *cl.out_dir;
+  tune::TuningOptions options = tuning_options(study);
+  const bool terminal = ::isatty(STDERR_FILENO) != 0;
+  if (terminal) options.progress = print_progress;
+  g_start = std::chrono::steady_clock::now();
+  report::OutputDir out(study.output_dir, output_owner(study));
+  const std::optional<tune::RobustTuning> robust = robust_tuning(study, options);
+
+  // Every evaluation is appended to a checkpoint next to the output folder; a restart of the same
+  // configuration replays the optimizer's path from it (docs/tuning.md, "Resuming").
+  report::TuningCheckpoint checkpoint(
+      out.final_dir().parent_path() / ("." + out.final_dir().filename().string() + ".tune-checkpoint"),
+      report::hash_text(tuning_identity(study, robust)));
+  if (checkpoint.loaded() > 0)
+    std::fprintf(stderr, "flgrip tune: resuming: %zu checkpointed evaluations replay without simulating\n",
+                 checkpoint.loaded());
+  if (checkpoint.dropped_corrupt())
+    std::fprintf(stderr, "flgrip tune: checkpoint %s: a corrupt record (bad checksum) and all after it were dropped; "
+                 "they are recomputed\n", checkpoint.path().string().c_str());
+  std::optional<AbortingJournal> aborting;
+  if (cl.overrides.count("abort-after-evaluations"))
+    aborting.emplace(checkpoint, cl.overrides["abort-after-evaluations"].as<int>());
+  options.journal = aborting ? static_cast<tune::EvaluationJournal*>(&*aborting) : &checkpoint;
+  tune::TuningResult r;
+  try {
+    r = robust ? tune::tune_robust(study.scenario, study.sim, options, *robust) : tune::tune(study.scenario, study.sim, options);
+  } catch (const InputError&) {
+    if (checkpoint.loaded() == 0 && checkpoint.recorded() == 0) checkpoint.remove();  // bad input: nothing written
+    throw;
+  }
+  options.journal = nullptr;
+  if (checkpoint.loaded() > 0)
+    std::fprintf(stderr, "flgrip tune: %zu evaluations replayed from the checkpoint, %zu evaluated live\n",
+                 checkpoint.replayed(), checkpoint.recorded());
+  if (terminal) std::fprintf(stderr, "\r  %d evaluations in %.3g s; checking the result...%20s\n", r.evaluations, r.time_s, "");
+  return write_results(out, checkpoint, study, options, robust, r);
 }
 
 }  // namespace flgrip::cli
