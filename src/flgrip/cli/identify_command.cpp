@@ -23,18 +23,11 @@ namespace {
 
 // The estimator's settings from the study's [identification] and [experiment] sections.
 ident::IdentificationOptions identification_options(const SimulationStudy& s) {
-  ident::IdentificationOptions o;
-  o.unknowns.payload = s.identification.payload;
-  o.unknowns.friction = s.identification.friction;
+  ident::IdentificationOptions o = s.identification.options;
   for (int j = 0; j < 2; ++j) {
     const double given = s.identification.tau_std[j], sensor = s.experiment.tau_noise_std[j];
     o.noise.tau_std[j] = given > 0.0 ? given : sensor > 0.0 ? sensor : 1e-5;
   }
-  o.filter.half_window = s.identification.filter_half_window;
-  o.filter.order = s.identification.filter_order;
-  o.nls.loss = ident::parse_loss(s.identification.loss, "identification");
-  o.nls.loss_scale = s.identification.loss_scale;
-  o.start_from_linear = s.identification.start == "linear";
   o.known = s.scenario.controller.model;  // the nominal model: known g, start, fixed parameters
   o.validate("identification");
   return o;
@@ -53,27 +46,12 @@ const char* const kAbout =
     "fit failed, the parameters are not (or poorly) identifiable, the designed excitation violates its limits or\n"
     "the validation failed (result written, flags in summary.json and on the report's first screen), 1 I/O failure.";
 
-// The limits of a designed excitation ([identification], angles in degrees).
-ident::ExcitationLimits excitation_limits(const SimulationStudy& study) {
-  ident::ExcitationLimits limits;
-  const IdentificationSpec& spec = study.identification;
-  for (int j = 0; j < 2; ++j) {
-    limits.q_min[j] = deg_to_rad(spec.q_min_deg[j]);
-    limits.q_max[j] = deg_to_rad(spec.q_max_deg[j]);
-  }
-  limits.dq_max = spec.dq_max;
-  limits.tau_max = spec.tau_max;
-  return limits;
-}
-
 // The excitation design's settings (identification.design = true), validated with its limits.
 ident::ExcitationDesignOptions design_options(const SimulationStudy& study, const ident::ExcitationLimits& limits) {
-  ident::ExcitationDesignOptions d;
+  ident::ExcitationDesignOptions d = study.identification.design_options;
   limits.validate("identification");
   d.harmonics = study.trajectory.harmonics;
   d.base_frequency = study.trajectory.base_frequency;
-  d.criterion = ident::parse_design_criterion(study.identification.design_criterion, "identification");
-  d.max_evaluations = study.identification.design_evaluations;
   d.seed = study.experiment.seed;
   d.validate("identification");
   return d;
@@ -113,11 +91,9 @@ Validation validation(const SimulationStudy& study, const ident::Experiment& exp
   v.truth = study.scenario.plant;
   const ident::Dataset& t = experiment.truth;
   v.crb = ident::cramer_rao_bound(ident::FitData{t.q, t.dq, t.ddq, t.tau}, *v.truth, options.unknowns, options.noise);
-  if (study.identification.repetitions > 0) {
-    ident::RepetitionOptions r;
-    r.repetitions = study.identification.repetitions;
+  if (study.identification.repetition.repetitions > 0) {
+    ident::RepetitionOptions r = study.identification.repetition;
     r.seed = study.experiment.seed;
-    r.threads = study.identification.threads;
     r.validate("identification");
     if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: %d repetitions...\n", r.repetitions);
     v.repetitions = ident::repeat_identification(t, *v.truth, study.experiment, options, r);
@@ -214,12 +190,13 @@ int identify_command(const std::vector<std::string>& args) {
   if (cl.overrides.count("data")) study.identification.data = cl.overrides["data"].as<std::string>();
   if (cl.out_dir) study.output_dir = *cl.out_dir;
   const ident::IdentificationOptions options = identification_options(study);
-  if (!study.identification.data.empty() && study.identification.repetitions > 0)
-    throw InputError(study.file + ": identification.repetitions = " + std::to_string(study.identification.repetitions) +
+  const int repetitions = study.identification.repetition.repetitions;
+  if (!study.identification.data.empty() && repetitions > 0)
+    throw InputError(study.file + ": identification.repetitions = " + std::to_string(repetitions) +
                      ": validation by repetition needs a simulated experiment (no identification.data / --data)");
 
   // The excitation: designed (NLopt) within the study's limits, or as given.
-  const ident::ExcitationLimits limits = excitation_limits(study);
+  const ident::ExcitationLimits& limits = study.identification.limits;
   const bool designed = study.identification.design;
   const ident::ExcitationDesignOptions d = designed ? design_options(study, limits) : ident::ExcitationDesignOptions{};
   // The data: measured, or a simulated experiment whose truth is known.

@@ -311,7 +311,7 @@ const std::vector<NumberKey>& number_keys() {
         [](S& s) -> double& { return s.experiment.outlier_scale; });
     // [identification]
     add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.identification.loss_scale; });
+        [](S& s) -> double& { return s.identification.options.nls.loss_scale; });
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
       add("identification.tau" + n + "_std", "N m",
@@ -320,14 +320,17 @@ const std::vector<NumberKey>& number_keys() {
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("identification.q" + n + "_min_deg", "deg", "lower position limit of joint " + n + " for the designed excitation",
-          Rule::finite, Group::always, [i](S& s) -> double& { return s.identification.q_min_deg[i]; });
-      add("identification.q" + n + "_max_deg", "deg", "upper position limit of joint " + n + " for the designed excitation",
-          Rule::finite, Group::always, [i](S& s) -> double& { return s.identification.q_max_deg[i]; });
+      // ident::ExcitationLimits, angles in degrees at the key
+      k.push_back({"identification.q" + n + "_min_deg", "deg",
+                   "lower position limit of joint " + n + " for the designed excitation", Rule::finite, Group::always,
+                   [i](S& s) -> double& { return s.identification.limits.q_min[i]; }, false, true});
+      k.push_back({"identification.q" + n + "_max_deg", "deg",
+                   "upper position limit of joint " + n + " for the designed excitation", Rule::finite, Group::always,
+                   [i](S& s) -> double& { return s.identification.limits.q_max[i]; }, false, true});
       add("identification.dq" + n + "_max", "rad/s", "velocity limit of joint " + n + " for the designed excitation",
-          Rule::positive, Group::always, [i](S& s) -> double& { return s.identification.dq_max[i]; });
+          Rule::positive, Group::always, [i](S& s) -> double& { return s.identification.limits.dq_max[i]; });
       add("identification.tau" + n + "_max", "N m", "torque limit of joint " + n + " for the designed excitation",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.tau_max[i]; });
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.limits.tau_max[i]; });
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
@@ -356,6 +359,13 @@ const std::vector<NumberKey>& number_keys() {
 }
 
 std::vector<TextKey> base_text_keys();
+
+const NumberKey& number_key(const std::string& key) {
+  const auto it = std::find_if(number_keys().begin(), number_keys().end(),
+                               [&](const NumberKey& k) { return k.key == key; });
+  FLGRIP_DEMAND(it != number_keys().end());
+  return *it;
+}
 
 std::vector<TextKey> tuning_keys() {
   std::vector<TextKey> keys = {
@@ -431,12 +441,18 @@ std::vector<TextKey> base_text_keys() {
        [](S& s, const std::string& v) { s.sim.integrator = sim::parse_integrator(v, "sim"); }},
       {"identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate", {},
        [](S& s) -> std::string& { return s.identification.data; }},
-      {"identification.loss", "robust loss against outliers", {"none", "huber", "cauchy"},
-       [](S& s) -> std::string& { return s.identification.loss; }},
+      {"identification.loss", "robust loss against outliers", {"none", "huber", "cauchy"}, nullptr,
+       [](const S& s) { return std::string(ident::to_string(s.identification.options.nls.loss)); },
+       [](S& s, const std::string& v) { s.identification.options.nls.loss = ident::parse_loss(v, "identification"); }},
       {"identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
-       {"linear", "model"}, [](S& s) -> std::string& { return s.identification.start; }},
-      {"identification.design_criterion", "criterion of the excitation design", {"max_relative_std", "d_optimal"},
-       [](S& s) -> std::string& { return s.identification.design_criterion; }},
+       {"linear", "model"}, nullptr,
+       [](const S& s) { return std::string(s.identification.options.start_from_linear ? "linear" : "model"); },
+       [](S& s, const std::string& v) { s.identification.options.start_from_linear = v == "linear"; }},
+      {"identification.design_criterion", "criterion of the excitation design", {"max_relative_std", "d_optimal"}, nullptr,
+       [](const S& s) { return std::string(ident::to_string(s.identification.design_options.criterion)); },
+       [](S& s, const std::string& v) {
+         s.identification.design_options.criterion = ident::parse_design_criterion(v, "identification");
+       }},
       {"robustness.design", "sampling design", {"monte_carlo", "latin_hypercube", "sobol"},
        [](S& s) -> std::string& { return s.robustness.design; }},
       // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
@@ -452,9 +468,9 @@ struct BoolKey {
 
 const std::vector<BoolKey>& bool_keys() {
   static const std::vector<BoolKey> keys = {
-      {"identification.payload", "estimate the payload mass", [](S& s) -> bool& { return s.identification.payload; }},
+      {"identification.payload", "estimate the payload mass", [](S& s) -> bool& { return s.identification.options.unknowns.payload; }},
       {"identification.friction", "estimate viscous and Coulomb friction",
-       [](S& s) -> bool& { return s.identification.friction; }},
+       [](S& s) -> bool& { return s.identification.options.unknowns.friction; }},
       {"identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
        "harmonics) with NLopt instead of using the given coefficients",
        [](S& s) -> bool& { return s.identification.design; }},
@@ -493,15 +509,15 @@ const std::vector<IntegerKey>& integer_keys() {
       integer_key("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
                   [](S& s) -> std::uint64_t& { return s.experiment.seed; }),
       integer_key("identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
-                  [](S& s) -> int& { return s.identification.filter_half_window; }),
+                  [](S& s) -> int& { return s.identification.options.filter.half_window; }),
       integer_key("identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
-                  [](S& s) -> int& { return s.identification.filter_order; }),
+                  [](S& s) -> int& { return s.identification.options.filter.order; }),
       integer_key("identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0,
-                  1000000, [](S& s) -> int& { return s.identification.repetitions; }),
+                  1000000, [](S& s) -> int& { return s.identification.repetition.repetitions; }),
       integer_key("identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
-                  [](S& s) -> int& { return s.identification.design_evaluations; }),
+                  [](S& s) -> int& { return s.identification.design_options.max_evaluations; }),
       integer_key("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
-                  [](S& s) -> int& { return s.identification.threads; }),
+                  [](S& s) -> int& { return s.identification.repetition.threads; }),
       integer_key("robustness.samples", "Monte-Carlo samples", 1, 100000000,
                   [](S& s) -> long long& { return s.robustness.samples; }),
       integer_key("robustness.seed", "seed of the sampling design", 0, (1LL << 62),
@@ -556,6 +572,7 @@ std::vector<std::string> fourier_coefficient_keys(int first) {
 S defaults() {
   S d;
   d.sim.output_dt = 1e-3;
+  d.identification.repetition.repetitions = 0;  // the study's default: no validation by repetition
   return d;
 }
 
@@ -895,12 +912,12 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   if (kind == StudyKind::identification)
     for (int j = 0; j < 2; ++j) {
       const std::string n = std::to_string(j + 1);
-      const IdentificationSpec& id = s.identification;
-      if (id.q_max_deg[j] > id.q_min_deg[j]) continue;
       const std::string lo = "identification.q" + n + "_min_deg", hi = "identification.q" + n + "_max_deg";
+      const double q_min = key_value(number_key(lo), s), q_max = key_value(number_key(hi), s);  // degrees
+      if (q_max > q_min) continue;
       if (src.find(hi) != nullptr)
-        fail(src, hi, format_number(id.q_max_deg[j]), "must be > " + lo + " = " + format_number(id.q_min_deg[j]));
-      fail(src, lo, format_number(id.q_min_deg[j]), "must be < " + hi + " = " + format_number(id.q_max_deg[j]));
+        fail(src, hi, format_number(q_max), "must be > " + lo + " = " + format_number(q_min));
+      fail(src, lo, format_number(q_min), "must be < " + hi + " = " + format_number(q_max));
     }
   // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
   if (kind == StudyKind::study && src.find("identification.design") != nullptr)

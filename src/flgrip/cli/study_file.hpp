@@ -11,7 +11,10 @@
 #include <optional>
 #include <string>
 
+#include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/repetition.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/sim/scenario.hpp"
 
@@ -55,23 +58,18 @@ struct ExcitationSpec {
   double sample_period = -1.0;    ///< [s] of the controller during the experiment; < 0 = [controller]'s
 };
 
-/// [identification]: what to estimate and how.
+/// [identification]: what to estimate and how, in the library's own option structs.
 struct IdentificationSpec {
   std::string data;                 ///< measured CSV; empty = simulate the experiment
-  bool payload = false, friction = false;
-  std::string loss = "none";        ///< none, huber, cauchy
-  double loss_scale = 3.0;          ///< [torque noise stds]
-  int filter_half_window = 12, filter_order = 4;
-  std::string start = "linear";     ///< linear (from the linear estimate) or model ([controller_model])
   Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
-  int repetitions = 0;              ///< validation by repetition; 0 = none
-  int threads = 0;                  ///< 0 = all cores
   bool design = false;              ///< design the Fourier excitation (NLopt) instead of using a, b
-  std::string design_criterion = "max_relative_std";  ///< or d_optimal
-  int design_evaluations = 3000;
-  Vec2 q_min_deg{20.0, -90.0}, q_max_deg{100.0, 0.0};  ///< excitation position limits
-  Vec2 dq_max = Vec2::Constant(2.0);                   ///< [rad/s]
-  Vec2 tau_max = Vec2(8e-3, 2e-3);                     ///< [N m], nominal model along the reference
+  /// unknowns, filter, nls.loss, nls.loss_scale, start_from_linear (noise and known: from the study)
+  ident::IdentificationOptions options;
+  ident::ExcitationLimits limits;   ///< of the designed excitation
+  /// criterion, max_evaluations (harmonics, base_frequency, seed: from [trajectory], [experiment])
+  ident::ExcitationDesignOptions design_options;
+  /// repetitions (0 = no validation by repetition), threads (seed: [experiment]'s)
+  ident::RepetitionOptions repetition;
 };
 
 /// [robustness]: the Monte-Carlo campaign and the specs whose exceedance it estimates.
