@@ -1160,3 +1160,26 @@ TEST(FlgripFlags, StudyStopsAfterANonIdentifiableIdentification) {
   EXPECT_NE(md.find("`stopped_after_identification`"), std::string::npos) << md;
   EXPECT_FALSE(fs::exists(out / "tune-nominal"));
 }
+
+// Keys in degrees bind to radian fields, converted at the key (deg_to_rad on read). resolved.ini
+// and a library rule's message repeat the value as given: 0.041 does not survive deg -> rad -> deg
+// (0.041 * (pi / 180) * (180 / pi) != 0.041), and resolved.ini must repeat the run bit for bit.
+TEST(StudyFile, DegreeKeysAreConvertedAtTheKeyAndRepeatedAsGiven) {
+  ASSERT_NE(flgrip::rad_to_deg(flgrip::deg_to_rad(0.041)), 0.041) << "the case needs a value that does not round-trip";
+  const TempDir dir;
+  const fs::path study =
+      dir.write("s.ini", "[controller]\nsample_period = 0.001\nencoder_resolution_deg = 0.041\nnoise_std_deg = 0.059\n");
+  const auto s = load_simulation_study(study.string(), {});
+  EXPECT_EQ(s.scenario.controller.digital.encoder_resolution, flgrip::deg_to_rad(0.041));
+  EXPECT_EQ(s.scenario.controller.digital.noise_std, flgrip::deg_to_rad(0.059));
+  const std::string ini = flgrip::cli::resolved_ini(s);
+  EXPECT_NE(ini.find("\nencoder_resolution_deg = 0.041\n"), std::string::npos) << ini;
+  EXPECT_NE(ini.find("\nnoise_std_deg = 0.059\n"), std::string::npos) << ini;
+  const fs::path resolved = dir.write("resolved.ini", ini);
+  EXPECT_EQ(load_simulation_study(resolved.string(), {}).scenario.controller.digital.encoder_resolution,
+            s.scenario.controller.digital.encoder_resolution);
+  // The library's rule (ControllerOptions::validate, in radians) is reported at the key, in degrees.
+  const fs::path unsampled = dir.write("u.ini", "[controller]\nencoder_resolution_deg = 0.041\n");
+  EXPECT_EQ(load_error(unsampled.string()),
+            unsampled.string() + ":2: controller.encoder_resolution_deg = 0.041: needs sample_period > 0");
+}

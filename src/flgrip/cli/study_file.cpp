@@ -149,13 +149,13 @@ struct TextKey {
 
 // The field's value in the key's units; a converted key repeats its value as given while the field
 // still holds what was read from it (resolved.ini must repeat the run bit for bit).
-double key_value(const NumberKey& k, const S& s) {
-  const double field = k.ref(const_cast<S&>(s));  // read only
+double key_units(const NumberKey& k, const S& s, double field) {
   if (!k.degrees) return field;
   const auto given = s.given.find(k.key);
   if (given != s.given.end() && deg_to_rad(given->second) == field) return given->second;
   return rad_to_deg(field);
 }
+double key_value(const NumberKey& k, const S& s) { return key_units(k, s, k.ref(const_cast<S&>(s))); }  // read only
 
 // Reads `value` (key units) into the bound field.
 void set_key(const NumberKey& k, S& s, double value) {
@@ -666,9 +666,9 @@ class Source {
   throw InputError(src.where(key) + ": " + key + " = " + value + ": " + rule);
 }
 
-// A library validate() found `e`: names the key bound to the field (in the key's units), or, for a
-// field no key binds, "section.field" at the study file.
-[[noreturn]] void fail_bound(const Source& src, const InputError& e) {
+// A library validate() found `e`: names the key bound to the field, with the value in the key's
+// units (as given), or, for a field no key binds, "section.field" at the study file.
+[[noreturn]] void fail_bound(const Source& src, const InputError& e, const S& s) {
   const auto* f = dynamic_cast<const FieldError*>(&e);
   if (f == nullptr) throw InputError(src.index().file + ": " + e.what());
   std::string section = f->where();
@@ -676,7 +676,7 @@ class Source {
   const std::string field = section + "." + f->field();
   for (const NumberKey& k : number_keys()) {
     const std::string bound = k.field.empty() ? k.key : k.key.substr(0, k.key.find('.') + 1) + k.field;
-    if (bound == field) fail(src, k.key, format_number(k.degrees ? rad_to_deg(f->value()) : f->value()), f->rule());
+    if (bound == field) fail(src, k.key, format_number(key_units(k, s, f->value())), f->rule());
   }
   fail(src, field, format_number(f->value()), f->rule());  // integer keys bind their field's name
 }
@@ -945,7 +945,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     s.sim.validate("sim");
     if (kind == StudyKind::identification || kind == StudyKind::study) s.experiment.validate("experiment");
   } catch (const InputError& e) {
-    fail_bound(src, e);
+    fail_bound(src, e, s);
   }
   // [uncertainty]: each distribution must parse, relative to its nominal value (after the
   // scenario is built, so that angles are in the units scenario_parameter expects).
