@@ -84,10 +84,7 @@ CampaignSetup campaign_setup(SimulationStudy& study) {
       throw InputError(study.file + ": robustness.sensitivity = true: Sobol indices need independent parameters, "
                        "not uncertainty.from_identification");
   }
-  c.options.samples = static_cast<std::size_t>(study.robustness.samples);
-  c.options.design = robust::parse_design(study.robustness.design, "robustness");
-  c.options.seed = study.robustness.seed;
-  c.options.threads = study.robustness.threads;
+  c.options = study.robustness;  // its robust::CampaignOptions
   c.options.validate("robustness");
   return c;
 }

@@ -339,16 +339,16 @@ const std::vector<NumberKey>& number_keys() {
       add("robustness.torque_limit" + n, "N m", "spec on the peak |tau| of joint " + n + " (inf = none)",
           Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
       add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.tau_max[i]; });
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.tau_max[i]; });
       add(std::string("tuning.dq_max") + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.dq_max[i]; });
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.dq_max[i]; });
       add(std::string("tuning.overshoot_max") + n, "rad",
           "limit on max |e| of joint " + n + " after Tf, the overshoot past the goal (inf = none; derivative-free)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.overshoot_max[i]; });
+          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.overshoot_max[i]; });
     }
     add("tuning.effort_weight", "objective / (N^2 m^2 s)",
         "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
-        Group::always, [](S& s) -> double& { return s.tuning.effort_weight; });
+        Group::always, [](S& s) -> double& { return s.tuning.options.effort_weight; });
     add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
         Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.quantile; });
     add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
@@ -374,10 +374,18 @@ std::vector<TextKey> tuning_keys() {
       {"tuning.algorithm",
        "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
        "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
-       {"cobyla", "bobyqa", "slsqp", "mma", "mlsl", "isres", "direct"},
-       [](S& s) -> std::string& { return s.tuning.algorithm; }},
+       {"cobyla", "bobyqa", "slsqp", "mma", "mlsl", "isres", "direct"}, nullptr,
+       [](const S& s) { return std::string(tune::to_string(s.tuning.options.algorithm)); },
+       [](S& s, const std::string& v) { s.tuning.options.algorithm = tune::parse_algorithm(v, "tuning"); }},
       {"tuning.local_algorithm", "refinement after a global search; auto = slsqp where gradients exist, else cobyla",
-       {"auto", "cobyla", "bobyqa", "slsqp", "mma"}, [](S& s) -> std::string& { return s.tuning.local_algorithm; }}};
+       {"auto", "cobyla", "bobyqa", "slsqp", "mma"}, nullptr,
+       [](const S& s) {
+         const std::optional<tune::Algorithm>& local = s.tuning.options.local;
+         return local ? std::string(tune::to_string(*local)) : std::string("auto");
+       },
+       [](S& s, const std::string& v) {
+         s.tuning.options.local = v == "auto" ? std::nullopt : std::optional(tune::parse_algorithm(v, "tuning"));
+       }}};
   for (int i = 0; i < 5; ++i)
     keys.push_back({std::string("tuning.") + kTuningVariables[i],
                     std::string("tune ") + kTuningVariables[i] + " within LOWER UPPER (" +
@@ -453,8 +461,9 @@ std::vector<TextKey> base_text_keys() {
        [](S& s, const std::string& v) {
          s.identification.design_options.criterion = ident::parse_design_criterion(v, "identification");
        }},
-      {"robustness.design", "sampling design", {"monte_carlo", "latin_hypercube", "sobol"},
-       [](S& s) -> std::string& { return s.robustness.design; }},
+      {"robustness.design", "sampling design", {"monte_carlo", "latin_hypercube", "sobol"}, nullptr,
+       [](const S& s) { return std::string(robust::to_string(s.robustness.design)); },
+       [](S& s, const std::string& v) { s.robustness.design = robust::parse_design(v, "robustness"); }},
       // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
       {"output.dir", "output directory; default results/<study name>", {}, nullptr},
   };
@@ -519,7 +528,7 @@ const std::vector<IntegerKey>& integer_keys() {
       integer_key("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
                   [](S& s) -> int& { return s.identification.repetition.threads; }),
       integer_key("robustness.samples", "Monte-Carlo samples", 1, 100000000,
-                  [](S& s) -> long long& { return s.robustness.samples; }),
+                  [](S& s) -> std::size_t& { return s.robustness.samples; }),
       integer_key("robustness.seed", "seed of the sampling design", 0, (1LL << 62),
                   [](S& s) -> std::uint64_t& { return s.robustness.seed; }),
       integer_key("robustness.threads", "threads (0 = all cores)", 0, 1024,
@@ -529,14 +538,14 @@ const std::vector<IntegerKey>& integer_keys() {
       integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
                   [](S& s) -> int& { return s.robustness.sweep_points; }),
       integer_key("tuning.max_evaluations", "candidates the optimizer may evaluate", 1, 1000000,
-                  [](S& s) -> int& { return s.tuning.max_evaluations; }),
+                  [](S& s) -> int& { return s.tuning.options.max_evaluations; }),
       integer_key("tuning.global_evaluations", "evaluations of the global search (mlsl, isres, direct)", 1, 100000000,
-                  [](S& s) -> int& { return s.tuning.global_evaluations; }),
+                  [](S& s) -> int& { return s.tuning.options.global_evaluations; }),
       integer_key("tuning.seed", "seed of the stochastic algorithms (nlopt::srand)", 0, (1LL << 62),
-                  [](S& s) -> std::uint64_t& { return s.tuning.seed; }),
+                  [](S& s) -> std::uint64_t& { return s.tuning.options.seed; }),
       integer_key("tuning.constraint_samples",
                   "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
-                  [](S& s) -> int& { return s.tuning.constraint_samples; }),
+                  [](S& s) -> int& { return s.tuning.options.constraint_samples; }),
       integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
                   [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
       integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,

@@ -17,6 +17,7 @@
 #include "flgrip/ident/repetition.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/sim/scenario.hpp"
+#include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::cli {
 
@@ -72,12 +73,9 @@ struct IdentificationSpec {
   ident::RepetitionOptions repetition;
 };
 
-/// [robustness]: the Monte-Carlo campaign and the specs whose exceedance it estimates.
-struct RobustnessSpec {
-  long long samples = 1000;
-  std::string design = "monte_carlo";  ///< monte_carlo, latin_hypercube, sobol
-  std::uint64_t seed = 1;
-  int threads = 0;
+/// [robustness]: the Monte-Carlo campaign (samples, design, seed and threads: the library's own
+/// robust::CampaignOptions) and the specs whose exceedance it estimates.
+struct RobustnessSpec : robust::CampaignOptions {
   Vec2 final_error_limit = Vec2::Constant(1e-3);  ///< [rad]
   Vec2 torque_limit = Vec2::Constant(kInf);       ///< [N m]; inf = no torque spec
   bool sensitivity = false;                       ///< Sobol indices (N (k + 2) more simulations)
@@ -92,21 +90,15 @@ inline constexpr const char* kTuningVariables[] = {"omega0_1", "omega0_2", "zeta
 struct TuningSpec {
   std::string objective = "rms_error";
   std::array<std::string, 5> bounds;  ///< per kTuningVariables
-  Vec2 tau_max = Vec2::Constant(kInf);
-  Vec2 dq_max = Vec2::Constant(kInf);
-  Vec2 overshoot_max = Vec2::Constant(kInf);
-  int max_evaluations = 300;
+  /// The limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
+  /// constraint_samples); objective and variables come from the two fields above.
+  tune::TuningOptions options;
   bool robust = false;                 ///< over the [uncertainty] ensemble
   long long ensemble_samples = 64;
   double quantile = 0.95, alpha = 0.05;
   long long verification_samples = 1000;
   int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
   int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
-  std::string algorithm = "cobyla", local_algorithm = "auto";
-  int global_evaluations = 1000;
-  std::uint64_t seed = 1;                ///< nlopt::srand before each optimization
-  double effort_weight = 0.0;
-  int constraint_samples = 200;
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.

@@ -69,19 +69,8 @@ class AbortingJournal final : public tune::EvaluationJournal {
 }  // namespace
 
 tune::TuningOptions tuning_options(const SimulationStudy& study) {
-  tune::TuningOptions options;
+  tune::TuningOptions options = study.tuning.options;  // limits and optimizer, bound to the [tuning] keys
   options.objective = tune::parse_objective(study.tuning.objective, "tuning");
-  options.tau_max = study.tuning.tau_max;
-  options.dq_max = study.tuning.dq_max;
-  options.overshoot_max = study.tuning.overshoot_max;
-  options.max_evaluations = study.tuning.max_evaluations;
-  options.algorithm = tune::parse_algorithm(study.tuning.algorithm, study.file + ": tuning.algorithm");
-  if (study.tuning.local_algorithm != "auto")
-    options.local = tune::parse_algorithm(study.tuning.local_algorithm, study.file + ": tuning.local_algorithm");
-  options.global_evaluations = study.tuning.global_evaluations;
-  options.seed = study.tuning.seed;
-  options.effort_weight = study.tuning.effort_weight;
-  options.constraint_samples = study.tuning.constraint_samples;
   const control::Gains& g = study.scenario.controller.gains;
   const double current[5] = {std::sqrt(g.kp[0]), std::sqrt(g.kp[1]), g.kd[0] / (2 * std::sqrt(g.kp[0])),
                              g.kd[1] / (2 * std::sqrt(g.kp[1])), study.scenario.reference.is_trapezoid() ? study.scenario.reference.Ta() : 0.0};
@@ -136,7 +125,7 @@ std::optional<tune::RobustTuning> robust_tuning(SimulationStudy& study, const tu
   require(robust->quantile < 1.0, study.file, "tuning.quantile", robust->quantile, "must be in (0, 1)");
   require(robust->alpha < 1.0, study.file, "tuning.alpha", robust->alpha, "must be in (0, 1)");
   if (options.uses_smooth_evaluator(study.scenario))
-    throw InputError(study.file + ": tuning.algorithm = " + study.tuning.algorithm +
+    throw InputError(study.file + ": tuning.algorithm = " + std::string(tune::to_string(options.algorithm)) +
                      ": robust tuning is derivative-free (cobyla, bobyqa, or a global search with local_algorithm = "
                      "cobyla) and has no effort_weight");
   return robust;
