@@ -7,12 +7,17 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 
+#include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/repetition.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/sim/scenario.hpp"
+#include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::cli {
 
@@ -45,14 +50,6 @@ struct GainSpec {
   Vec2 kp = Vec2::Constant(9.3731 * 9.3731), kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
 };
 
-/// [experiment]: the sensors of a simulated identification experiment (angles in degrees).
-struct ExperimentSpec {
-  double sample_rate = 1000.0;
-  Vec2 q_noise_std_deg = Vec2::Zero(), tau_noise_std = Vec2::Zero();
-  double encoder_resolution_deg = 0.0, outlier_fraction = 0.0, outlier_scale = 20.0;
-  std::uint64_t seed = 1;
-};
-
 /// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
 /// (the pipeline's [trajectory] is the move that is tuned).
 struct ExcitationSpec {
@@ -62,31 +59,23 @@ struct ExcitationSpec {
   double sample_period = -1.0;    ///< [s] of the controller during the experiment; < 0 = [controller]'s
 };
 
-/// [identification]: what to estimate and how.
+/// [identification]: what to estimate and how, in the library's own option structs.
 struct IdentificationSpec {
   std::string data;                 ///< measured CSV; empty = simulate the experiment
-  bool payload = false, friction = false;
-  std::string loss = "none";        ///< none, huber, cauchy
-  double loss_scale = 3.0;          ///< [torque noise stds]
-  int filter_half_window = 12, filter_order = 4;
-  std::string start = "linear";     ///< linear (from the linear estimate) or model ([controller_model])
   Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
-  int repetitions = 0;              ///< validation by repetition; 0 = none
-  int threads = 0;                  ///< 0 = all cores
   bool design = false;              ///< design the Fourier excitation (NLopt) instead of using a, b
-  std::string design_criterion = "max_relative_std";  ///< or d_optimal
-  int design_evaluations = 3000;
-  Vec2 q_min_deg{20.0, -90.0}, q_max_deg{100.0, 0.0};  ///< excitation position limits
-  Vec2 dq_max = Vec2::Constant(2.0);                   ///< [rad/s]
-  Vec2 tau_max = Vec2(8e-3, 2e-3);                     ///< [N m], nominal model along the reference
+  /// unknowns, filter, nls.loss, nls.loss_scale, start_from_linear (noise and known: from the study)
+  ident::IdentificationOptions options;
+  ident::ExcitationLimits limits;   ///< of the designed excitation
+  /// criterion, max_evaluations (harmonics, base_frequency, seed: from [trajectory], [experiment])
+  ident::ExcitationDesignOptions design_options;
+  /// repetitions (0 = no validation by repetition), threads (seed: [experiment]'s)
+  ident::RepetitionOptions repetition;
 };
 
-/// [robustness]: the Monte-Carlo campaign and the specs whose exceedance it estimates.
-struct RobustnessSpec {
-  long long samples = 1000;
-  std::string design = "monte_carlo";  ///< monte_carlo, latin_hypercube, sobol
-  std::uint64_t seed = 1;
-  int threads = 0;
+/// [robustness]: the Monte-Carlo campaign (samples, design, seed and threads: the library's own
+/// robust::CampaignOptions) and the specs whose exceedance it estimates.
+struct RobustnessSpec : robust::CampaignOptions {
   Vec2 final_error_limit = Vec2::Constant(1e-3);  ///< [rad]
   Vec2 torque_limit = Vec2::Constant(kInf);       ///< [N m]; inf = no torque spec
   bool sensitivity = false;                       ///< Sobol indices (N (k + 2) more simulations)
@@ -101,21 +90,15 @@ inline constexpr const char* kTuningVariables[] = {"omega0_1", "omega0_2", "zeta
 struct TuningSpec {
   std::string objective = "rms_error";
   std::array<std::string, 5> bounds;  ///< per kTuningVariables
-  Vec2 tau_max = Vec2::Constant(kInf);
-  Vec2 dq_max = Vec2::Constant(kInf);
-  Vec2 overshoot_max = Vec2::Constant(kInf);
-  int max_evaluations = 300;
+  /// The limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
+  /// constraint_samples); objective and variables come from the two fields above.
+  tune::TuningOptions options;
   bool robust = false;                 ///< over the [uncertainty] ensemble
   long long ensemble_samples = 64;
   double quantile = 0.95, alpha = 0.05;
   long long verification_samples = 1000;
   int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
   int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
-  std::string algorithm = "cobyla", local_algorithm = "auto";
-  int global_evaluations = 1000;
-  std::uint64_t seed = 1;                ///< nlopt::srand before each optimization
-  double effort_weight = 0.0;
-  int constraint_samples = 200;
 };
 
 /// The plant parameters a [uncertainty] section may name, in order.
@@ -132,11 +115,9 @@ struct SimulationStudy {
   std::string include;  ///< [study] include, as given
   TrajectorySpec trajectory;
   GainSpec gains;
-  std::string law = "fl-pd", velocity = "difference", integrator = "dopri5";
-  sim::Scenario scenario;
-  sim::SimOptions sim;
-  ExperimentSpec experiment_spec;
-  ident::ExperimentOptions experiment;  ///< built from experiment_spec (radians)
+  sim::Scenario scenario;               ///< [plant], [controller_model], [controller] (law, limits, digital)
+  sim::SimOptions sim;                  ///< [sim]
+  ident::ExperimentOptions experiment;  ///< [experiment]
   ExcitationSpec excitation;
   IdentificationSpec identification;
   RobustnessSpec robustness;
@@ -146,6 +127,9 @@ struct SimulationStudy {
   std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
   std::filesystem::path output_dir;
   bool plots = true;
+  /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
+  /// resolved.ini repeats them as given while the field still holds their conversion.
+  std::map<std::string, double> given;
 };
 
 /// The study keys (section.key) of `kind` with defaults, units and help.
