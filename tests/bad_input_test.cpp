@@ -288,6 +288,11 @@ std::vector<Case> catalogue() {
        {"covariance[1]", "2 entries"}},
       {"estimates_unknown_name", "robustness", kFromId, "", {{"est.json", estimates("[[1e-8, 0], [0, 1e-8]]", R"(["m1", "mass"])")}},
        "{dir}/est.json", {"names[1] = \"mass\"", "not a plant parameter"}},
+      // A name an [uncertainty] key accepts but the plant does not have: an error, not an abort.
+      {"estimates_digital_controller_name", "robustness", kFromId, "",
+       {{"est.json", R"({"names": ["m1", "sample_period"], "parameters": {"m1": {"value": 0.008, "std": 1e-4}, )"
+                     R"("sample_period": {"value": 0.001, "std": 1e-5}}, "covariance": [[1e-8, 0], [0, 1e-12]]})"}},
+       "{dir}/est.json", {"names[1] = \"sample_period\"", "must be one of m1, l1, m2, l2, g, payload_mass"}},
       {"estimates_no_value", "robustness", kFromId, "", {{"est.json", estimates("[[1e-8, 0], [0, 1e-8]]", R"(["m1", "l1"])")}},
        "{dir}/est.json", {"l1"}},
       {"estimates_and_own_distribution", "robustness", kFromId + "[uncertainty]\n", "--uncertainty.m2 'normal 5%'",
