@@ -9,32 +9,16 @@
 
 namespace flgrip::control {
 
-std::string_view to_string(ControlLaw law) {
-  switch (law) {
-    case ControlLaw::none: return "none";
-    case ControlLaw::fl_pd: return "fl-pd";
-    case ControlLaw::computed_torque: return "computed-torque";
-  }
-  return "?";
-}
+std::string_view to_string(ControlLaw law) { return enum_name(kControlLawNames, law); }
 
 ControlLaw parse_control_law(std::string_view text, std::string_view where) {
-  if (text == "none") return ControlLaw::none;
-  if (text == "fl-pd") return ControlLaw::fl_pd;
-  if (text == "computed-torque") return ControlLaw::computed_torque;
-  throw InputError(std::string(where) + ": law = " + std::string(text) +
-                   ": must be one of none, fl-pd, computed-torque");
+  return parse_enum(kControlLawNames, text, where, "law");
 }
 
-std::string_view to_string(VelocityEstimate v) {
-  return v == VelocityEstimate::state ? "state" : "difference";
-}
+std::string_view to_string(VelocityEstimate v) { return enum_name(kVelocityEstimateNames, v); }
 
 VelocityEstimate parse_velocity_estimate(std::string_view text, std::string_view where) {
-  if (text == "state") return VelocityEstimate::state;
-  if (text == "difference") return VelocityEstimate::difference;
-  throw InputError(std::string(where) + ": velocity = " + std::string(text) +
-                   ": must be one of state, difference");
+  return parse_enum(kVelocityEstimateNames, text, where, "velocity");
 }
 
 Gains Gains::from_damping(const Vec2& zeta, const Vec2& omega0) {

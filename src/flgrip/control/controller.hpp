@@ -12,6 +12,7 @@
 #include <string>
 #include <string_view>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/model/dynamics.hpp"
 #include "flgrip/model/parameters.hpp"
@@ -20,12 +21,16 @@
 namespace flgrip::control {
 
 enum class ControlLaw { none, fl_pd, computed_torque };
+inline constexpr EnumNames<ControlLaw, 3> kControlLawNames{
+    {{ControlLaw::none, "none"}, {ControlLaw::fl_pd, "fl-pd"}, {ControlLaw::computed_torque, "computed-torque"}}};
 std::string_view to_string(ControlLaw law);
 /// Parses "none", "fl-pd", "computed-torque"; throws InputError naming `where` otherwise.
 ControlLaw parse_control_law(std::string_view text, std::string_view where);
 
 /// How the digital controller obtains joint velocities.
 enum class VelocityEstimate { state, difference };
+inline constexpr EnumNames<VelocityEstimate, 2> kVelocityEstimateNames{
+    {{VelocityEstimate::state, "state"}, {VelocityEstimate::difference, "difference"}}};
 std::string_view to_string(VelocityEstimate v);
 VelocityEstimate parse_velocity_estimate(std::string_view text, std::string_view where);
 

@@ -407,18 +407,11 @@ void ExcitationLimits::validate(std::string_view where) const {
 }
 
 std::string_view to_string(DesignCriterion criterion) {
-  switch (criterion) {
-    case DesignCriterion::max_relative_std: return "max_relative_std";
-    case DesignCriterion::d_optimal: return "d_optimal";
-  }
-  return "unknown";
+  return enum_name(kDesignCriterionNames, criterion, "unknown");
 }
 
 DesignCriterion parse_design_criterion(std::string_view text, std::string_view where) {
-  if (text == "max_relative_std") return DesignCriterion::max_relative_std;
-  if (text == "d_optimal") return DesignCriterion::d_optimal;
-  throw InputError(std::string(where) + ": criterion = " + std::string(text) +
-                   ": must be one of max_relative_std, d_optimal");
+  return parse_enum(kDesignCriterionNames, text, where, "criterion");
 }
 
 void ExcitationDesignOptions::validate(std::string_view where) const {

@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/ident/linear_ls.hpp"
 #include "flgrip/model/parameters.hpp"
@@ -38,6 +39,7 @@ struct ExcitationLimits {
 /// parameters (the Cramer-Rao bound), or -log det of the Fisher information in relative
 /// coordinates (D-optimal).
 enum class DesignCriterion { max_relative_std, d_optimal };
+inline constexpr EnumNames<DesignCriterion, 2> kDesignCriterionNames{{{DesignCriterion::max_relative_std, "max_relative_std"}, {DesignCriterion::d_optimal, "d_optimal"}}};
 std::string_view to_string(DesignCriterion criterion);
 /// Parses "max_relative_std" or "d_optimal"; throws InputError naming `where` and `criterion`.
 DesignCriterion parse_design_criterion(std::string_view text, std::string_view where);

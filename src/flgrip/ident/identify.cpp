@@ -47,12 +47,7 @@ void IdentificationOptions::validate(std::string_view where) const {
 }
 
 std::string_view to_string(IdentificationStatus status) {
-  switch (status) {
-    case IdentificationStatus::ok: return "ok";
-    case IdentificationStatus::no_convergence: return "no_convergence";
-    case IdentificationStatus::covariance_failed: return "covariance_failed";
-  }
-  return "unknown";
+  return enum_name(kIdentificationStatusNames, status, "unknown");
 }
 
 IdentificationResult identify(const Dataset& data, const IdentificationOptions& options) {

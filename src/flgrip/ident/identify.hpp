@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/differentiate.hpp"
@@ -44,6 +45,7 @@ enum class IdentificationStatus {
   no_convergence,     ///< Ceres stopped without convergence (iteration limit, numerical failure)
   covariance_failed,  ///< Ceres converged but the covariance could not be computed
 };
+inline constexpr EnumNames<IdentificationStatus, 3> kIdentificationStatusNames{{{IdentificationStatus::ok, "ok"}, {IdentificationStatus::no_convergence, "no_convergence"}, {IdentificationStatus::covariance_failed, "covariance_failed"}}};
 std::string_view to_string(IdentificationStatus status);
 
 /// What identify() returns. Sizes: p = options.unknowns.count() estimates; t, fit and

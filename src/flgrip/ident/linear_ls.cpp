@@ -23,14 +23,7 @@ std::string failed(std::string_view name, double value, std::string_view rule) {
 
 }  // namespace
 
-std::string_view to_string(LinearStatus status) {
-  switch (status) {
-    case LinearStatus::ok: return "ok";
-    case LinearStatus::rank_deficient: return "rank_deficient";
-    case LinearStatus::non_physical: return "non_physical";
-  }
-  return "unknown";
-}
+std::string_view to_string(LinearStatus status) { return enum_name(kLinearStatusNames, status, "unknown"); }
 
 void FitData::validate(std::string_view where, int num_unknowns) const {
   const double n = static_cast<double>(q.size());

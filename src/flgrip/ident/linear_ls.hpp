@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/model/parameters.hpp"
 
@@ -49,6 +50,7 @@ enum class LinearStatus {
   rank_deficient,  ///< the weighted regressor has numerical rank < fitted columns (pi is min-norm)
   non_physical,    ///< pi was found, but maps to non-positive or non-finite physical values
 };
+inline constexpr EnumNames<LinearStatus, 3> kLinearStatusNames{{{LinearStatus::ok, "ok"}, {LinearStatus::rank_deficient, "rank_deficient"}, {LinearStatus::non_physical, "non_physical"}}};
 std::string_view to_string(LinearStatus status);
 
 /// Physical parameters recovered from lumped parameters by the closed form.

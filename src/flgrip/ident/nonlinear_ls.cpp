@@ -201,21 +201,10 @@ void NlsOptions::validate(std::string_view where) const {
           "must be in (0, 1)");
 }
 
-std::string_view to_string(NlsOptions::Loss loss) {
-  switch (loss) {
-    case NlsOptions::Loss::none: return "none";
-    case NlsOptions::Loss::huber: return "huber";
-    case NlsOptions::Loss::cauchy: return "cauchy";
-  }
-  return "unknown";
-}
+std::string_view to_string(NlsOptions::Loss loss) { return enum_name(kLossNames, loss, "unknown"); }
 
 NlsOptions::Loss parse_loss(std::string_view text, std::string_view where) {
-  if (text == "none") return NlsOptions::Loss::none;
-  if (text == "huber") return NlsOptions::Loss::huber;
-  if (text == "cauchy") return NlsOptions::Loss::cauchy;
-  throw InputError(std::string(where) + ": loss = " + std::string(text) +
-                   ": must be one of none, huber, cauchy");
+  return parse_enum(kLossNames, text, where, "loss");
 }
 
 NlsResult nonlinear_least_squares(const FitData& data, const model::Parameters& start,

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/ident/linear_ls.hpp"
 #include "flgrip/model/parameters.hpp"
 
@@ -38,6 +39,7 @@ struct NlsOptions {
   /// (loss_scale > 0, max_iterations >= 1, tolerances >= 0, 0 < rank_tolerance < 1).
   void validate(std::string_view where) const;
 };
+inline constexpr EnumNames<NlsOptions::Loss, 3> kLossNames{{{NlsOptions::Loss::none, "none"}, {NlsOptions::Loss::huber, "huber"}, {NlsOptions::Loss::cauchy, "cauchy"}}};
 std::string_view to_string(NlsOptions::Loss loss);
 /// Parses "none", "huber", "cauchy"; throws InputError naming `where` otherwise.
 NlsOptions::Loss parse_loss(std::string_view text, std::string_view where);

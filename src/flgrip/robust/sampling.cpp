@@ -111,15 +111,7 @@ constexpr std::uint64_t kShiftStreamTag = std::uint64_t{2} << 62;
 
 }  // namespace
 
-std::string_view to_string(DistributionKind kind) {
-  switch (kind) {
-    case DistributionKind::fixed: return "fixed";
-    case DistributionKind::uniform: return "uniform";
-    case DistributionKind::normal: return "normal";
-    case DistributionKind::lognormal: return "lognormal";
-  }
-  return "unknown";
-}
+std::string_view to_string(DistributionKind kind) { return enum_name(kDistributionKindNames, kind, "unknown"); }
 
 double Distribution::quantile(double u) const {
   double x = a;
@@ -192,16 +184,14 @@ void Distribution::validate(std::string_view where) const {
 
 Distribution parse_distribution(std::string_view text, double nominal, std::string_view where) {
   const std::vector<std::string_view> tokens = split_blanks(text);
-  if (tokens.empty()) parse_error(where, text, "empty distribution (expected fixed, uniform, normal or lognormal)");
+  if (tokens.empty())
+    parse_error(where, text, "empty distribution (expected " + enum_names_text(kDistributionKindNames, ", ", " or ") + ")");
 
   Distribution d;
   const std::string_view kind = tokens[0];
-  if (kind == "fixed") d.kind = DistributionKind::fixed;
-  else if (kind == "uniform") d.kind = DistributionKind::uniform;
-  else if (kind == "normal") d.kind = DistributionKind::normal;
-  else if (kind == "lognormal") d.kind = DistributionKind::lognormal;
-  else parse_error(where, text, "unknown distribution '" + std::string(kind) +
-                                    "' (expected fixed, uniform, normal or lognormal)");
+  if (const std::optional<DistributionKind> k = find_enum(kDistributionKindNames, kind)) d.kind = *k;
+  else parse_error(where, text, "unknown distribution '" + std::string(kind) + "' (expected " +
+                                    enum_names_text(kDistributionKindNames, ", ", " or ") + ")");
 
   // Parameter tokens: everything up to "truncate".
   std::size_t end = 1;
@@ -276,21 +266,11 @@ std::string to_string(const Distribution& d) {
   return s;
 }
 
-std::string_view to_string(DesignKind kind) {
-  switch (kind) {
-    case DesignKind::monte_carlo: return "monte_carlo";
-    case DesignKind::latin_hypercube: return "latin_hypercube";
-    case DesignKind::sobol: return "sobol";
-  }
-  return "unknown";
-}
+std::string_view to_string(DesignKind kind) { return enum_name(kDesignKindNames, kind, "unknown"); }
 
 DesignKind parse_design(std::string_view text, std::string_view where) {
-  const std::string_view t = trim(text);
-  if (t == "monte_carlo") return DesignKind::monte_carlo;
-  if (t == "latin_hypercube") return DesignKind::latin_hypercube;
-  if (t == "sobol") return DesignKind::sobol;
-  parse_error(where, text, "unknown design (expected monte_carlo, latin_hypercube or sobol)");
+  if (const std::optional<DesignKind> kind = find_enum(kDesignKindNames, trim(text))) return *kind;
+  parse_error(where, text, "unknown design (expected " + enum_names_text(kDesignKindNames, ", ", " or ") + ")");
 }
 
 struct Design::SobolState {

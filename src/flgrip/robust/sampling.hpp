@@ -12,12 +12,14 @@
 #include <string_view>
 #include <vector>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 
 namespace flgrip::robust {
 
 /// The family of an uncertain scalar; config files use the to_string names.
 enum class DistributionKind { fixed, uniform, normal, lognormal };
+inline constexpr EnumNames<DistributionKind, 4> kDistributionKindNames{{{DistributionKind::fixed, "fixed"}, {DistributionKind::uniform, "uniform"}, {DistributionKind::normal, "normal"}, {DistributionKind::lognormal, "lognormal"}}};
 
 /// The config-file name of a distribution kind: "fixed", "uniform", "normal", "lognormal".
 std::string_view to_string(DistributionKind kind);
@@ -59,6 +61,7 @@ std::string to_string(const Distribution& d);
 
 /// How a Design spreads its points over the unit cube.
 enum class DesignKind { monte_carlo, latin_hypercube, sobol };
+inline constexpr EnumNames<DesignKind, 3> kDesignKindNames{{{DesignKind::monte_carlo, "monte_carlo"}, {DesignKind::latin_hypercube, "latin_hypercube"}, {DesignKind::sobol, "sobol"}}};
 
 /// The config-file name of a design kind: "monte_carlo", "latin_hypercube", "sobol".
 std::string_view to_string(DesignKind kind);

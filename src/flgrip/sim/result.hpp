@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/trajectory/trapezoid.hpp"
 
@@ -14,6 +15,11 @@ namespace flgrip::sim {
 /// non_physical is never set by the simulator: a robustness campaign marks a sample whose drawn
 /// parameters are outside their physical range (and so was not simulated) with it.
 enum class Status { success, integrator_failure, diverged, max_steps, non_physical };
+inline constexpr EnumNames<Status, 5> kStatusNames{{{Status::success, "success"},
+                                                    {Status::integrator_failure, "integrator_failure"},
+                                                    {Status::diverged, "diverged"},
+                                                    {Status::max_steps, "max_steps"},
+                                                    {Status::non_physical, "non_physical"}}};
 std::string_view to_string(Status status);
 
 /// Tracking metrics per joint, e = q_d - q [rad], tau [N m]. Maxima are refined between

@@ -5,6 +5,7 @@
 #include <string_view>
 
 #include "flgrip/control/controller.hpp"
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/model/parameters.hpp"
 #include "flgrip/trajectory/trajectory.hpp"
@@ -29,6 +30,8 @@ struct Scenario {
 /// evaluations, but its long steps make the in-step peak refinement coarser (about 1e-4 relative
 /// instead of 1e-6); cvodes: SUNDIALS Adams, the reference.
 enum class Integrator { dopri5, rkf78, cvodes };
+inline constexpr EnumNames<Integrator, 3> kIntegratorNames{
+    {{Integrator::dopri5, "dopri5"}, {Integrator::rkf78, "rkf78"}, {Integrator::cvodes, "cvodes"}}};
 std::string_view to_string(Integrator integrator);
 Integrator parse_integrator(std::string_view text, std::string_view where);
 

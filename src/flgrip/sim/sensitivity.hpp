@@ -13,6 +13,7 @@
 #include <string_view>
 #include <vector>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/sim/result.hpp"
 #include "flgrip/sim/scenario.hpp"
 
@@ -21,6 +22,11 @@ namespace flgrip::sim {
 /// A parameter the smooth evaluation differentiates with respect to (Kp = omega0^2,
 /// Kd = 2 zeta omega0, paper eq. 29; Ta the trapezoid's acceleration time with Tf fixed).
 enum class Parameter { omega0_1, omega0_2, zeta1, zeta2, ta };
+inline constexpr EnumNames<Parameter, 5> kParameterNames{{{Parameter::omega0_1, "omega0_1"},
+                                                          {Parameter::omega0_2, "omega0_2"},
+                                                          {Parameter::zeta1, "zeta1"},
+                                                          {Parameter::zeta2, "zeta2"},
+                                                          {Parameter::ta, "ta"}}};
 inline constexpr int kMaxParameters = 5;
 std::string_view to_string(Parameter p);
 

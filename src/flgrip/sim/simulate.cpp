@@ -12,32 +12,12 @@
 
 namespace flgrip::sim {
 
-std::string_view to_string(Status status) {
-  switch (status) {
-    case Status::success: return "success";
-    case Status::integrator_failure: return "integrator_failure";
-    case Status::diverged: return "diverged";
-    case Status::max_steps: return "max_steps";
-    case Status::non_physical: return "non_physical";
-  }
-  return "?";
-}
+std::string_view to_string(Status status) { return enum_name(kStatusNames, status); }
 
-std::string_view to_string(Integrator integrator) {
-  switch (integrator) {
-    case Integrator::rkf78: return "rkf78";
-    case Integrator::dopri5: return "dopri5";
-    case Integrator::cvodes: return "cvodes";
-  }
-  return "?";
-}
+std::string_view to_string(Integrator integrator) { return enum_name(kIntegratorNames, integrator); }
 
 Integrator parse_integrator(std::string_view text, std::string_view where) {
-  if (text == "dopri5") return Integrator::dopri5;
-  if (text == "rkf78") return Integrator::rkf78;
-  if (text == "cvodes") return Integrator::cvodes;
-  throw InputError(std::string(where) + ": integrator = " + std::string(text) +
-                   ": must be one of dopri5, rkf78, cvodes");
+  return parse_enum(kIntegratorNames, text, where, "integrator");
 }
 
 void Scenario::validate() const {

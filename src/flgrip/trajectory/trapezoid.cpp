@@ -8,15 +8,7 @@
 
 namespace flgrip::trajectory {
 
-std::string_view to_string(Phase phase) {
-  switch (phase) {
-    case Phase::accelerate: return "accelerate";
-    case Phase::cruise: return "cruise";
-    case Phase::decelerate: return "decelerate";
-    case Phase::hold: return "hold";
-  }
-  return "?";
-}
+std::string_view to_string(Phase phase) { return enum_name(kPhaseNames, phase); }
 
 TrapezoidProfile TrapezoidProfile::from_times(double q_start, double q_goal, double Tf, double Ta,
                                               std::string_view where) {

@@ -7,11 +7,13 @@
 #include <array>
 #include <string_view>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 
 namespace flgrip::trajectory {
 
 enum class Phase { accelerate = 0, cruise = 1, decelerate = 2, hold = 3 };
+inline constexpr EnumNames<Phase, 4> kPhaseNames{{{Phase::accelerate, "accelerate"}, {Phase::cruise, "cruise"}, {Phase::decelerate, "decelerate"}, {Phase::hold, "hold"}}};
 inline constexpr int kNumPhases = 4;
 std::string_view to_string(Phase phase);
 

@@ -8,25 +8,11 @@
 
 namespace flgrip::tune {
 
-std::string_view to_string(Algorithm a) {
-  switch (a) {
-    case Algorithm::cobyla: return "cobyla";
-    case Algorithm::bobyqa: return "bobyqa";
-    case Algorithm::slsqp: return "slsqp";
-    case Algorithm::mma: return "mma";
-    case Algorithm::mlsl: return "mlsl";
-    case Algorithm::isres: return "isres";
-    case Algorithm::direct: return "direct";
-  }
-  return "?";
-}
+std::string_view to_string(Algorithm a) { return enum_name(kAlgorithmNames, a); }
 
 Algorithm parse_algorithm(std::string_view text, std::string_view where) {
-  for (Algorithm a : {Algorithm::cobyla, Algorithm::bobyqa, Algorithm::slsqp, Algorithm::mma, Algorithm::mlsl,
-                      Algorithm::isres, Algorithm::direct})
-    if (text == to_string(a)) return a;
-  throw InputError(std::string(where) + " = " + std::string(text) +
-                   ": must be one of cobyla, bobyqa, slsqp, mma, mlsl, isres, direct");
+  if (const std::optional<Algorithm> a = find_enum(kAlgorithmNames, text)) return *a;
+  throw InputError(std::string(where) + " = " + std::string(text) + ": must be one of " + enum_names_text(kAlgorithmNames));
 }
 
 bool is_gradient_based(Algorithm a) { return a == Algorithm::slsqp || a == Algorithm::mma; }

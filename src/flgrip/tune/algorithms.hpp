@@ -10,9 +10,12 @@
 #include <string_view>
 #include <vector>
 
+#include "flgrip/core/enum_names.hpp"
+
 namespace flgrip::tune {
 
 enum class Algorithm { cobyla, bobyqa, slsqp, mma, mlsl, isres, direct };
+inline constexpr EnumNames<Algorithm, 7> kAlgorithmNames{{{Algorithm::cobyla, "cobyla"}, {Algorithm::bobyqa, "bobyqa"}, {Algorithm::slsqp, "slsqp"}, {Algorithm::mma, "mma"}, {Algorithm::mlsl, "mlsl"}, {Algorithm::isres, "isres"}, {Algorithm::direct, "direct"}}};
 std::string_view to_string(Algorithm algorithm);
 /// Parses the names above; throws InputError naming `where` otherwise.
 Algorithm parse_algorithm(std::string_view text, std::string_view where);

@@ -27,6 +27,7 @@ struct Variable {
 /// rms_error, max_error, final_error: sums over the joints [rad]; ise: the sum of the integrals of
 /// e_j^2 over [0, t_end] [rad^2 s]. Smooth (usable with gradients): rms_error and ise.
 enum class Objective { rms_error, max_error, final_error, ise };
+inline constexpr EnumNames<Objective, 4> kObjectiveNames{{{Objective::rms_error, "rms_error"}, {Objective::max_error, "max_error"}, {Objective::final_error, "final_error"}, {Objective::ise, "ise"}}};
 std::string_view to_string(Objective objective);
 Objective parse_objective(std::string_view text, std::string_view where);
 
