@@ -17,7 +17,7 @@ add_library(flgrip_control STATIC flgrip/control/controller.cpp)
 target_link_libraries(flgrip_control PUBLIC flgrip_model flgrip_trajectory)
 
 add_library(flgrip_sim STATIC flgrip/sim/simulate.cpp flgrip/sim/steppers.cpp flgrip/sim/linear_error.cpp flgrip/sim/verify.cpp
-  flgrip/sim/sensitivity.cpp)
+  flgrip/sim/sensitivity.cpp flgrip/sim/quantities.cpp)
 target_link_libraries(flgrip_sim PUBLIC flgrip_control
   PRIVATE SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
           Boost::headers)

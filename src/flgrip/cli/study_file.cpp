@@ -14,11 +14,16 @@
 #include <utility>
 #include <vector>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/user_file.hpp"
+#include "flgrip/ident/excitation.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/report/robustness_report.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/robust/sampling.hpp"
+#include "flgrip/tune/algorithms.hpp"
+#include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::cli {
 namespace {
@@ -102,16 +107,7 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
 
 }  // namespace
 
-const char* command_name(StudyKind kind) {
-  switch (kind) {
-    case StudyKind::simulation: return "simulate";
-    case StudyKind::identification: return "identify";
-    case StudyKind::robustness: return "robustness";
-    case StudyKind::tuning: return "tune";
-    case StudyKind::study: return "study";
-  }
-  return "?";
-}
+const char* command_name(StudyKind kind) { return enum_name(kStudyKindCommands, kind).data(); }
 
 namespace {
 
@@ -317,33 +313,48 @@ const std::vector<NumberKey>& number_keys() {
 
 std::vector<TextKey> base_text_keys();
 
+// auto, then the local algorithms (those a global search can be refined by).
+std::vector<std::string> local_algorithm_choices() {
+  std::vector<std::string> choices = {"auto"};
+  for (const auto& [a, name] : tune::kAlgorithmNames)
+    if (!tune::is_global(a)) choices.emplace_back(name);
+  return choices;
+}
+
 std::vector<TextKey> tuning_keys() {
   std::vector<TextKey> keys = {
       {"tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
-       {"rms_error", "max_error", "final_error", "ise"}, [](S& s) -> std::string& { return s.tuning.objective; }},
+       enum_choices(tune::kObjectiveNames, tune::Objective::rms_error), [](S& s) -> std::string& { return s.tuning.objective; }},
       {"tuning.algorithm",
        "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
        "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
-       {"cobyla", "bobyqa", "slsqp", "mma", "mlsl", "isres", "direct"},
-       [](S& s) -> std::string& { return s.tuning.algorithm; }},
+       enum_choices(tune::kAlgorithmNames, tune::Algorithm::cobyla), [](S& s) -> std::string& { return s.tuning.algorithm; }},
       {"tuning.local_algorithm", "refinement after a global search; auto = slsqp where gradients exist, else cobyla",
-       {"auto", "cobyla", "bobyqa", "slsqp", "mma"}, [](S& s) -> std::string& { return s.tuning.local_algorithm; }}};
-  for (int i = 0; i < 5; ++i)
-    keys.push_back({std::string("tuning.") + kTuningVariables[i],
-                    std::string("tune ") + kTuningVariables[i] + " within LOWER UPPER (" +
-                        (i < 2 ? "rad/s" : i < 4 ? "-" : "s") + "); empty = keep the study's value",
+       local_algorithm_choices(), [](S& s) -> std::string& { return s.tuning.local_algorithm; }}};
+  std::size_t i = 0;
+  for (const sim::Quantity& q : sim::quantities()) {
+    if (!q.is(sim::kTunable)) continue;
+    keys.push_back({"tuning." + std::string(q.name),
+                    "tune " + std::string(q.name) + " within LOWER UPPER (" + std::string(q.unit) +
+                        "); empty = keep the study's value",
                     {}, [i](S& s) -> std::string& { return s.tuning.bounds[i]; }});
+    ++i;
+  }
   return keys;
 }
 
 std::vector<TextKey> uncertainty_keys() {
   std::vector<TextKey> keys;
-  for (int i = 0; i < kNumUncertain; ++i)
-    keys.push_back({std::string("uncertainty.") + kUncertainNames[i],
-                    std::string("distribution of the ") + (i < 10 ? "plant's " : "digital controller's ") + kUncertainNames[i] +
+  std::size_t i = 0;
+  for (const sim::Quantity& q : sim::quantities()) {
+    if (!q.is(sim::kUncertain)) continue;
+    keys.push_back({"uncertainty." + std::string(q.name),
+                    "distribution of the " + std::string(q.part) + "'s " + std::string(q.name) +
                         ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
                         "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
                     {}, [i](S& s) -> std::string& { return s.uncertainty[i]; }});
+    ++i;
+  }
   keys.push_back({"uncertainty.from_identification",
                   "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
                   "with its covariance",
@@ -352,7 +363,8 @@ std::vector<TextKey> uncertainty_keys() {
                   "a draw outside a parameter's physical range (mass, length, sample_period <= 0; g, payload, "
                   "friction, noise std < 0): reject (a failed sample, not simulated), resample (redrawn, "
                   "counter-based) or truncate (clipped to the bound); each counted in summary.json",
-                  {"reject", "resample", "truncate"}, [](S& s) -> std::string& { return s.non_physical; }});
+                  enum_choices(robust::kNonPhysicalNames, robust::NonPhysical::reject),
+                  [](S& s) -> std::string& { return s.non_physical; }});
   return keys;
 }
 
@@ -373,24 +385,28 @@ std::vector<TextKey> base_text_keys() {
       {"study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
        "one inherits; this file and the command line take precedence", {},
        [](S& s) -> std::string& { return s.include; }},
-      {"controller.law", "control law", {"fl-pd", "computed-torque", "none"}, [](S& s) -> std::string& { return s.law; }},
+      {"controller.law", "control law", enum_choices(control::kControlLawNames, control::ControlLaw::fl_pd),
+       [](S& s) -> std::string& { return s.law; }},
       {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
        [](S& s) -> std::string& { return s.gains.form; }},
       {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
-       {"difference", "state"}, [](S& s) -> std::string& { return s.velocity; }},
+       enum_choices(control::kVelocityEstimateNames, control::VelocityEstimate::difference),
+       [](S& s) -> std::string& { return s.velocity; }},
       {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
        "(excitation series)", {"times", "limits", "fourier"}, [](S& s) -> std::string& { return s.trajectory.mode; }},
       {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
-       {"dopri5", "rkf78", "cvodes"}, [](S& s) -> std::string& { return s.integrator; }},
+       enum_choices(sim::kIntegratorNames, sim::Integrator::dopri5), [](S& s) -> std::string& { return s.integrator; }},
       {"identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate", {},
        [](S& s) -> std::string& { return s.identification.data; }},
-      {"identification.loss", "robust loss against outliers", {"none", "huber", "cauchy"},
+      {"identification.loss", "robust loss against outliers",
+       enum_choices(ident::kLossNames, ident::NlsOptions::Loss::none),
        [](S& s) -> std::string& { return s.identification.loss; }},
       {"identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
        {"linear", "model"}, [](S& s) -> std::string& { return s.identification.start; }},
-      {"identification.design_criterion", "criterion of the excitation design", {"max_relative_std", "d_optimal"},
+      {"identification.design_criterion", "criterion of the excitation design",
+       enum_choices(ident::kDesignCriterionNames, ident::DesignCriterion::max_relative_std),
        [](S& s) -> std::string& { return s.identification.design_criterion; }},
-      {"robustness.design", "sampling design", {"monte_carlo", "latin_hypercube", "sobol"},
+      {"robustness.design", "sampling design", enum_choices(robust::kDesignKindNames, robust::DesignKind::monte_carlo),
        [](S& s) -> std::string& { return s.robustness.design; }},
       // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
       {"output.dir", "output directory; default results/<study name>", {}, nullptr},
@@ -910,19 +926,20 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   if (kind == StudyKind::study && s.trajectory.mode == "fourier")
     fail(src, "trajectory.mode", "fourier", "must be times or limits in a study: [trajectory] is the move that is tuned "
                                             "([excitation] describes the identification experiment)");
+  const std::vector<std::string> uncertain_names = sim::quantity_names(sim::kUncertain);
   if (kind == StudyKind::robustness || kind == StudyKind::tuning || kind == StudyKind::study)
-    for (int i = 0; i < kNumUncertain; ++i) {
-      const std::string key = std::string("uncertainty.") + kUncertainNames[i];
+    for (std::size_t i = 0; i < uncertain_names.size(); ++i) {
+      const std::string& name = uncertain_names[i];
+      const std::string key = "uncertainty." + name;
       if (s.uncertainty[i].empty()) continue;
       try {
-        robust::Distribution d = robust::parse_distribution(
-            s.uncertainty[i], robust::scenario_parameter(s.scenario, kUncertainNames[i]), key);
+        robust::Distribution d =
+            robust::parse_distribution(s.uncertainty[i], robust::scenario_parameter(s.scenario, name), key);
         d.validate(key);
         // Only non-physical draws would be left: no policy can help (resample would never end).
-        const robust::PhysicalRange range = robust::physical_range(kUncertainNames[i]);
+        const robust::PhysicalRange range = robust::physical_range(name);
         if (s.uncertainty[i] != "fixed" && !range.contains(d.quantile(1.0 - 1e-9)))
-          throw InputError(key + " = " + s.uncertainty[i] + ": no draw is physical (" + kUncertainNames[i] + " " +
-                           range.rule() + ")");
+          throw InputError(key + " = " + s.uncertainty[i] + ": no draw is physical (" + name + " " + range.rule() + ")");
       } catch (const InputError& e) {
         const std::string message = e.what();
         throw InputError(src.where(key) + ": " + message);
@@ -933,12 +950,13 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
 
 std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStudy& study) {
   std::vector<robust::UncertainParameter> out;
-  for (int i = 0; i < kNumUncertain; ++i) {
+  const std::vector<std::string> names = sim::quantity_names(sim::kUncertain);
+  for (std::size_t i = 0; i < names.size(); ++i) {
     const std::string& text = study.uncertainty[i];
     if (text.empty() || text == "fixed") continue;
-    out.push_back({kUncertainNames[i],
-                   robust::parse_distribution(text, robust::scenario_parameter(study.scenario, kUncertainNames[i]),
-                                              std::string("uncertainty.") + kUncertainNames[i]),
+    out.push_back({names[i],
+                   robust::parse_distribution(text, robust::scenario_parameter(study.scenario, names[i]),
+                                              "uncertainty." + names[i]),
                    text, robust::parse_non_physical(study.non_physical, "uncertainty.non_physical")});
   }
   return out;
@@ -953,9 +971,10 @@ std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStu
   // The nominal plant is the identification's estimate, around which the samples vary.
   for (std::size_t d = 0; d < correlated.names.size(); ++d)
     robust::plant_parameter(study.scenario.plant, correlated.names[d]) = correlated.mean[static_cast<Eigen::Index>(d)];
+  const std::vector<std::string> names = sim::quantity_names(sim::kUncertain);
   for (const std::string& name : correlated.names)
-    for (int i = 0; i < kNumUncertain; ++i)
-      if (name == kUncertainNames[i] && !study.uncertainty[i].empty() && study.uncertainty[i] != "fixed")
+    for (std::size_t i = 0; i < names.size(); ++i)
+      if (name == names[i] && !study.uncertainty[i].empty() && study.uncertainty[i] != "fixed")
         throw InputError(study.file + ": uncertainty." + name + " = " + study.uncertainty[i] + ": " + name +
                          " already varies with the covariance of " + path.string());
   return correlated;

@@ -10,8 +10,10 @@
 #include <optional>
 #include <string>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/robust/campaign.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/scenario.hpp"
 
 namespace flgrip::cli {
@@ -21,6 +23,12 @@ namespace po = boost::program_options;
 /// Which subcommand a study file is read for; it decides the accepted sections. `study` (the
 /// identify -> tune -> robustness pipeline) accepts them all, plus [excitation].
 enum class StudyKind { simulation, identification, robustness, tuning, study };
+/// The subcommand of each kind.
+inline constexpr EnumNames<StudyKind, 5> kStudyKindCommands{{{StudyKind::simulation, "simulate"},
+                                                             {StudyKind::identification, "identify"},
+                                                             {StudyKind::robustness, "robustness"},
+                                                             {StudyKind::tuning, "tune"},
+                                                             {StudyKind::study, "study"}}};
 
 /// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
 const char* command_name(StudyKind kind);
@@ -97,10 +105,10 @@ struct RobustnessSpec {
 };
 
 /// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
-inline constexpr const char* kTuningVariables[] = {"omega0_1", "omega0_2", "zeta1", "zeta2", "ta"};
 struct TuningSpec {
   std::string objective = "rms_error";
-  std::array<std::string, 5> bounds;  ///< per kTuningVariables
+  /// per sim::quantity_names(sim::kTunable)
+  std::vector<std::string> bounds = std::vector<std::string>(sim::count_quantities(sim::kTunable));
   Vec2 tau_max = Vec2::Constant(kInf);
   Vec2 dq_max = Vec2::Constant(kInf);
   Vec2 overshoot_max = Vec2::Constant(kInf);
@@ -118,11 +126,8 @@ struct TuningSpec {
   int constraint_samples = 200;
 };
 
-/// The plant parameters a [uncertainty] section may name, in order.
-inline constexpr const char* kUncertainNames[] = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
-                                                  "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
-                                                  "delay_samples"};
-inline constexpr int kNumUncertain = 13;
+/// How many quantities a [uncertainty] section may name (sim::quantity_names(sim::kUncertain)).
+inline const int kNumUncertain = static_cast<int>(sim::count_quantities(sim::kUncertain));
 
 /// A fully resolved study.
 struct SimulationStudy {
@@ -141,7 +146,8 @@ struct SimulationStudy {
   IdentificationSpec identification;
   RobustnessSpec robustness;
   TuningSpec tuning;
-  std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
+  /// distribution texts per sim::quantity_names(sim::kUncertain); empty = fixed
+  std::vector<std::string> uncertainty = std::vector<std::string>(sim::count_quantities(sim::kUncertain));
   std::string uncertainty_from_identification;         ///< estimates.json of an identify run
   std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
   std::filesystem::path output_dir;

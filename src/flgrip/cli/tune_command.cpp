@@ -21,6 +21,7 @@
 #include "flgrip/report/tuning_checkpoint.hpp"
 #include "flgrip/report/tuning_report.hpp"
 #include "flgrip/robust/sampling.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/simulate.hpp"
 #include "flgrip/tune/tuning.hpp"
 
@@ -82,21 +83,25 @@ tune::TuningOptions tuning_options(const SimulationStudy& study) {
   options.seed = study.tuning.seed;
   options.effort_weight = study.tuning.effort_weight;
   options.constraint_samples = study.tuning.constraint_samples;
-  const control::Gains& g = study.scenario.controller.gains;
-  const double current[5] = {std::sqrt(g.kp[0]), std::sqrt(g.kp[1]), g.kd[0] / (2 * std::sqrt(g.kp[0])),
-                             g.kd[1] / (2 * std::sqrt(g.kp[1])), study.scenario.reference.is_trapezoid() ? study.scenario.reference.Ta() : 0.0};
-  for (int i = 0; i < 5; ++i)
-    if (!study.tuning.bounds[i].empty())
-      options.variables.push_back(parse_variable(kTuningVariables[i], study.tuning.bounds[i], current[i], study.file));
+  // The decision variables in table order, each starting from the study's own value.
+  std::size_t i = 0;
+  std::string ta_bounds;
+  for (const sim::Quantity& q : sim::quantities()) {
+    if (!q.is(sim::kTunable)) continue;
+    const std::string& bounds = study.tuning.bounds[i++];
+    if (bounds.empty()) continue;
+    options.variables.push_back(parse_variable(std::string(q.name), bounds, q.get(study.scenario), study.file));
+    if (q.name == "ta") ta_bounds = bounds;
+  }
   if (!study.scenario.reference.is_trapezoid())
     throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
   if (options.variables.empty())
-    throw InputError(study.file + ": [tuning]: no decision variable: give at least one of tuning.omega0_1, omega0_2, "
-                     "zeta1, zeta2, ta as LOWER UPPER");
+    throw InputError(study.file + ": [tuning]: no decision variable: give at least one of tuning." +
+                     sim::quantity_names_text(sim::kTunable) + " as LOWER UPPER");
   const double half_tf = 0.5 * study.scenario.reference.Tf();
   for (const tune::Variable& v : options.variables)
     if (v.name == "ta" && v.upper > half_tf)
-      throw InputError(study.file + ": tuning.ta = " + study.tuning.bounds[4] + ": UPPER must be <= tf / 2 = " +
+      throw InputError(study.file + ": tuning.ta = " + ta_bounds + ": UPPER must be <= tf / 2 = " +
                        format_number(half_tf) + " s (paper eq. 19)");
   options.validate(study.file + ": tuning", study.scenario);
   return options;

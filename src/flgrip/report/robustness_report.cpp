@@ -16,6 +16,7 @@
 #include "flgrip/robust/metrics.hpp"
 #include "flgrip/robust/sampling.hpp"
 #include "flgrip/robust/statistics.hpp"
+#include "flgrip/sim/quantities.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -376,13 +377,10 @@ std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots) 
       std::size_t best = 0;
       for (std::size_t i = 1; i < idx.first.size(); ++i)
         if (idx.first[i] > idx.first[best]) best = i;
-      static const std::map<std::string, std::string> what = {
-          {"m1", "mass of link 1"}, {"l1", "length of link 1"}, {"m2", "mass of link 2"}, {"l2", "length of link 2"},
-          {"g", "gravity"}, {"payload_mass", "payload"}, {"viscous1", "viscous friction of joint 1"},
-          {"viscous2", "viscous friction of joint 2"}, {"coulomb1", "Coulomb friction of joint 1"},
-          {"coulomb2", "Coulomb friction of joint 2"}};
       const std::string& name = run.sensitivity->parameters[best];
-      md << " The " << (what.count(name) ? what.at(name) : name) << " (" << name << ") alone drives "
+      const sim::Quantity* q = sim::find_quantity(name);  // plant parameters by what they are
+      md << " The " << (q != nullptr && q->is(sim::kIdentified) ? std::string(q->what) : name) << " (" << name
+         << ") alone drives "
          << fmt(100.0 * idx.first[best], "%.3g") << " % of the variance of joint " << joint
          << "'s final error (first-order Sobol index).";
     }
@@ -585,11 +583,12 @@ robust::CorrelatedParameters read_identification_estimates(const std::string& pa
     if (cov.size() != n) throw InputError(path + ": covariance: must be " + std::to_string(n) + " x " + std::to_string(n));
     for (std::size_t i = 0; i < n; ++i) {
       const std::string name = names.at(i).get<std::string>();
-      bool known = false;
-      for (const std::string& k : robust::uncertain_parameter_names()) known = known || k == name;
-      // The name as JSON (quoted, escaped): the message stays on one line whatever the file holds.
-      if (!known)
-        throw InputError(path + ": names[" + std::to_string(i) + "] = " + json(name).dump() + ": not a plant parameter");
+      // Only plant parameters vary jointly (the nominal plant moves to their mean). The name as JSON
+      // (quoted, escaped): the message stays on one line whatever the file holds.
+      const sim::Quantity* q = sim::find_quantity(name);
+      if (q == nullptr || !q->is(sim::kIdentified))
+        throw InputError(path + ": names[" + std::to_string(i) + "] = " + json(name).dump() +
+                         ": not a plant parameter: must be one of " + sim::quantity_names_text(sim::kIdentified));
       for (std::size_t k = 0; k < i; ++k)
         if (c.names[k] == name)
           throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": already listed as names[" +

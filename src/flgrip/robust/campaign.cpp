@@ -14,41 +14,27 @@
 namespace flgrip::robust {
 
 const std::vector<std::string>& uncertain_parameter_names() {
-  static const std::vector<std::string> names = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
-                                                 "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
-                                                 "delay_samples"};
+  static const std::vector<std::string> names = sim::quantity_names(sim::kUncertain);
   return names;
 }
 
+namespace {
+const sim::Quantity& known(std::string_view name) {
+  const sim::Quantity* q = sim::find_quantity(name);
+  FLGRIP_DEMAND(q != nullptr && "unknown quantity");
+  return *q;
+}
+}  // namespace
+
 double& plant_parameter(model::Parameters& p, std::string_view name) {
-  if (name == "m1") return p.m1;
-  if (name == "l1") return p.l1;
-  if (name == "m2") return p.m2;
-  if (name == "l2") return p.l2;
-  if (name == "g") return p.g;
-  if (name == "payload_mass") return p.payload_mass;
-  if (name == "viscous1") return p.viscous[0];
-  if (name == "viscous2") return p.viscous[1];
-  if (name == "coulomb1") return p.coulomb[0];
-  if (name == "coulomb2") return p.coulomb[1];
-  FLGRIP_DEMAND(false && "unknown uncertain parameter");
-  return p.m1;
+  const sim::Quantity& q = known(name);
+  FLGRIP_DEMAND(q.parameter != nullptr && "not a plant parameter");
+  return q.parameter(p);
 }
 
-double scenario_parameter(const sim::Scenario& sc, std::string_view name) {
-  if (name == "sample_period") return sc.controller.digital.sample_period;
-  if (name == "noise_std_deg") return rad_to_deg(sc.controller.digital.noise_std);
-  if (name == "delay_samples") return sc.controller.digital.delay_samples;
-  model::Parameters p = sc.plant;
-  return plant_parameter(p, name);
-}
+double scenario_parameter(const sim::Scenario& sc, std::string_view name) { return known(name).get(sc); }
 
-void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value) {
-  if (name == "sample_period") sc.controller.digital.sample_period = value;
-  else if (name == "noise_std_deg") sc.controller.digital.noise_std = deg_to_rad(value);
-  else if (name == "delay_samples") sc.controller.digital.delay_samples = value >= 0.5 ? 1 : 0;  // a draw >= 0.5: one sample
-  else plant_parameter(sc.plant, name) = value;
-}
+void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value) { known(name).set(sc, value); }
 
 void CampaignOptions::validate(std::string_view where) const {
   require(samples >= 1 && samples <= 100000000, where, "samples", static_cast<double>(samples),
@@ -56,31 +42,13 @@ void CampaignOptions::validate(std::string_view where) const {
   require(threads >= 0 && threads <= 1024, where, "threads", threads, "must be an integer in [0, 1024]");
 }
 
-std::string_view to_string(NonPhysical policy) {
-  switch (policy) {
-    case NonPhysical::reject: return "reject";
-    case NonPhysical::resample: return "resample";
-    case NonPhysical::truncate: return "truncate";
-  }
-  return "unknown";
-}
+std::string_view to_string(NonPhysical policy) { return enum_name(kNonPhysicalNames, policy, "unknown"); }
 
 NonPhysical parse_non_physical(std::string_view text, std::string_view where) {
-  if (text == "reject") return NonPhysical::reject;
-  if (text == "resample") return NonPhysical::resample;
-  if (text == "truncate") return NonPhysical::truncate;
-  throw InputError(std::string(where) + ": " + std::string(text) + ": must be one of reject, resample, truncate");
+  return parse_enum(kNonPhysicalNames, text, where, "");
 }
 
-PhysicalRange physical_range(std::string_view name) {
-  if (name == "m1" || name == "l1" || name == "m2" || name == "l2" || name == "sample_period") return {0.0, true};
-  if (name == "delay_samples") return {-kInf, false};
-  return {0.0, false};  // g, payload_mass, viscous1/2, coulomb1/2, noise_std_deg
-}
-
-std::string PhysicalRange::rule() const {
-  return std::string(strict ? "must be > " : "must be >= ") + format_number(lower);
-}
+PhysicalRange physical_range(std::string_view name) { return known(name).range; }
 
 int design_dimensions(const std::vector<UncertainParameter>& uncertain, const CorrelatedParameters* correlated) {
   return static_cast<int>(uncertain.size() + (correlated != nullptr ? correlated->names.size() : 0));

@@ -11,21 +11,24 @@
 #include <vector>
 
 #include "flgrip/robust/sampling.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/result.hpp"
 #include "flgrip/sim/scenario.hpp"
 
 namespace flgrip::robust {
 
-/// Names of the parameters that can be uncertain, in a fixed order: the plant's (m1, l1, m2, l2, g,
-/// payload_mass, viscous1/2, coulomb1/2) and the digital controller's sample_period [s] and
-/// noise_std_deg [deg] (measurement noise; each sample draws its own noise seed), and
-/// delay_samples (a draw >= 0.5 means a one-sample delay, so "uniform 0 1" is a fair coin).
+/// Names of the parameters that can be uncertain, in a fixed order: the quantities of
+/// sim/quantities.hpp marked kUncertain (the plant's m1, l1, m2, l2, g, payload_mass, viscous1/2,
+/// coulomb1/2 and the digital controller's sample_period [s], noise_std_deg [deg] (each sample
+/// draws its own noise seed) and delay_samples (a draw >= 0.5 means a one-sample delay)).
 const std::vector<std::string>& uncertain_parameter_names();
-/// The plant field of `name` (a plant parameter name); FLGRIP_DEMAND otherwise.
+/// The field of plant parameter `name` (a quantity with a model::Parameters field); FLGRIP_DEMAND
+/// otherwise (names from users are checked against sim::quantity() first).
 double& plant_parameter(model::Parameters& p, std::string_view name);
-/// The value of uncertain parameter `name` in `sc`, in study units (noise_std_deg in degrees).
+/// The value of quantity `name` in `sc`, in study units (noise_std_deg in degrees); FLGRIP_DEMAND
+/// for an unknown name.
 double scenario_parameter(const sim::Scenario& sc, std::string_view name);
-/// Sets uncertain parameter `name` of `sc` from a value in study units.
+/// Sets quantity `name` of `sc` from a value in study units; FLGRIP_DEMAND for an unknown name.
 void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double value);
 
 /// What a campaign does with a draw that puts a parameter outside its physical range (study key
@@ -35,19 +38,15 @@ void set_scenario_parameter(sim::Scenario& sc, std::string_view name, double val
 /// truncate = the value is clipped to the physical bound (0, or 1e-3 |centre| where 0 itself is
 /// not physical). Every case is counted (Campaign::non_physical).
 enum class NonPhysical { reject, resample, truncate };
+inline constexpr EnumNames<NonPhysical, 3> kNonPhysicalNames{{{NonPhysical::reject, "reject"}, {NonPhysical::resample, "resample"}, {NonPhysical::truncate, "truncate"}}};
 std::string_view to_string(NonPhysical policy);
 /// Parses "reject", "resample" or "truncate"; throws InputError("<where>: <text>: <rule>") otherwise.
 NonPhysical parse_non_physical(std::string_view text, std::string_view where);
 
-/// The physical range of uncertain parameter `name`: value > lower (strict) or value >= lower.
+/// The physical range of quantity `name` (sim/quantities.hpp): value > lower (strict) or value >= lower.
 /// m1, l1, m2, l2 and sample_period: > 0; g, payload_mass, friction, noise_std_deg: >= 0;
-/// delay_samples: any value (a draw is rounded to 0 or 1).
-struct PhysicalRange {
-  double lower = -kInf;
-  bool strict = false;
-  bool contains(double value) const { return strict ? value > lower : value >= lower; }  // NaN: false
-  std::string rule() const;  ///< "must be > 0" or "must be >= 0"
-};
+/// delay_samples: any value (a draw is rounded to 0 or 1). FLGRIP_DEMAND for an unknown name.
+using PhysicalRange = sim::QuantityRange;
 PhysicalRange physical_range(std::string_view name);
 
 /// One uncertain plant parameter and its distribution (absolute values, SI units).

@@ -12,30 +12,16 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/model/parameters.hpp"
+#include "flgrip/sim/quantities.hpp"
 
 namespace flgrip::sim {
 
-std::string_view to_string(Parameter p) {
-  switch (p) {
-    case Parameter::omega0_1: return "omega0_1";
-    case Parameter::omega0_2: return "omega0_2";
-    case Parameter::zeta1: return "zeta1";
-    case Parameter::zeta2: return "zeta2";
-    case Parameter::ta: return "ta";
-  }
-  return "?";
-}
+std::string_view to_string(Parameter p) { return enum_name(kParameterNames, p); }
 
 double parameter_value(const Scenario& sc, Parameter p) {
-  const control::Gains& g = sc.controller.gains;
-  switch (p) {
-    case Parameter::omega0_1: return std::sqrt(g.kp[0]);
-    case Parameter::omega0_2: return std::sqrt(g.kp[1]);
-    case Parameter::zeta1: return g.kd[0] / (2.0 * std::sqrt(g.kp[0]));
-    case Parameter::zeta2: return g.kd[1] / (2.0 * std::sqrt(g.kp[1]));
-    case Parameter::ta: return sc.reference.Ta();
-  }
-  return 0.0;
+  const Quantity* q = find_quantity(to_string(p));  // the tuning variable of the same name
+  FLGRIP_DEMAND(q != nullptr);
+  return q->get(sc);
 }
 
 void require_smooth(const Scenario& sc, std::string_view where) {

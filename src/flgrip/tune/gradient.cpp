@@ -12,15 +12,10 @@ namespace {
 // not declared infeasible by the re-check's integration error (about 1e-12 at rtol 1e-13).
 constexpr double kMargin = 1e-12;
 
+// The smooth evaluation's parameter of each variable; an InputError for one it cannot differentiate.
 std::vector<sim::Parameter> parameters_of(const std::vector<Variable>& variables) {
   std::vector<sim::Parameter> p;
-  for (const Variable& v : variables) {
-    if (v.name == "omega0_1") p.push_back(sim::Parameter::omega0_1);
-    else if (v.name == "omega0_2") p.push_back(sim::Parameter::omega0_2);
-    else if (v.name == "zeta1") p.push_back(sim::Parameter::zeta1);
-    else if (v.name == "zeta2") p.push_back(sim::Parameter::zeta2);
-    else p.push_back(sim::Parameter::ta);
-  }
+  for (const Variable& v : variables) p.push_back(parse_enum(sim::kParameterNames, v.name, "tuning", "variable"));
   return p;
 }
 

@@ -8,29 +8,17 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/robust/metrics.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/sensitivity.hpp"
 #include "flgrip/sim/simulate.hpp"
 #include "flgrip/tune/gradient.hpp"
 
 namespace flgrip::tune {
 
-std::string_view to_string(Objective objective) {
-  switch (objective) {
-    case Objective::rms_error: return "rms_error";
-    case Objective::max_error: return "max_error";
-    case Objective::final_error: return "final_error";
-    case Objective::ise: return "ise";
-  }
-  return "?";
-}
+std::string_view to_string(Objective objective) { return enum_name(kObjectiveNames, objective); }
 
 Objective parse_objective(std::string_view text, std::string_view where) {
-  if (text == "rms_error") return Objective::rms_error;
-  if (text == "max_error") return Objective::max_error;
-  if (text == "final_error") return Objective::final_error;
-  if (text == "ise") return Objective::ise;
-  throw InputError(std::string(where) + ": objective = " + std::string(text) +
-                   ": must be one of rms_error, max_error, final_error, ise");
+  return parse_enum(kObjectiveNames, text, where, "objective");
 }
 
 namespace {
@@ -77,9 +65,10 @@ void validate_algorithm(const TuningOptions& o, std::string_view where, const si
 void TuningOptions::validate(std::string_view where, const sim::Scenario& base) const {
   require(!variables.empty(), where, "variables", 0, "must name at least one decision variable");
   for (const Variable& v : variables) {
-    const bool known = v.name == "omega0_1" || v.name == "omega0_2" || v.name == "zeta1" || v.name == "zeta2" || v.name == "ta";
-    if (!known)
-      throw InputError(std::string(where) + ": variable " + v.name + ": must be one of omega0_1, omega0_2, zeta1, zeta2, ta");
+    const sim::Quantity* q = sim::find_quantity(v.name);
+    if (q == nullptr || !q->is(sim::kTunable))
+      throw InputError(std::string(where) + ": variable " + v.name + ": must be one of " +
+                       sim::quantity_names_text(sim::kTunable));
     require(std::isfinite(v.lower) && std::isfinite(v.upper) && v.lower < v.upper && v.lower > 0.0, where,
             v.name + "_lower", v.lower, "bounds must be finite with 0 < lower < upper");
     require(v.start >= v.lower && v.start <= v.upper, where, v.name + "_start", v.start, "must lie within the bounds");
@@ -118,28 +107,14 @@ Algorithm TuningOptions::local_algorithm(const sim::Scenario& base) const {
 }
 
 sim::Scenario apply(const sim::Scenario& base, const std::vector<Variable>& variables, const std::vector<double>& x) {
-  sim::Scenario sc = base;
   // The current gains expressed as omega0 = sqrt(Kp), zeta = Kd / (2 omega0), then overridden.
-  Vec2 omega0 = sc.controller.gains.kp.cwiseSqrt(), zeta;
-  for (int j = 0; j < 2; ++j) zeta[j] = omega0[j] > 0.0 ? sc.controller.gains.kd[j] / (2.0 * omega0[j]) : 0.0;
-  double ta = base.reference.is_trapezoid() ? base.reference.Ta() : 0.0;
+  sim::TuningPoint point = sim::tuning_point(base);
   for (std::size_t i = 0; i < variables.size(); ++i) {
-    const std::string& n = variables[i].name;
-    if (n == "omega0_1") omega0[0] = x[i];
-    else if (n == "omega0_2") omega0[1] = x[i];
-    else if (n == "zeta1") zeta[0] = x[i];
-    else if (n == "zeta2") zeta[1] = x[i];
-    else if (n == "ta") ta = x[i];
+    const sim::Quantity* q = sim::find_quantity(variables[i].name);
+    FLGRIP_DEMAND(q != nullptr && q->coordinate != nullptr);  // TuningOptions::validate checked the names
+    q->coordinate(point) = x[i];
   }
-  const Vec2 ki = sc.controller.gains.ki;
-  sc.controller.gains = control::Gains::from_damping(zeta, omega0);
-  sc.controller.gains.ki = ki;
-  if (base.reference.is_trapezoid()) {
-    const trajectory::TrapezoidTrajectory& tr = base.reference.trapezoid();
-    const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
-    sc.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, tr.Tf(), std::min(ta, 0.5 * tr.Tf()));
-  }
-  return sc;
+  return sim::with_tuning_point(base, point);
 }
 
 namespace {

@@ -1,0 +1,194 @@
+#include "flgrip/sim/quantities.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "flgrip/core/error.hpp"
+
+namespace flgrip::sim {
+
+std::string QuantityRange::rule() const {
+  return std::string(strict ? "must be > " : "must be >= ") + format_number(lower);
+}
+
+TuningPoint tuning_point(const Scenario& sc) {
+  TuningPoint p;
+  p.omega0 = sc.controller.gains.kp.cwiseSqrt();
+  for (int j = 0; j < 2; ++j) p.zeta[j] = p.omega0[j] > 0.0 ? sc.controller.gains.kd[j] / (2.0 * p.omega0[j]) : 0.0;
+  p.ta = sc.reference.is_trapezoid() ? sc.reference.Ta() : 0.0;
+  return p;
+}
+
+Scenario with_tuning_point(const Scenario& base, const TuningPoint& p) {
+  Scenario sc = base;
+  const Vec2 ki = sc.controller.gains.ki;
+  sc.controller.gains = control::Gains::from_damping(p.zeta, p.omega0);
+  sc.controller.gains.ki = ki;
+  if (base.reference.is_trapezoid()) {
+    const trajectory::TrapezoidTrajectory& tr = base.reference.trapezoid();
+    const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
+    sc.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, tr.Tf(), std::min(p.ta, 0.5 * tr.Tf()));
+  }
+  return sc;
+}
+
+namespace {
+
+using P = model::Parameters;
+constexpr QuantityRange kPositive{0.0, true}, kNonNegative{0.0, false}, kAny{-kInf, false};
+constexpr unsigned kMismatch = kUncertain | kIdentified;
+
+// A plant parameter: get/set act on the plant, `parameter` on any model::Parameters.
+template <double& (*Field)(P&)>
+Quantity plant(std::string_view name, std::string_view unit, std::string_view what, std::string_view key,
+               QuantityRange range, unsigned uses) {
+  return {name, unit, what, "plant", key, range, uses,
+          [](const Scenario& sc) { return Field(const_cast<P&>(sc.plant)); },
+          [](Scenario& sc, double v) { Field(sc.plant) = v; }, Field, nullptr};
+}
+
+// A tuning variable: set moves one coordinate of the scenario's TuningPoint.
+template <double& (*Coordinate)(TuningPoint&)>
+Quantity tunable(std::string_view name, std::string_view unit, std::string_view what, std::string_view part,
+                 std::string_view key, double (*get)(const Scenario&)) {
+  return {name, unit, what, part, key, kNonNegative, kTunable, get,
+          [](Scenario& sc, double v) {
+            TuningPoint p = tuning_point(sc);
+            Coordinate(p) = v;
+            sc = with_tuning_point(sc, p);
+          },
+          nullptr, Coordinate};
+}
+
+// A field of the scenario in SI units, the same in the study file.
+Quantity plain(std::string_view name, std::string_view unit, std::string_view what, std::string_view part,
+               std::string_view key, QuantityRange range, unsigned uses, double (*get)(const Scenario&),
+               void (*set)(Scenario&, double)) {
+  return {name, unit, what, part, key, range, uses, get, set, nullptr, nullptr};
+}
+
+double& m1(P& p) { return p.m1; }
+double& l1(P& p) { return p.l1; }
+double& m2(P& p) { return p.m2; }
+double& l2(P& p) { return p.l2; }
+double& g(P& p) { return p.g; }
+double& payload_mass(P& p) { return p.payload_mass; }
+double& viscous1(P& p) { return p.viscous[0]; }
+double& viscous2(P& p) { return p.viscous[1]; }
+double& coulomb1(P& p) { return p.coulomb[0]; }
+double& coulomb2(P& p) { return p.coulomb[1]; }
+double& coulomb_velocity(P& p) { return p.coulomb_velocity; }
+double& omega0_1(TuningPoint& t) { return t.omega0[0]; }
+double& omega0_2(TuningPoint& t) { return t.omega0[1]; }
+double& zeta1(TuningPoint& t) { return t.zeta[0]; }
+double& zeta2(TuningPoint& t) { return t.zeta[1]; }
+double& ta(TuningPoint& t) { return t.ta; }
+
+// The trapezoid with another Tf (same Ta); a move that is not a trapezoid has no Tf to set.
+void set_tf(Scenario& sc, double tf) {
+  if (!sc.reference.is_trapezoid()) throw InputError("trajectory: tf: applies only with trajectory.mode = times or limits");
+  const trajectory::TrapezoidTrajectory& tr = sc.reference.trapezoid();
+  const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
+  sc.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, tf, tr.Ta());
+}
+
+std::vector<Quantity> make_table() {
+  using S = Scenario;
+  std::vector<Quantity> t = {
+      // The plant (the controller's model has the same fields, study keys controller_model.*).
+      plant<m1>("m1", "kg", "mass of link 1", "plant.m1", kPositive, kMismatch),
+      plant<l1>("l1", "m", "length of link 1", "plant.l1", kPositive, kMismatch),
+      plant<m2>("m2", "kg", "mass of link 2", "plant.m2", kPositive, kMismatch),
+      plant<l2>("l2", "m", "length of link 2", "plant.l2", kPositive, kMismatch),
+      plant<g>("g", "m/s^2", "gravity", "plant.g", kNonNegative, kMismatch),
+      plant<payload_mass>("payload_mass", "kg", "payload", "plant.payload_mass", kNonNegative, kMismatch),
+      plant<viscous1>("viscous1", "N m s/rad", "viscous friction of joint 1", "plant.viscous1", kNonNegative, kMismatch),
+      plant<viscous2>("viscous2", "N m s/rad", "viscous friction of joint 2", "plant.viscous2", kNonNegative, kMismatch),
+      plant<coulomb1>("coulomb1", "N m", "Coulomb friction of joint 1", "plant.coulomb1", kNonNegative, kMismatch),
+      plant<coulomb2>("coulomb2", "N m", "Coulomb friction of joint 2", "plant.coulomb2", kNonNegative, kMismatch),
+      plant<coulomb_velocity>("coulomb_velocity", "rad/s", "tanh smoothing velocity of Coulomb friction",
+                              "plant.coulomb_velocity", kPositive, 0),
+      // The digital controller.
+      plain("sample_period", "s", "sample period of the digital controller", "digital controller", "controller.sample_period",
+                    kPositive, kUncertain, [](const S& s) { return s.controller.digital.sample_period; },
+                    [](S& s, double v) { s.controller.digital.sample_period = v; }),
+      plain("noise_std_deg", "deg", "noise on the measured angles", "digital controller", "controller.noise_std_deg", kNonNegative,
+                    kUncertain, [](const S& s) { return rad_to_deg(s.controller.digital.noise_std); },
+                    [](S& s, double v) { s.controller.digital.noise_std = deg_to_rad(v); }),
+      // A value >= 0.5 is a one-sample delay, so that "uniform 0 1" is a fair coin.
+      plain("delay_samples", "-", "computation delay in samples", "digital controller", "controller.delay_samples", kAny, kUncertain,
+                    [](const S& s) { return static_cast<double>(s.controller.digital.delay_samples); },
+                    [](S& s, double v) { s.controller.digital.delay_samples = v >= 0.5 ? 1 : 0; }),
+      plain("encoder_resolution_deg", "deg", "encoder quantum", "digital controller", "controller.encoder_resolution_deg",
+                    kNonNegative, 0, [](const S& s) { return rad_to_deg(s.controller.digital.encoder_resolution); },
+                    [](S& s, double v) { s.controller.digital.encoder_resolution = deg_to_rad(v); }),
+      // The gains in the damping form (paper eq. 29) and the move's acceleration time: the tuning variables.
+      tunable<omega0_1>("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
+                        [](const S& s) { return std::sqrt(s.controller.gains.kp[0]); }),
+      tunable<omega0_2>("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
+                        [](const S& s) { return std::sqrt(s.controller.gains.kp[1]); }),
+      tunable<zeta1>("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1", [](const S& s) {
+        return s.controller.gains.kd[0] / (2.0 * std::sqrt(s.controller.gains.kp[0]));
+      }),
+      tunable<zeta2>("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2", [](const S& s) {
+        return s.controller.gains.kd[1] / (2.0 * std::sqrt(s.controller.gains.kp[1]));
+      }),
+      tunable<ta>("ta", "s", "acceleration time Ta", "move", "trajectory.ta",
+                  [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Ta() : 0.0; }),
+      // The gains as given directly.
+      plain("kp1", "1/s^2", "proportional gain of joint 1", "controller", "controller.kp1", kNonNegative, 0,
+                    [](const S& s) { return s.controller.gains.kp[0]; }, [](S& s, double v) { s.controller.gains.kp[0] = v; }),
+      plain("kp2", "1/s^2", "proportional gain of joint 2", "controller", "controller.kp2", kNonNegative, 0,
+                    [](const S& s) { return s.controller.gains.kp[1]; }, [](S& s, double v) { s.controller.gains.kp[1] = v; }),
+      plain("kd1", "1/s", "derivative gain of joint 1", "controller", "controller.kd1", kNonNegative, 0,
+                    [](const S& s) { return s.controller.gains.kd[0]; }, [](S& s, double v) { s.controller.gains.kd[0] = v; }),
+      plain("kd2", "1/s", "derivative gain of joint 2", "controller", "controller.kd2", kNonNegative, 0,
+                    [](const S& s) { return s.controller.gains.kd[1]; }, [](S& s, double v) { s.controller.gains.kd[1] = v; }),
+      plain("ki1", "1/s^3", "integral gain of joint 1", "controller", "controller.ki1", kNonNegative, 0,
+                    [](const S& s) { return s.controller.gains.ki[0]; }, [](S& s, double v) { s.controller.gains.ki[0] = v; }),
+      plain("ki2", "1/s^3", "integral gain of joint 2", "controller", "controller.ki2", kNonNegative, 0,
+                    [](const S& s) { return s.controller.gains.ki[1]; }, [](S& s, double v) { s.controller.gains.ki[1] = v; }),
+      plain("tf", "s", "duration of the move Tf", "move", "trajectory.tf", kPositive, 0,
+                    [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Tf() : 0.0; }, set_tf),
+  };
+  return t;
+}
+
+}  // namespace
+
+std::span<const Quantity> quantities() {
+  static const std::vector<Quantity> table = make_table();
+  return table;
+}
+
+const Quantity* find_quantity(std::string_view name) {
+  for (const Quantity& q : quantities())
+    if (q.name == name) return &q;
+  return nullptr;
+}
+
+std::vector<std::string> quantity_names(unsigned uses) {
+  std::vector<std::string> names;
+  for (const Quantity& q : quantities())
+    if (q.is(uses)) names.emplace_back(q.name);
+  return names;
+}
+
+std::string quantity_names_text(unsigned uses) {
+  std::string text;
+  for (const std::string& name : quantity_names(uses)) text.append(text.empty() ? "" : ", ").append(name);
+  return text;
+}
+
+std::size_t count_quantities(unsigned uses) { return quantity_names(uses).size(); }
+
+const Quantity& quantity(std::string_view name, unsigned uses, std::string_view where, std::string_view key) {
+  if (const Quantity* q = find_quantity(name); q != nullptr && q->is(uses)) return *q;
+  std::string message;
+  if (!where.empty()) message.append(where).append(": ");
+  if (!key.empty()) message.append(key).append(" = ");
+  message.append(name).append(": must be one of ").append(quantity_names_text(uses));
+  throw InputError(message);
+}
+
+}  // namespace flgrip::sim
