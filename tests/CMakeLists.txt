@@ -37,6 +37,9 @@ add_dependencies(cli_test flgrip)
 # Non-physical draws of [uncertainty] (reject, resample, truncate).
 flgrip_add_test(robust_guard_test flgrip_robust)
 
+# The table of named quantities and the enum names arrays, against the study loader's keys.
+flgrip_add_test(quantities_test flgrip_cli)
+
 # The bad-input catalogue and the fault tests, through the flgrip executable.
 foreach(name IN ITEMS bad_input_test fault_test)
   add_executable(${name} ${name}.cpp)
