@@ -11,11 +11,13 @@
 #include <optional>
 #include <string>
 
+#include "flgrip/core/enum_names.hpp"
 #include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/identify.hpp"
 #include "flgrip/ident/repetition.hpp"
 #include "flgrip/robust/campaign.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/scenario.hpp"
 #include "flgrip/tune/tuning.hpp"
 
@@ -26,6 +28,12 @@ namespace po = boost::program_options;
 /// Which subcommand a study file is read for; it decides the accepted sections. `study` (the
 /// identify -> tune -> robustness pipeline) accepts them all, plus [excitation].
 enum class StudyKind { simulation, identification, robustness, tuning, study };
+/// The subcommand of each kind.
+inline constexpr EnumNames<StudyKind, 5> kStudyKindCommands{{{StudyKind::simulation, "simulate"},
+                                                             {StudyKind::identification, "identify"},
+                                                             {StudyKind::robustness, "robustness"},
+                                                             {StudyKind::tuning, "tune"},
+                                                             {StudyKind::study, "study"}}};
 
 /// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
 const char* command_name(StudyKind kind);
@@ -86,10 +94,10 @@ struct RobustnessSpec : robust::CampaignOptions {
 };
 
 /// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
-inline constexpr const char* kTuningVariables[] = {"omega0_1", "omega0_2", "zeta1", "zeta2", "ta"};
 struct TuningSpec {
   std::string objective = "rms_error";
-  std::array<std::string, 5> bounds;  ///< per kTuningVariables
+  /// per sim::quantity_names(sim::kTunable)
+  std::vector<std::string> bounds = std::vector<std::string>(sim::count_quantities(sim::kTunable));
   /// The limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
   /// constraint_samples); objective and variables come from the two fields above.
   tune::TuningOptions options;
@@ -101,11 +109,8 @@ struct TuningSpec {
   int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
 };
 
-/// The plant parameters a [uncertainty] section may name, in order.
-inline constexpr const char* kUncertainNames[] = {"m1", "l1", "m2", "l2", "g", "payload_mass", "viscous1",
-                                                  "viscous2", "coulomb1", "coulomb2", "sample_period", "noise_std_deg",
-                                                  "delay_samples"};
-inline constexpr int kNumUncertain = 13;
+/// How many quantities a [uncertainty] section may name (sim::quantity_names(sim::kUncertain)).
+inline const int kNumUncertain = static_cast<int>(sim::count_quantities(sim::kUncertain));
 
 /// A fully resolved study.
 struct SimulationStudy {
@@ -122,7 +127,8 @@ struct SimulationStudy {
   IdentificationSpec identification;
   RobustnessSpec robustness;
   TuningSpec tuning;
-  std::array<std::string, kNumUncertain> uncertainty;  ///< distribution texts; empty = fixed
+  /// distribution texts per sim::quantity_names(sim::kUncertain); empty = fixed
+  std::vector<std::string> uncertainty = std::vector<std::string>(sim::count_quantities(sim::kUncertain));
   std::string uncertainty_from_identification;         ///< estimates.json of an identify run
   std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
   std::filesystem::path output_dir;
