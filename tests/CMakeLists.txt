@@ -9,12 +9,16 @@ function(flgrip_add_test name library)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test sensitivity_test)
+foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test sensitivity_test
+                     model_scalar_test)
   flgrip_add_test(${name} flgrip_sim)
 endforeach()
 foreach(name IN ITEMS ident_data_test ident_estimator_test ident_experiment_test ident_pipeline_test ident_excitation_test)
   flgrip_add_test(${name} flgrip_ident)
 endforeach()
+# The robot on ceres::Jet, the identification's instantiation.
+flgrip_add_test(ident_jet_test flgrip_ident)
+target_link_libraries(ident_jet_test PRIVATE Ceres::ceres)
 
 foreach(name IN ITEMS robust_statistics_test robust_sampling_test robust_campaign_test robust_sensitivity_test
                      robust_sweeps_test robust_envelopes_test)

@@ -12,6 +12,7 @@
 #include <string>
 #include <string_view>
 
+#include "flgrip/core/scalar.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/model/dynamics.hpp"
 #include "flgrip/model/parameters.hpp"
@@ -60,11 +61,36 @@ struct ControllerOptions {
   void validate(std::string_view where) const;
 };
 
-/// The output of one control evaluation.
-struct Command {
-  Vec2 tau = Vec2::Zero();        ///< applied torque (saturated) [N m]
-  Vec2 tau_unsat = Vec2::Zero();  ///< torque before saturation [N m]
+/// The output of one control evaluation, on any scalar S (core/scalar.hpp).
+template <class S>
+struct CommandTpl {
+  Vec2T<S> tau = Vec2T<S>::Zero();        ///< applied torque (saturated) [N m]
+  Vec2T<S> tau_unsat = Vec2T<S>::Zero();  ///< torque before saturation [N m]
 };
+using Command = CommandTpl<double>;
+
+/// The continuous control law on any scalar S (double; the sensitivities' Dual, whose gains are
+/// differentiable; ceres::Jet; a SIMD batch): the law kind is structural, the model, gains and
+/// limits are S. Holds references: make one per evaluation, as Controller::evaluate does.
+template <class S>
+struct LawTpl {
+  ControlLaw law;
+  const model::ModelTpl<S>& model;  ///< the controller's model
+  const Vec2T<S>& kp;               ///< [1/s^2]
+  const Vec2T<S>& kd;               ///< [1/s]
+  const Vec2T<S>& ki;               ///< [1/s^3]
+  const Vec2T<S>& tau_max;          ///< per-joint saturation [N m]; inf = none
+
+  /// tau = M^ z + C^ dq + G^ + F^ with z of the law, then saturated by clamp (a select).
+  CommandTpl<S> evaluate(const model::TrigTpl<S>& trig, const Vec2T<S>& dq, const Vec2T<S>& e,
+                         const Vec2T<S>& de, const Vec2T<S>& xi, const Vec2T<S>& ddq_d) const;
+};
+
+/// Rate of the integral state xi with conditional integration (anti-windup): a joint's integral
+/// is frozen while it is saturated and the error would drive it further into saturation. A select
+/// per joint, on any scalar.
+template <class S>
+Vec2T<S> integral_rate(const Vec2T<S>& e, const CommandTpl<S>& command);
 
 /// Mutable per-run state of a digital controller (one per simulation; the Controller is const).
 struct DigitalState {
@@ -100,26 +126,39 @@ class Controller {
   model::Model model_;
 };
 
-inline Command Controller::evaluate(const model::Trig& trig, const Vec2& dq, const Vec2& e,
-                             const Vec2& de, const Vec2& xi, const Vec2& ddq_d) const {
-  if (options_.law == ControlLaw::none) return {Vec2::Zero(), Vec2::Zero()};
-  const Gains& k = options_.gains;
-  Vec2 z = k.kp.cwiseProduct(e) + k.kd.cwiseProduct(de) + k.ki.cwiseProduct(xi);
-  if (options_.law == ControlLaw::computed_torque) z += ddq_d;
+template <class S>
+inline CommandTpl<S> LawTpl<S>::evaluate(const model::TrigTpl<S>& trig, const Vec2T<S>& dq,
+                                         const Vec2T<S>& e, const Vec2T<S>& de, const Vec2T<S>& xi,
+                                         const Vec2T<S>& ddq_d) const {
+  if (law == ControlLaw::none) return {Vec2T<S>::Zero(), Vec2T<S>::Zero()};
+  Vec2T<S> z = kp.cwiseProduct(e) + kd.cwiseProduct(de) + ki.cwiseProduct(xi);
+  if (law == ControlLaw::computed_torque) z += ddq_d;
   // eq. 26 (with the model's friction, zero unless the controller model declares it).
-  const Vec2 tau = model_.mass_matrix(trig) * z + model_.coriolis_torque(trig, dq) +
-                   model_.gravity_torque(trig) + model_.friction_torque(dq);
-  const Vec2& lim = options_.tau_max;
-  return {Vec2(std::clamp(tau[0], -lim[0], lim[0]), std::clamp(tau[1], -lim[1], lim[1])), tau};
+  const Vec2T<S> tau = model.mass_matrix(trig) * z + model.coriolis_torque(trig, dq) +
+                       model.gravity_torque(trig) + model.friction_torque(dq);
+  const Vec2T<S>& lim = tau_max;
+  return {Vec2T<S>(clamp<S>(tau[0], -lim[0], lim[0]), clamp<S>(tau[1], -lim[1], lim[1])), tau};
+}
+
+template <class S>
+inline Vec2T<S> integral_rate(const Vec2T<S>& e, const CommandTpl<S>& c) {
+  Vec2T<S> rate;
+  for (int i = 0; i < 2; ++i) {
+    const auto freeze = both(c.tau[i] != c.tau_unsat[i], e[i] * c.tau_unsat[i] > 0.0);
+    rate[i] = select(freeze, S(0.0), e[i]);
+  }
+  return rate;
+}
+
+inline Command Controller::evaluate(const model::Trig& trig, const Vec2& dq, const Vec2& e,
+                                    const Vec2& de, const Vec2& xi, const Vec2& ddq_d) const {
+  const Gains& k = options_.gains;
+  return LawTpl<double>{options_.law, model_, k.kp, k.kd, k.ki, options_.tau_max}.evaluate(trig, dq, e, de, xi,
+                                                                                           ddq_d);
 }
 
 inline Vec2 Controller::integral_rate(const Vec2& e, const Command& c) const {
-  Vec2 rate = e;
-  for (int i = 0; i < 2; ++i) {
-    const bool saturated = c.tau[i] != c.tau_unsat[i];
-    if (saturated && e[i] * c.tau_unsat[i] > 0.0) rate[i] = 0.0;
-  }
-  return rate;
+  return control::integral_rate(e, c);
 }
 
 }  // namespace flgrip::control

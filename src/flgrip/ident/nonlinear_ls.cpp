@@ -16,6 +16,10 @@
 #include "flgrip/core/error.hpp"
 #include "flgrip/model/dynamics.hpp"
 
+// The robot on Ceres Jets of the nine physical parameters: the identification owns this
+// instantiation, so that the simulator's targets need no Ceres.
+template class flgrip::model::ModelTpl<ceres::Jet<double, 9>>;
+
 namespace flgrip::ident {
 namespace {
 
@@ -62,11 +66,13 @@ std::vector<int> estimated_indices(const Unknowns& u) {
   return idx;
 }
 
-/// pi(theta) for the nine physical parameters (docs/model.md, "Lumped parameters").
+/// pi(theta) for the nine physical parameters (docs/model.md, "Lumped parameters"): the model's
+/// own template (model::ModelTpl computes its coefficients with it), here on Ceres Jets.
 template <class T>
 std::array<T, kAll> lumped_of(const T* th) {
-  const Eigen::Matrix<T, 5, 1> p = model::inertial_lumped_parameters(th[0], th[1], th[2], th[3], th[4]);
-  return {p[0], p[1], p[2], p[3], p[4], th[5], th[6], th[7], th[8]};
+  const model::LumpedVectorTpl<T> p =
+      model::lumped_parameters(th[0], th[1], th[2], th[3], th[4], th[5], th[6], th[7], th[8]);
+  return {p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]};
 }
 
 /// Residuals r_i = b_i - Wy_i . pi(s * u) of `count` consecutive weighted rows. Pure arithmetic on

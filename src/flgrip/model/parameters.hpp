@@ -30,7 +30,9 @@ struct Parameters {
 
 /// Number of lumped (base) parameters in the linear-in-parameters form tau = Y pi.
 inline constexpr int kNumLumped = 9;
-using LumpedVector = Eigen::Matrix<double, kNumLumped, 1>;
+template <class S>
+using LumpedVectorTpl = Eigen::Matrix<S, kNumLumped, 1>;
+using LumpedVector = LumpedVectorTpl<double>;
 
 /// The five inertial lumped parameters (p1..p5 below) of link masses and lengths and a tip
 /// payload; templated so that Ceres can differentiate it (AutoDiff Jets).
@@ -41,6 +43,18 @@ Eigen::Matrix<T, 5, 1> inertial_lumped_parameters(const T& m1, const T& l1, cons
   p << (m1 / 3.0 + m2 + mp) * l1 * l1, (m2 / 3.0 + mp) * l2 * l2, (m2 / 2.0 + mp) * l1 * l2,
       (m1 / 2.0 + m2 + mp) * l1, (m2 / 2.0 + mp) * l2;
   return p;
+}
+
+/// All nine lumped parameters of physical parameters on any scalar (model::ModelTpl; the
+/// identification's Ceres Jets): the inertial five, then the friction coefficients as they are.
+template <class S>
+LumpedVectorTpl<S> lumped_parameters(const S& m1, const S& l1, const S& m2, const S& l2, const S& mp,
+                                     const S& viscous1, const S& viscous2, const S& coulomb1,
+                                     const S& coulomb2) {
+  const Eigen::Matrix<S, 5, 1> p = inertial_lumped_parameters(m1, l1, m2, l2, mp);
+  LumpedVectorTpl<S> pi;
+  pi << p[0], p[1], p[2], p[3], p[4], viscous1, viscous2, coulomb1, coulomb2;
+  return pi;
 }
 
 /// Lumped parameters pi, in docs/model.md notation:

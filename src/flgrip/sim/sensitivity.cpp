@@ -9,9 +9,13 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "flgrip/core/error.hpp"
-#include "flgrip/model/parameters.hpp"
+#include "flgrip/control/controller.hpp"
+#include "flgrip/model/dynamics.hpp"
+#include "flgrip/sim/dual.hpp"
+#include "flgrip/trajectory/trapezoid.hpp"
 
 namespace flgrip::sim {
 
@@ -55,82 +59,56 @@ void require_smooth(const Scenario& sc, std::string_view where) {
 
 namespace {
 
-// ---- forward-mode dual numbers: a value and its derivatives along kMaxParameters directions ----
+static_assert(kDualDirections == kMaxParameters, "one dual direction per sensitivity parameter");
 
-struct Dual {
-  double v = 0.0;
-  std::array<double, kMaxParameters> d{};
-  Dual() = default;
-  Dual(double value) : v(value) {}  // NOLINT: constants mix freely with duals
-};
-
-inline Dual operator+(const Dual& a, const Dual& b) {
-  Dual r(a.v + b.v);
-  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = a.d[k] + b.d[k];
-  return r;
-}
-inline Dual operator-(const Dual& a, const Dual& b) {
-  Dual r(a.v - b.v);
-  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = a.d[k] - b.d[k];
-  return r;
-}
-inline Dual operator-(const Dual& a) {
-  Dual r(-a.v);
-  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = -a.d[k];
-  return r;
-}
-inline Dual operator*(const Dual& a, const Dual& b) {
-  Dual r(a.v * b.v);
-  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = a.d[k] * b.v + a.v * b.d[k];
-  return r;
-}
-inline Dual operator/(const Dual& a, const Dual& b) {
-  const double inv = 1.0 / b.v;
-  Dual r(a.v * inv);
-  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = (a.d[k] - r.v * b.d[k]) * inv;
-  return r;
-}
-// Scales the derivative part by f'(v): the chain rule for a scalar function.
-inline Dual chain(double value, double slope, const Dual& a) {
-  Dual r(value);
-  for (int k = 0; k < kMaxParameters; ++k) r.d[k] = slope * a.d[k];
-  return r;
-}
-inline Dual sin(const Dual& a) { return chain(std::sin(a.v), std::cos(a.v), a); }
-inline Dual cos(const Dual& a) { return chain(std::cos(a.v), -std::sin(a.v), a); }
-inline Dual tanh(const Dual& a) {
-  const double t = std::tanh(a.v);
-  return chain(t, 1.0 - t * t, a);
-}
-
-// ---- the closed loop on any scalar type (double, Dual) -------------------------------------------
+// ---- the closed loop on double and Dual, through the shared robot templates -------------------
 
 // State: e1, e2, de1, de2, xi1, xi2, E1 = int e1^2, E2, U1 = int tau1^2, U2.
 constexpr int kNy = 10;
 
-struct Coefficients {  // docs/model.md, "Lumped parameters"
-  double p[5], g, viscous[2], coulomb[2], v_eps;
-  bool friction;
-  static Coefficients of(const model::Parameters& m) {
-    const model::LumpedVector pi = model::lumped_parameters(m);
-    Coefficients c{};
-    for (int i = 0; i < 5; ++i) c.p[i] = pi[i];
-    c.g = m.g;
-    for (int j = 0; j < 2; ++j) {
-      c.viscous[j] = m.viscous[j];
-      c.coulomb[j] = m.coulomb[j];
-    }
-    c.v_eps = m.coulomb_velocity;
-    c.friction = m.has_friction();
-    return c;
-  }
-};
-
+// The models and the fixed part of the law on both scalars, made once per run.
 struct Setup {
-  Coefficients plant, model;
-  bool computed_torque = false;
-  double ki[2] = {0.0, 0.0};
-  double q_start[2] = {0.0, 0.0}, q_goal[2] = {0.0, 0.0}, Tf = 1.0;
+  model::Model plant, hat;  // the simulated gripper and the controller's model
+  model::ModelTpl<Dual> plant_dual, hat_dual;
+  control::ControlLaw law = control::ControlLaw::fl_pd;
+  Vec2 ki = Vec2::Zero(), tau_max = Vec2::Constant(kInf);
+  Vec2T<Dual> ki_dual = Vec2T<Dual>::Zero(), tau_max_dual = Vec2T<Dual>::Zero();
+  trajectory::TrapezoidTrajectory reference;
+
+  void set(const Scenario& sc) {
+    plant = model::Model(sc.plant);
+    hat = model::Model(sc.controller.model);
+    plant_dual = plant.cast<Dual>();
+    hat_dual = hat.cast<Dual>();
+    law = sc.controller.law;
+    ki = sc.controller.gains.ki;
+    tau_max = sc.controller.tau_max;  // inf: require_smooth()
+    for (int j = 0; j < 2; ++j) {
+      ki_dual[j] = Dual(ki[j]);
+      tau_max_dual[j] = Dual(tau_max[j]);
+    }
+    reference = sc.reference.trapezoid();
+  }
+  template <class T>
+  const model::ModelTpl<T>& plant_of() const {
+    if constexpr (std::is_same_v<T, Dual>) return plant_dual;
+    else return plant;
+  }
+  template <class T>
+  const model::ModelTpl<T>& model_of() const {
+    if constexpr (std::is_same_v<T, Dual>) return hat_dual;
+    else return hat;
+  }
+  template <class T>
+  const Vec2T<T>& ki_of() const {
+    if constexpr (std::is_same_v<T, Dual>) return ki_dual;
+    else return ki;
+  }
+  template <class T>
+  const Vec2T<T>& tau_max_of() const {
+    if constexpr (std::is_same_v<T, Dual>) return tau_max_dual;
+    else return tau_max;
+  }
 };
 
 template <class T>
@@ -143,93 +121,36 @@ struct Outputs {
   T tau[2], dq[2];
 };
 
-// The reference of the given phase, with Ta a (possibly dual) parameter: paper eq. 14-18 as in
-// trajectory::TrapezoidProfile::at.
-template <class T>
-void reference(const Setup& s, const T& ta, double t, trajectory::Phase phase, T q[2], T dq[2], T ddq[2]) {
-  using trajectory::Phase;
-  for (int j = 0; j < 2; ++j) {
-    const T a = T(s.q_goal[j] - s.q_start[j]) / (ta * (T(s.Tf) - ta));
-    switch (phase) {
-      case Phase::accelerate:
-        q[j] = T(s.q_start[j]) + T(0.5 * t * t) * a;
-        dq[j] = a * T(t);
-        ddq[j] = a;
-        break;
-      case Phase::cruise:
-        q[j] = T(s.q_start[j]) + a * ta * (T(t) - T(0.5) * ta);
-        dq[j] = a * ta;
-        ddq[j] = T(0.0);
-        break;
-      case Phase::decelerate: {
-        const double r = s.Tf - t;
-        q[j] = T(s.q_goal[j]) - T(0.5 * r * r) * a;
-        dq[j] = a * T(r);
-        ddq[j] = -a;
-        break;
-      }
-      case Phase::hold:
-        q[j] = T(s.q_goal[j]);
-        dq[j] = T(0.0);
-        ddq[j] = T(0.0);
-        break;
-    }
-  }
-}
-
-// M ddq + C dq + G + F of model c at (q via trig, dq) with acceleration `acc`: docs/model.md.
-template <class T>
-void inverse_dynamics(const Coefficients& c, const T& c2, const T& s2, const T& c1, const T& c12, const T dq[2],
-                      const T acc[2], T tau[2]) {
-  const T m11 = T(c.p[0] + c.p[1]) + T(2.0 * c.p[2]) * c2, m12 = T(c.p[1]) + T(c.p[2]) * c2, m22 = T(c.p[1]);
-  const T h = T(c.p[2]) * s2;
-  tau[0] = m11 * acc[0] + m12 * acc[1] - h * dq[1] * (T(2.0) * dq[0] + dq[1]) + T(c.g) * (T(c.p[3]) * c1 + T(c.p[4]) * c12);
-  tau[1] = m12 * acc[0] + m22 * acc[1] + h * dq[0] * dq[0] + T(c.g * c.p[4]) * c12;
-  if (c.friction) {
-    using std::tanh;
-    for (int j = 0; j < 2; ++j) tau[j] = tau[j] + T(c.viscous[j]) * dq[j] + T(c.coulomb[j]) * tanh(dq[j] / T(c.v_eps));
-  }
-}
-
-// dy/dt of the closed loop (sim/closed_loop.hpp with a continuous, unsaturated controller),
-// plus the applied torque and the joint velocity.
+// dy/dt of the closed loop (sim/closed_loop.hpp with a continuous, unsaturated controller) with
+// the gains and Ta as (possibly dual) parameters, plus the applied torque and the joint velocity.
+// The plant's acceleration is M^-1 (tau - bias), the bias being the inverse dynamics at zero
+// acceleration.
 template <class T>
 void loop(const Setup& s, const Parameters<T>& p, double t, trajectory::Phase phase, const T* y, T* dy, Outputs<T>* out) {
-  using std::cos;
-  using std::sin;
-  T qd[2], dqd[2], ddqd[2];
-  reference(s, p.ta, t, phase, qd, dqd, ddqd);
-  T q[2], dq[2], z[2];
+  const trajectory::ReferenceTpl<T> ref = s.reference.at(t, phase, p.ta);
+  const Vec2T<T> e(y[0], y[1]), de(y[2], y[3]), xi(y[4], y[5]);
+  const Vec2T<T> q = ref.q - e, dq = ref.dq - de;
+  Vec2T<T> kp, kd;  // paper eq. 29
   for (int j = 0; j < 2; ++j) {
-    q[j] = qd[j] - y[j];
-    dq[j] = dqd[j] - y[2 + j];
-    const T kp = p.omega0[j] * p.omega0[j], kd = T(2.0) * p.zeta[j] * p.omega0[j];
-    z[j] = kp * y[j] + kd * y[2 + j] + T(s.ki[j]) * y[4 + j];
-    if (s.computed_torque) z[j] = z[j] + ddqd[j];
+    kp[j] = p.omega0[j] * p.omega0[j];
+    kd[j] = T(2.0) * p.zeta[j] * p.omega0[j];
   }
-  const T s1 = sin(q[0]), c1 = cos(q[0]), s2 = sin(q[1]), c2 = cos(q[1]);
-  const T c12 = c1 * c2 - s1 * s2;
-  T tau[2];
-  inverse_dynamics(s.model, c2, s2, c1, c12, dq, z, tau);  // eq. 26 on the controller's model
-  // Plant: ddq = M^-1 (tau - C dq - G - F), i.e. the inverse dynamics at zero acceleration.
-  const T zero[2] = {T(0.0), T(0.0)};
-  T bias[2];
-  inverse_dynamics(s.plant, c2, s2, c1, c12, dq, zero, bias);
-  const Coefficients& c = s.plant;
-  const T m11 = T(c.p[0] + c.p[1]) + T(2.0 * c.p[2]) * c2, m12 = T(c.p[1]) + T(c.p[2]) * c2, m22 = T(c.p[1]);
-  const T r0 = tau[0] - bias[0], r1 = tau[1] - bias[1];
-  const T inv_det = T(1.0) / (m11 * m22 - m12 * m12);
-  const T ddq[2] = {(m22 * r0 - m12 * r1) * inv_det, (m11 * r1 - m12 * r0) * inv_det};
+  const model::TrigTpl<T> trig = model::TrigTpl<T>::of(q);
+  const control::CommandTpl<T> cmd =
+      control::LawTpl<T>{s.law, s.model_of<T>(), kp, kd, s.ki_of<T>(), s.tau_max_of<T>()}.evaluate(trig, dq, e, de,
+                                                                                                   xi, ref.ddq);
+  const model::ModelTpl<T>& plant = s.plant_of<T>();
+  const Vec2T<T> ddq = plant.solve_mass(trig, cmd.tau - plant.bias_torque(trig, dq));
   for (int j = 0; j < 2; ++j) {
     dy[j] = y[2 + j];
-    dy[2 + j] = ddqd[j] - ddq[j];
+    dy[2 + j] = ref.ddq[j] - ddq[j];
     dy[4 + j] = s.ki[j] != 0.0 ? y[j] : T(0.0);
     dy[6 + j] = y[j] * y[j];
-    dy[8 + j] = tau[j] * tau[j];
+    dy[8 + j] = cmd.tau[j] * cmd.tau[j];
   }
   if (out != nullptr)
     for (int j = 0; j < 2; ++j) {
-      out->tau[j] = tau[j];
+      out->tau[j] = cmd.tau[j];
       out->dq[j] = dq[j];
     }
 }
@@ -375,16 +296,8 @@ const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
 
   // The setup of this evaluation.
   Setup& s = m.setup;
-  s.plant = Coefficients::of(sc.plant);
-  s.model = Coefficients::of(sc.controller.model);
-  s.computed_torque = sc.controller.law == control::ControlLaw::computed_torque;
-  const trajectory::TrapezoidTrajectory& tr = sc.reference.trapezoid();
-  for (int j = 0; j < 2; ++j) {
-    s.ki[j] = sc.controller.gains.ki[j];
-    s.q_start[j] = tr.joint(j).q_start();
-    s.q_goal[j] = tr.joint(j).q_goal();
-  }
-  s.Tf = tr.Tf();
+  s.set(sc);
+  const trajectory::TrapezoidTrajectory& tr = s.reference;
   for (int j = 0; j < 2; ++j) {
     m.values.omega0[j] = std::sqrt(sc.controller.gains.kp[j]);
     m.values.zeta[j] = sc.controller.gains.kd[j] / (2.0 * m.values.omega0[j]);

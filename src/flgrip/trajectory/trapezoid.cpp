@@ -31,7 +31,7 @@ TrapezoidProfile TrapezoidProfile::from_times(double q_start, double q_goal, dou
   p.q_goal_ = q_goal;
   p.Tf_ = Tf;
   p.Ta_ = Ta;
-  p.qdd_max_ = (q_goal - q_start) / (Ta * (Tf - Ta));  // eq. 18
+  p.qdd_max_ = trapezoid_peak_acceleration(q_start, q_goal, Tf, Ta);  // eq. 18
   return p;
 }
 
@@ -42,23 +42,8 @@ Phase TrapezoidProfile::phase_at(double t) const {
   return Phase::hold;
 }
 
-// Paper eq. 14-16, with t clamped to the move for the hold phases.
 JointSample TrapezoidProfile::at(double t, Phase phase) const {
-  const double a = qdd_max_;
-  switch (phase) {
-    case Phase::accelerate:
-      if (t <= 0.0) return {q_start_, 0.0, t < 0.0 ? 0.0 : a};
-      return {q_start_ + 0.5 * a * t * t, a * t, a};
-    case Phase::cruise:
-      return {q_start_ + a * Ta_ * (t - 0.5 * Ta_), a * Ta_, 0.0};
-    case Phase::decelerate: {
-      const double r = Tf_ - t;
-      return {q_goal_ - 0.5 * a * r * r, a * r, -a};
-    }
-    case Phase::hold:
-      return {q_goal_, 0.0, 0.0};
-  }
-  return {q_goal_, 0.0, 0.0};
+  return trapezoid_sample(q_start_, q_goal_, Tf_, Ta_, qdd_max_, t, phase);
 }
 
 TrapezoidTrajectory TrapezoidTrajectory::from_times(const Vec2& q_start, const Vec2& q_goal,

@@ -7,6 +7,7 @@
 #include <array>
 #include <string_view>
 
+#include "flgrip/core/scalar.hpp"
 #include "flgrip/core/types.hpp"
 
 namespace flgrip::trajectory {
@@ -15,10 +16,42 @@ enum class Phase { accelerate = 0, cruise = 1, decelerate = 2, hold = 3 };
 inline constexpr int kNumPhases = 4;
 std::string_view to_string(Phase phase);
 
-/// Position, velocity and acceleration of one joint [rad, rad/s, rad/s^2].
-struct JointSample {
-  double q, dq, ddq;
+/// Position, velocity and acceleration of one joint [rad, rad/s, rad/s^2], on any scalar S
+/// (core/scalar.hpp).
+template <class S>
+struct JointSampleTpl {
+  S q, dq, ddq;
 };
+using JointSample = JointSampleTpl<double>;
+
+/// Paper eq. 18, qdd_max = (q_goal - q_start) / (Ta (Tf - Ta)), with Ta on any scalar.
+template <class S>
+S trapezoid_peak_acceleration(double q_start, double q_goal, double Tf, const S& Ta) {
+  return (q_goal - q_start) / (Ta * (Tf - Ta));
+}
+
+/// Paper eq. 14-16 with the given phase's formula, t clamped to the move for the hold phases:
+/// the one evaluation of the trapezoid, on any scalar for Ta and the peak acceleration a (the
+/// sensitivities differentiate it wrt Ta). Time and phase are double: a batch of scalars shares
+/// them, so the branches here are on time and phase only.
+template <class S>
+JointSampleTpl<S> trapezoid_sample(double q_start, double q_goal, double Tf, const S& Ta, const S& a,
+                                   double t, Phase phase) {
+  switch (phase) {
+    case Phase::accelerate:
+      if (t <= 0.0) return {S(q_start), S(0.0), t < 0.0 ? S(0.0) : a};
+      return {q_start + 0.5 * a * t * t, a * t, a};
+    case Phase::cruise:
+      return {q_start + a * Ta * (t - 0.5 * Ta), a * Ta, S(0.0)};
+    case Phase::decelerate: {
+      const double r = Tf - t;
+      return {q_goal - 0.5 * a * r * r, a * r, -a};
+    }
+    case Phase::hold:
+      return {S(q_goal), S(0.0), S(0.0)};
+  }
+  return {S(q_goal), S(0.0), S(0.0)};
+}
 
 /// One joint's trapezoidal profile from (q_start, q_goal, Tf, Ta).
 class TrapezoidProfile {
@@ -33,6 +66,13 @@ class TrapezoidProfile {
   /// Samples with the given phase's formula (used by the simulator inside a segment so that the
   /// value at a breakpoint belongs to the segment being integrated).
   JointSample at(double t, Phase phase) const;
+  /// Samples with the given phase's formula for another Ta on any scalar (q_start, q_goal and Tf
+  /// as stored); at(t, phase, Ta()) == at(t, phase).
+  template <class S>
+  JointSampleTpl<S> at(double t, Phase phase, const S& Ta) const {
+    return trapezoid_sample(q_start_, q_goal_, Tf_, Ta,
+                            trapezoid_peak_acceleration(q_start_, q_goal_, Tf_, Ta), t, phase);
+  }
   Phase phase_at(double t) const;
 
   double q_start() const { return q_start_; }
@@ -48,9 +88,11 @@ class TrapezoidProfile {
 };
 
 /// Position, velocity and acceleration of both joints.
-struct Reference {
-  Vec2 q, dq, ddq;
+template <class S>
+struct ReferenceTpl {
+  Vec2T<S> q, dq, ddq;
 };
+using Reference = ReferenceTpl<double>;
 
 /// Both joints moving together with a common Tf and Ta, as in the paper.
 class TrapezoidTrajectory {
@@ -69,6 +111,12 @@ class TrapezoidTrajectory {
 
   Reference at(double t) const { return at(t, phase_at(t)); }
   Reference at(double t, Phase phase) const;
+  /// Both joints with the given phase's formula for another Ta on any scalar.
+  template <class S>
+  ReferenceTpl<S> at(double t, Phase phase, const S& Ta) const {
+    const JointSampleTpl<S> a = joints_[0].at(t, phase, Ta), b = joints_[1].at(t, phase, Ta);
+    return {Vec2T<S>(a.q, b.q), Vec2T<S>(a.dq, b.dq), Vec2T<S>(a.ddq, b.ddq)};
+  }
   Phase phase_at(double t) const { return joints_[0].phase_at(t); }
 
   const TrapezoidProfile& joint(int i) const { return joints_[i]; }
