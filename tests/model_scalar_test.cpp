@@ -151,6 +151,14 @@ TEST(TrapezoidOnDual, SampleWithDualTaEqualsDoubleAndItsTaDerivative) {
       const trajectory::Reference rd = tr.at(t, phase, ta);  // the template on double
       const trajectory::ReferenceTpl<Dual> d = tr.at(t, phase, ta_d);
       const trajectory::Reference rp = plus.at(t, phase), rm = minus.at(t, phase);
+      // The smooth evaluator's form: the same sample up to the rounding of the position product.
+      const trajectory::ReferenceTpl<Dual> f = tr.at<trajectory::PositionForm::time_factor>(t, phase, ta_d);
+      for (int j = 0; j < 2; ++j) {
+        EXPECT_NEAR(f.q[j].v, r.q[j], 4.0 * std::numeric_limits<double>::epsilon() * std::abs(r.q[j])) << t;
+        EXPECT_NEAR(f.q[j].d[0], d.q[j].d[0], kTolFiniteDiff) << t;
+        EXPECT_SAME_BITS(f.dq[j].v, r.dq[j] == 0.0 ? f.dq[j].v : r.dq[j]);  // t = 0 may give -0
+        EXPECT_SAME_BITS(f.ddq[j].v, r.ddq[j]);
+      }
       for (int j = 0; j < 2; ++j) {
         EXPECT_SAME_BITS(rd.q[j], r.q[j]);
         EXPECT_SAME_BITS(d.q[j].v, r.q[j]);

@@ -127,7 +127,7 @@ struct Outputs {
 // acceleration.
 template <class T>
 void loop(const Setup& s, const Parameters<T>& p, double t, trajectory::Phase phase, const T* y, T* dy, Outputs<T>* out) {
-  const trajectory::ReferenceTpl<T> ref = s.reference.at(t, phase, p.ta);
+  const trajectory::ReferenceTpl<T> ref = s.reference.at<trajectory::PositionForm::time_factor>(t, phase, p.ta);
   const Vec2T<T> e(y[0], y[1]), de(y[2], y[3]), xi(y[4], y[5]);
   const Vec2T<T> q = ref.q - e, dq = ref.dq - de;
   Vec2T<T> kp, kd;  // paper eq. 29

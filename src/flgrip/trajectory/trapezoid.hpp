@@ -30,22 +30,35 @@ S trapezoid_peak_acceleration(double q_start, double q_goal, double Tf, const S&
   return (q_goal - q_start) / (Ta * (Tf - Ta));
 }
 
+/// How the position of the accelerate and decelerate phases is multiplied out. `product`,
+/// q_start + ((0.5 a) t) t, is the simulator's; `time_factor`, q_start + (0.5 t^2) a (one scalar
+/// multiply; no special case at t <= 0, which the smooth evaluator never reaches), is the smooth
+/// evaluator's. The two round differently in the last bit and CVODES' step control amplifies that,
+/// so each keeps its own order to keep its results bit-identical (docs/model.md).
+enum class PositionForm { product, time_factor };
+
 /// Paper eq. 14-16 with the given phase's formula, t clamped to the move for the hold phases:
 /// the one evaluation of the trapezoid, on any scalar for Ta and the peak acceleration a (the
 /// sensitivities differentiate it wrt Ta). Time and phase are double: a batch of scalars shares
 /// them, so the branches here are on time and phase only.
-template <class S>
+template <PositionForm kForm = PositionForm::product, class S>
 JointSampleTpl<S> trapezoid_sample(double q_start, double q_goal, double Tf, const S& Ta, const S& a,
                                    double t, Phase phase) {
+  constexpr bool kTimeFactor = kForm == PositionForm::time_factor;
   switch (phase) {
     case Phase::accelerate:
-      if (t <= 0.0) return {S(q_start), S(0.0), t < 0.0 ? S(0.0) : a};
-      return {q_start + 0.5 * a * t * t, a * t, a};
+      if constexpr (kTimeFactor) {
+        return {q_start + S(0.5 * t * t) * a, a * t, a};
+      } else {
+        if (t <= 0.0) return {S(q_start), S(0.0), t < 0.0 ? S(0.0) : a};
+        return {q_start + 0.5 * a * t * t, a * t, a};
+      }
     case Phase::cruise:
       return {q_start + a * Ta * (t - 0.5 * Ta), a * Ta, S(0.0)};
     case Phase::decelerate: {
       const double r = Tf - t;
-      return {q_goal - 0.5 * a * r * r, a * r, -a};
+      if constexpr (kTimeFactor) return {q_goal - S(0.5 * r * r) * a, a * r, -a};
+      else return {q_goal - 0.5 * a * r * r, a * r, -a};
     }
     case Phase::hold:
       return {S(q_goal), S(0.0), S(0.0)};
@@ -67,11 +80,11 @@ class TrapezoidProfile {
   /// value at a breakpoint belongs to the segment being integrated).
   JointSample at(double t, Phase phase) const;
   /// Samples with the given phase's formula for another Ta on any scalar (q_start, q_goal and Tf
-  /// as stored); at(t, phase, Ta()) == at(t, phase).
-  template <class S>
+  /// as stored); at(t, phase, Ta()) == at(t, phase) in the default form.
+  template <PositionForm kForm = PositionForm::product, class S>
   JointSampleTpl<S> at(double t, Phase phase, const S& Ta) const {
-    return trapezoid_sample(q_start_, q_goal_, Tf_, Ta,
-                            trapezoid_peak_acceleration(q_start_, q_goal_, Tf_, Ta), t, phase);
+    return trapezoid_sample<kForm>(q_start_, q_goal_, Tf_, Ta,
+                                   trapezoid_peak_acceleration(q_start_, q_goal_, Tf_, Ta), t, phase);
   }
   Phase phase_at(double t) const;
 
@@ -112,9 +125,9 @@ class TrapezoidTrajectory {
   Reference at(double t) const { return at(t, phase_at(t)); }
   Reference at(double t, Phase phase) const;
   /// Both joints with the given phase's formula for another Ta on any scalar.
-  template <class S>
+  template <PositionForm kForm = PositionForm::product, class S>
   ReferenceTpl<S> at(double t, Phase phase, const S& Ta) const {
-    const JointSampleTpl<S> a = joints_[0].at(t, phase, Ta), b = joints_[1].at(t, phase, Ta);
+    const JointSampleTpl<S> a = joints_[0].at<kForm>(t, phase, Ta), b = joints_[1].at<kForm>(t, phase, Ta);
     return {Vec2T<S>(a.q, b.q), Vec2T<S>(a.dq, b.dq), Vec2T<S>(a.ddq, b.ddq)};
   }
   Phase phase_at(double t) const { return joints_[0].phase_at(t); }
