@@ -27,6 +27,7 @@ constexpr std::uint64_t kSeed = 20261217;
 constexpr int kRandomStates = 200;
 constexpr double kStep = 1e-6;           // central-difference step [rad, rad/s, s]
 constexpr double kTolFiniteDiff = 1e-6;  // relative to max(1, |derivative|) times the output scale
+constexpr double kTolRounding = 1e-14;   // [rad] two orders of one product, positions of order 1 rad
 
 // A dual vector whose value is v and whose derivative direction k is the unit vector of
 // component `component` (or none when component < 0).
@@ -154,7 +155,7 @@ TEST(TrapezoidOnDual, SampleWithDualTaEqualsDoubleAndItsTaDerivative) {
       // The smooth evaluator's form: the same sample up to the rounding of the position product.
       const trajectory::ReferenceTpl<Dual> f = tr.at<trajectory::PositionForm::time_factor>(t, phase, ta_d);
       for (int j = 0; j < 2; ++j) {
-        EXPECT_NEAR(f.q[j].v, r.q[j], 4.0 * std::numeric_limits<double>::epsilon() * std::abs(r.q[j])) << t;
+        EXPECT_NEAR(f.q[j].v, r.q[j], kTolRounding) << t;
         EXPECT_NEAR(f.q[j].d[0], d.q[j].d[0], kTolFiniteDiff) << t;
         EXPECT_SAME_BITS(f.dq[j].v, r.dq[j] == 0.0 ? f.dq[j].v : r.dq[j]);  // t = 0 may give -0
         EXPECT_SAME_BITS(f.ddq[j].v, r.ddq[j]);
