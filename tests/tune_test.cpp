@@ -3,6 +3,8 @@
 // returned point is re-checked by an independent simulation; infeasible limits are reported.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "flgrip/core/error.hpp"
 #include "flgrip/sim/simulate.hpp"
 #include "smoke.hpp"
@@ -201,4 +203,45 @@ TEST(Landscape, GridValuesAreIndependentSimulationsOfTheObjective) {
 }
 
 }  // namespace
+}  // namespace flgrip::tune
+
+namespace flgrip::tune {
+
+// The torque chance constraint has one rule in tune (docs/tuning.md): tune's back-off accepts a round
+// by it at 0.8 alpha on the calibration ensemble, tune's flag and `flgrip study`'s choice of gains
+// decide by it at alpha on the fresh ensemble.
+TEST(TuneChanceConstraint, OneRuleForTheBackoffTheFlagAndTheStudysChoice) {
+  RobustVerification v;
+  v.samples = 1000;
+  v.torque_exceedance[0].ci95 = {0.01, 0.045};  // between 0.8 alpha and alpha
+  v.torque_exceedance[1].ci95 = {0.0, 0.004};
+  const double alpha = 0.05;
+  const Vec2 both(0.008, 0.003);
+  EXPECT_TRUE(chance_constraint_demonstrated(v, both, alpha));
+  EXPECT_FALSE(chance_constraint_holds(v, both, 0, kCalibrationMargin * alpha));  // a back-off round goes on
+  EXPECT_TRUE(chance_constraint_holds(v, both, 1, kCalibrationMargin * alpha));
+  v.torque_exceedance[0].ci95.high = alpha;  // the upper end at alpha is still demonstrated
+  EXPECT_TRUE(chance_constraint_demonstrated(v, both, alpha));
+  v.torque_exceedance[0].ci95.high = 0.051;
+  EXPECT_FALSE(chance_constraint_demonstrated(v, both, alpha));
+  // A joint without a torque limit has no constraint, whatever its exceedance.
+  EXPECT_TRUE(chance_constraint_demonstrated(v, Vec2(kInf, 0.003), alpha));
+  // An interval that could not be computed (NaN) demonstrates nothing.
+  v.torque_exceedance[0].ci95.high = std::nan("");
+  EXPECT_FALSE(chance_constraint_demonstrated(v, both, alpha));
+  EXPECT_TRUE(chance_constraint_demonstrated(v, Vec2(kInf, 0.003), alpha));
+}
+
+TEST(TuneObjective, IsTheSumOverTheJointsOfTheChosenMetric) {
+  sim::Metrics m;
+  m.rms_error = Vec2(1.0, 2.0);
+  m.max_abs_error = Vec2(3.0, 5.0);
+  m.final_error = Vec2(7.0, 11.0);
+  m.ise = Vec2(13.0, 17.0);
+  EXPECT_EQ(objective_value(Objective::rms_error, m), 3.0);
+  EXPECT_EQ(objective_value(Objective::max_error, m), 8.0);
+  EXPECT_EQ(objective_value(Objective::final_error, m), 18.0);
+  EXPECT_EQ(objective_value(Objective::ise, m), 30.0);
+}
+
 }  // namespace flgrip::tune

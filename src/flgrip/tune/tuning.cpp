@@ -142,10 +142,8 @@ sim::Scenario apply(const sim::Scenario& base, const std::vector<Variable>& vari
   return sc;
 }
 
-namespace {
-
-double objective_of(const sim::Metrics& m, Objective o) {
-  switch (o) {
+double objective_value(Objective objective, const sim::Metrics& m) {
+  switch (objective) {
     case Objective::rms_error: return m.rms_error.sum();
     case Objective::max_error: return m.max_abs_error.sum();
     case Objective::final_error: return m.final_error.sum();
@@ -153,6 +151,8 @@ double objective_of(const sim::Metrics& m, Objective o) {
   }
   return kInf;
 }
+
+namespace {
 
 struct Context {
   const sim::Scenario* base;
@@ -203,7 +203,7 @@ const Evaluation& evaluate(Context& c, const double* u) {
     e.peak_torque = s.metrics.peak_abs_torque;
     e.peak_velocity = s.metrics.peak_abs_velocity;
     e.overshoot = s.metrics.max_abs_error_phase[static_cast<int>(trajectory::Phase::hold)];
-    e.objective = s.ok() ? objective_of(s.metrics, c.options->objective) : 1e6;  // a failed run is a bad point
+    e.objective = s.ok() ? objective_value(c.options->objective, s.metrics) : 1e6;  // a failed run is a bad point
   } else {
     // The same draws for every candidate (common random numbers): the design's seed is fixed.
     robust::CampaignOptions co;
@@ -217,7 +217,7 @@ const Evaluation& evaluate(Context& c, const double* u) {
     std::vector<double> objective, peak1, peak2;
     for (const robust::SampleResult& r : campaign.samples) {
       // A failed sample counts as a bad one (it stays in the quantiles).
-      objective.push_back(r.status == sim::Status::success ? objective_of(r.metrics, c.options->objective) : 1e6);
+      objective.push_back(r.status == sim::Status::success ? objective_value(c.options->objective, r.metrics) : 1e6);
       peak1.push_back(r.status == sim::Status::success ? r.metrics.peak_abs_torque[0] : 1e6);
       peak2.push_back(r.status == sim::Status::success ? r.metrics.peak_abs_torque[1] : 1e6);
     }
@@ -459,7 +459,7 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   }
   Vec2 peak = r.recheck.metrics.peak_abs_torque;
   if (robust == nullptr) {
-    r.objective = r.recheck.ok() ? objective_of(r.recheck.metrics, options.objective) : kInf;
+    r.objective = r.recheck.ok() ? objective_value(options.objective, r.recheck.metrics) : kInf;
     if (options.effort_weight > 0.0 && r.recheck.ok()) {
       // The simulator has no effort integral: a fresh smooth evaluation, without sensitivities.
       sim::SmoothEvaluator fresh(sim_options, {}, 1);
@@ -515,9 +515,15 @@ TuningResult tune(const sim::Scenario& base, const sim::SimOptions& sim_options,
   return optimize(base, sim_options, options, nullptr);
 }
 
-namespace {
+bool chance_constraint_holds(const RobustVerification& v, const Vec2& tau_max, int j, double limit) {
+  return !std::isfinite(tau_max[j]) || v.torque_exceedance[j].ci95.high <= limit;
+}
 
-constexpr double kCalibrationMargin = 0.8;  // a round is accepted when the Wilson upper end <= 0.8 alpha
+bool chance_constraint_demonstrated(const RobustVerification& v, const Vec2& tau_max, double alpha) {
+  return chance_constraint_holds(v, tau_max, 0, alpha) && chance_constraint_holds(v, tau_max, 1, alpha);
+}
+
+namespace {
 
 // The gains x on `samples` draws of the robust ensemble with design seed `seed` (Monte Carlo).
 RobustVerification check_on_ensemble(const sim::Scenario& base, const sim::SimOptions& sim_options,
@@ -538,7 +544,7 @@ RobustVerification check_on_ensemble(const sim::Scenario& base, const sim::SimOp
   for (const robust::SampleResult& r : c.samples) {
     // A failed sample exceeds every limit: it is kept in the exceedance counts.
     const bool ok = r.status == sim::Status::success;
-    if (ok) objective.push_back(objective_of(r.metrics, options.objective));
+    if (ok) objective.push_back(objective_value(options.objective, r.metrics));
     for (int j = 0; j < 2; ++j) peaks[j].push_back(ok ? r.metrics.peak_abs_torque[j] : kInf);
   }
   if (!objective.empty()) {  // the empirical quantile X_(ceil(n p)) and its order-statistic interval
@@ -586,8 +592,7 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
     Vec2 next = design.tau_max;
     for (int j = 0; j < 2; ++j) {
       // Accepted with a margin: a fresh ensemble's estimate scatters too, and must also land below alpha.
-      if (!std::isfinite(options.tau_max[j]) || b.calibration.torque_exceedance[j].ci95.high <= kCalibrationMargin * robust.alpha)
-        continue;
+      if (chance_constraint_holds(b.calibration, options.tau_max, j, kCalibrationMargin * robust.alpha)) continue;
       b.met = false;
       // Scale the design limit so that the calibration's (1 - alpha/2) quantile would meet tau_max.
       std::sort(peaks[j].begin(), peaks[j].end());
@@ -638,7 +643,7 @@ Landscape objective_landscape(const sim::Scenario& base, const sim::SimOptions& 
     const std::vector<double> x = {l.x[i / l.y.size()], l.y[i % l.y.size()]};
     const sim::SimSummary s = simulator.run(apply(base, options.variables, x));
     if (!s.ok()) return;
-    l.objective[i] = objective_of(s.metrics, options.objective);
+    l.objective[i] = objective_value(options.objective, s.metrics);
     bool ok = true;
     for (int j = 0; j < 2; ++j) ok = ok && (!std::isfinite(options.tau_max[j]) || s.metrics.peak_abs_torque[j] <= options.tau_max[j]);
     l.feasible[i] = ok ? 1 : 0;

@@ -29,6 +29,8 @@ struct Variable {
 enum class Objective { rms_error, max_error, final_error, ise };
 std::string_view to_string(Objective objective);
 Objective parse_objective(std::string_view text, std::string_view where);
+/// The objective's value for one simulation's metrics: what tuning minimizes (and reports).
+double objective_value(Objective objective, const sim::Metrics& m);
 
 /// The evaluations of a tuning run in the order the optimizer asked for them, so that a restarted
 /// run replays them without simulating (report/tuning_checkpoint.hpp keeps one on disk). The
@@ -118,6 +120,18 @@ struct RobustVerification {
   robust::Interval objective_quantile_ci95;  ///< its distribution-free interval
   std::array<robust::Exceedance, 2> torque_exceedance;  ///< P(peak |tau_j| > tau_max_j), Wilson
 };
+
+/// The torque chance constraint's one rule, for every check of it (tune's back-off, tune's flag,
+/// the choice of `flgrip study`): on an ensemble `v`, joint j holds when tau_max_j is infinite or
+/// its exceedance P(peak |tau_j| > tau_max_j) has its Wilson 95 % upper end <= `limit`.
+bool chance_constraint_holds(const RobustVerification& v, const Vec2& tau_max, int j, double limit);
+/// Demonstrated on a fresh ensemble: both joints hold at `alpha` (tune's flag
+/// chance_constraint_not_demonstrated is its negation; `flgrip study` chooses by it).
+bool chance_constraint_demonstrated(const RobustVerification& v, const Vec2& tau_max, double alpha);
+/// A back-off round is accepted when both joints hold at kCalibrationMargin * alpha on the
+/// calibration ensemble: the margin leaves room for the scatter of the fresh ensemble, on which
+/// chance_constraint_demonstrated must then hold at alpha.
+inline constexpr double kCalibrationMargin = 0.8;
 
 /// One back-off round of robust tuning: the design limits tuned against and what the calibration
 /// ensemble showed at that optimum.
