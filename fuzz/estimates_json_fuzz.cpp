@@ -11,7 +11,7 @@
 
 #include "flgrip/core/error.hpp"
 #include "fuzz_support.hpp"
-#include "flgrip/report/robustness_report.hpp"
+#include "flgrip/report/identification_report.hpp"
 #include "flgrip/robust/campaign.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "flgrip/cli/stages.hpp"
 #include "flgrip/cli/study_file.hpp"
 #include "flgrip/core/error.hpp"
 #include "flgrip/model/dynamics.hpp"
@@ -1159,4 +1160,69 @@ TEST(FlgripFlags, StudyStopsAfterANonIdentifiableIdentification) {
   EXPECT_NE(md.find("`not_identifiable`"), std::string::npos) << md;
   EXPECT_NE(md.find("`stopped_after_identification`"), std::string::npos) << md;
   EXPECT_FALSE(fs::exists(out / "tune-nominal"));
+}
+
+// `flgrip study` hands each stage's result to the next in memory (cli/stages.hpp): the identify
+// stage's estimate and covariance reach the robust tuning and the campaign with its folder gone,
+// and what a stage hands over is what its files' readers (report/*_report.hpp) read from them, bit
+// for bit, so that a resumed study, which reads a kept stage's folder, continues alike.
+TEST(StudyStages, HandOverTheirResultsInMemoryAsTheirFilesReadersReadThem) {
+  namespace cli = flgrip::cli;
+  namespace report = flgrip::report;
+  const TempDir dir;
+  cli::SimulationStudy id =
+      cli::load_study(dir.write("id.ini", kIdentifyStudy).string(), variables_map(), cli::StudyKind::identification);
+  id.identification.repetitions = 0;
+  id.output_dir = dir.path() / "id";
+  report::IdentificationOutcome identified;
+  ASSERT_EQ(cli::identify_study(id, {}, &identified), 0);
+  ASSERT_TRUE(identified.usable);
+  const report::IdentificationOutcome read_back = report::read_identification_outcome(dir.path() / "id");
+  EXPECT_EQ(identified.estimates.names, read_back.estimates.names);
+  EXPECT_EQ(identified.estimates.mean, read_back.estimates.mean);
+  EXPECT_EQ(identified.estimates.covariance, read_back.estimates.covariance);
+  EXPECT_EQ(identified.document, read_back.document);
+  EXPECT_TRUE(read_back.usable);
+  identified.estimates.source = "the identify stage";
+  fs::remove_all(dir.path() / "id");  // the later stages do not read it
+
+  const std::string mismatch = "[uncertainty]\nfrom_identification = id/estimates.json\n[output]\nplots = false\n";
+  cli::SimulationStudy tuning = cli::load_study(
+      dir.write("t.ini", mismatch + "[tuning]\nrobust = true\nomega0_1 = 5 15\ntau_max1 = 0.008\nmax_evaluations = 8\n"
+                                    "ensemble_samples = 8\nverification_samples = 40\nbackoff_rounds = 1\n")
+          .string(),
+      variables_map(), cli::StudyKind::tuning);
+  tuning.output_dir = dir.path() / "t";
+  report::TuningOutcome tuned;
+  const int tuned_code = cli::tune_study(tuning, {{}, &identified.estimates}, &tuned);
+  ASSERT_TRUE(tuned_code == 0 || tuned_code == 3) << tuned_code;
+  const report::TuningOutcome tuned_back = report::read_tuning_outcome(dir.path() / "t" / "summary.json");
+  EXPECT_EQ(tuned.names, tuned_back.names);
+  EXPECT_EQ(tuned.x, tuned_back.x);
+  EXPECT_EQ(tuned.kp, tuned_back.kp);
+  EXPECT_EQ(tuned.kd, tuned_back.kd);
+  EXPECT_EQ(tuned.ta, tuned_back.ta);
+  EXPECT_EQ(tuned.feasible, tuned_back.feasible);
+  EXPECT_EQ(tuned.active, tuned_back.active);
+  EXPECT_EQ(tuned.backoff_rounds, tuned_back.backoff_rounds);
+  ASSERT_TRUE(tuned.fresh && tuned_back.fresh);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(tuned.fresh->torque_exceedance[k].probability, tuned_back.fresh->torque_exceedance[k].probability);
+    EXPECT_EQ(tuned.fresh->torque_exceedance[k].ci95.high, tuned_back.fresh->torque_exceedance[k].ci95.high);
+  }
+  EXPECT_EQ(tuned.fresh->objective_quantile, tuned_back.fresh->objective_quantile);
+  ASSERT_EQ(tuned.flags.size(), tuned_back.flags.size());
+  for (std::size_t i = 0; i < tuned.flags.size(); ++i) EXPECT_EQ(tuned.flags[i].check, tuned_back.flags[i].check);
+
+  cli::SimulationStudy campaign = cli::load_study(
+      dir.write("r.ini", mismatch + "[robustness]\nsamples = 40\nenvelope_samples = 0\nsweeps = false\n[sim]\nt_end = 1\n")
+          .string(),
+      variables_map(), cli::StudyKind::robustness);
+  campaign.output_dir = dir.path() / "r";
+  report::RobustnessOutcome tracked;
+  const int tracked_code = cli::robustness_study(campaign, {{}, &identified.estimates}, &tracked);
+  ASSERT_TRUE(tracked_code == 0 || tracked_code == 3) << tracked_code;
+  EXPECT_EQ(tracked.summary, report::read_robustness_outcome(dir.path() / "r" / "summary.json").summary);
+  EXPECT_NE(read(dir.path() / "r" / "report.md").find("covariance of the identify stage"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir.path() / "id"));
 }

@@ -1225,3 +1225,21 @@ TEST(Faults, SigintToMpirunMpiRanksLeaveAResumablePartialResult) {
   EXPECT_EQ(read(out / "samples.csv"), read(fresh / "samples.csv"));
   EXPECT_EQ(json::parse(read(out / "summary.json"))["samples_resumed"], samples);
 }
+
+// Killed after its last stage: the rerun keeps all four and reads each one's result from its folder
+// with the readers a user's files go through (report/*_report.hpp), as the uninterrupted run handed
+// them over in memory, and ends with the same outputs.
+TEST_F(StudyResume, KilledAfterTheLastStageResumesFromTheStageFoldersToIdenticalOutputs) {
+  const std::vector<std::string> args = small_study(out());
+  std::vector<std::string> killed = args;
+  killed.insert(killed.end(), {"--abort-after-stage", "robustness"});
+  Finished r = finish(killed, dir());
+  EXPECT_EQ(r.code, 137) << r.err;
+  EXPECT_TRUE(fs::exists(work() / "robustness.done"));
+  EXPECT_FALSE(fs::exists(out()));
+  r = finish(args, dir());
+  EXPECT_EQ(r.code, code_) << r.err;
+  EXPECT_EQ(count(r.out, "finished by an earlier run"), 4u) << r.out;
+  expect_same_result(reference(), out());
+  EXPECT_FALSE(fs::exists(work()));
+}

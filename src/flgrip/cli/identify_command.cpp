@@ -6,6 +6,7 @@
 
 #include "flgrip/cli/command_line.hpp"
 #include "flgrip/cli/commands.hpp"
+#include "flgrip/cli/stages.hpp"
 #include "flgrip/cli/study_file.hpp"
 #include "flgrip/core/error.hpp"
 #include "flgrip/ident/excitation.hpp"
@@ -67,6 +68,10 @@ int identify_command(const std::vector<std::string>& args) {
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::identification);
   if (cl.overrides.count("data")) study.identification.data = cl.overrides["data"].as<std::string>();
   if (cl.out_dir) study.output_dir = *cl.out_dir;
+  return identify_study(std::move(study), {}, nullptr);
+}
+
+int identify_study(SimulationStudy study, const StageContext& context, report::IdentificationOutcome* handed_over) {
   const ident::IdentificationOptions options = identification_options(study);
   if (!study.identification.data.empty() && study.identification.repetitions > 0)
     throw InputError(study.file + ": identification.repetitions = " + std::to_string(study.identification.repetitions) +
@@ -101,7 +106,8 @@ int identify_command(const std::vector<std::string>& args) {
     measured = ident::load_dataset_csv(study.identification.data);
     source = study.identification.data;
   }
-  report::OutputDir out(study.output_dir, output_owner(study));  // bad output directory: exit 2 before any work
+  // A bad output directory: exit 2 before any work.
+  report::OutputDir out(context.write_dir.empty() ? study.output_dir : context.write_dir, output_owner(study));
   if (spec.design) {
     if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
     design = ident::design_excitation(nominal, options.unknowns, options.noise, limits, d);
@@ -124,6 +130,7 @@ int identify_command(const std::vector<std::string>& args) {
       report::write_reports(out, "# Identification report: " + study.name + "\n\n" + report::flags_markdown(flags),
                             "flgrip identification: " + study.name);
       out.commit();
+      if (handed_over != nullptr) *handed_over = {false, {}, nullptr, flags};
       std::printf("%s", report::flags_text(flags).c_str());
       return kExitNumerical;
     }
@@ -188,6 +195,7 @@ int identify_command(const std::vector<std::string>& args) {
   else plots.message = "output.plots = false";
   report::write_reports(out, report::identification_markdown(run, plots), "flgrip identification: " + study.name);
   out.commit();
+  if (handed_over != nullptr) *handed_over = report::identification_outcome(run);
 
   const report::Flags flags = report::identification_flags(run);
   // "identification ok" only when every check passed: a flagged fit says so on its first line.

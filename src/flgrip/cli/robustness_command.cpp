@@ -15,6 +15,7 @@
 
 #include "flgrip/cli/command_line.hpp"
 #include "flgrip/cli/commands.hpp"
+#include "flgrip/cli/stages.hpp"
 #include "flgrip/cli/study_file.hpp"
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/version.hpp"
@@ -55,6 +56,9 @@ void print_progress(std::size_t done, std::size_t total) {
                (total - done) / std::max(rate, 1e-9), done == total ? "\n" : "");
 }
 
+int robustness_run(SimulationStudy study, const StageContext& context, report::RobustnessOutcome* outcome,
+                   CampaignFaults faults, std::optional<long long> replay, bool out_given);
+
 }  // namespace
 
 int robustness_command(const std::vector<std::string>& args) {
@@ -84,9 +88,26 @@ int robustness_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::robustness);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
+  const auto hidden_option = [&](const char* name) { return cl.overrides.count(name) ? cl.overrides[name].as<int>() : -1; };
+  std::optional<long long> replay;
+  if (cl.overrides.count("replay")) replay = cl.overrides["replay"].as<long long>();
+  return robustness_run(std::move(study), {}, nullptr, {hidden_option("abort-after-chunks"), hidden_option("interrupt-after-chunks")},
+                        replay, cl.out_dir.has_value());
+}
 
+int robustness_study(SimulationStudy study, const StageContext& context, report::RobustnessOutcome* outcome,
+                     CampaignFaults faults) {
+  return robustness_run(std::move(study), context, outcome, faults, std::nullopt, true);
+}
+
+namespace {
+
+int robustness_run(SimulationStudy study, const StageContext& context, report::RobustnessOutcome* outcome,
+                   CampaignFaults faults, std::optional<long long> replay, bool out_given) {
   std::vector<robust::UncertainParameter> uncertain = uncertain_parameters(study);
-  const std::optional<robust::CorrelatedParameters> correlated = identified_uncertainty(study);
+  const std::optional<robust::CorrelatedParameters> correlated =
+      context.identified != nullptr ? std::optional(use_identified_uncertainty(study, *context.identified))
+                                    : identified_uncertainty(study);
   if (correlated) {
     if (study.robustness.sensitivity)
       throw InputError(study.file + ": robustness.sensitivity = true: Sobol indices need independent parameters, "
@@ -100,11 +121,10 @@ int robustness_command(const std::vector<std::string>& args) {
   options.threads = study.robustness.threads;
   options.validate("robustness");
   // The samples are kept in memory until the statistics: refuse before the run what cannot fit.
-  if (!cl.overrides.count("replay"))
-    check_campaign_memory(study, robust::design_dimensions(uncertain, joint), uncertain.size());
+  if (!replay) check_campaign_memory(study, robust::design_dimensions(uncertain, joint), uncertain.size());
 
-  if (cl.overrides.count("replay")) {
-    const long long index = cl.overrides["replay"].as<long long>();
+  if (replay) {
+    const long long index = *replay;
     if (index < 0 || static_cast<std::size_t>(index) >= options.samples)
       throw InputError("command line: --replay = " + std::to_string(index) + ": must be a sample index in [0, " +
                        std::to_string(options.samples - 1) + "]");
@@ -117,7 +137,7 @@ int robustness_command(const std::vector<std::string>& args) {
                   guard.message.c_str(), study.non_physical.c_str());
       return kExitNumerical;
     }
-    if (!cl.out_dir) study.output_dir /= "replay-" + std::to_string(index);
+    if (!out_given) study.output_dir /= "replay-" + std::to_string(index);
     report::OutputDir out(study.output_dir, output_owner(study));
     sim::TrajectoryLog log;
     const sim::SimSummary s = sim::simulate(sc, study.sim, &log);
@@ -137,7 +157,7 @@ int robustness_command(const std::vector<std::string>& args) {
   // Every rank validates and stages alike (so no rank waits in a collective for one that failed);
   // rank 0 alone writes, checkpoints and commits.
   const robust::Ranks& ranks = robust::Ranks::world();
-  report::OutputDir out(study.output_dir, output_owner(study));
+  report::OutputDir out(context.write_dir.empty() ? study.output_dir : context.write_dir, output_owner(study));
   const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
   g_start = std::chrono::steady_clock::now();
 
@@ -186,9 +206,7 @@ int robustness_command(const std::vector<std::string>& args) {
   }
   resumed = ranks.broadcast(resumed);
   const std::size_t chunk = std::max<std::size_t>(256, options.samples / 50);
-  const int abort_after = cl.overrides.count("abort-after-chunks") ? cl.overrides["abort-after-chunks"].as<int>() : -1;
-  const int interrupt_after =
-      cl.overrides.count("interrupt-after-chunks") ? cl.overrides["interrupt-after-chunks"].as<int>() : -1;
+  const int abort_after = faults.abort_after_chunks, interrupt_after = faults.interrupt_after_chunks;
   int chunks = 0, threads_used = 0;  // threads of the chunks computed in this run (0: none)
   std::size_t completed = resumed;
   for (std::size_t first = resumed; first < options.samples; first += chunk) {
@@ -285,6 +303,7 @@ int robustness_command(const std::vector<std::string>& args) {
   report::write_reports(out, report::robustness_markdown(run, plots), "flgrip robustness: " + study.name);
   out.commit();
   if (!interrupted) checkpoint->remove();  // a partial result keeps it: the same command resumes
+  if (outcome != nullptr && !interrupted) *outcome = report::robustness_outcome(run);
   std::printf("study %s: %zu samples (%zu resumed from the checkpoint, %zu computed in %.3g s on %d rank(s) x %d threads, "
               "%.0f samples/s), %zu failed\n",
               study.name.c_str(), campaign.samples.size(), resumed, completed - resumed, campaign.time_s, campaign.ranks,
@@ -296,4 +315,5 @@ int robustness_command(const std::vector<std::string>& args) {
   return interrupted ? kExitInterrupted : flags.empty() ? kExitOk : kExitNumerical;
 }
 
+}  // namespace
 }  // namespace flgrip::cli

@@ -16,7 +16,7 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/user_file.hpp"
-#include "flgrip/report/robustness_report.hpp"
+#include "flgrip/report/identification_report.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/robust/sampling.hpp"
 
@@ -948,7 +948,10 @@ std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStu
   if (study.uncertainty_from_identification.empty()) return std::nullopt;
   std::filesystem::path path = study.uncertainty_from_identification;
   if (path.is_relative()) path = (std::filesystem::path(study.file).parent_path() / path).lexically_normal();
-  robust::CorrelatedParameters correlated = report::read_identification_estimates(path.string());
+  return use_identified_uncertainty(study, report::read_identification_estimates(path.string()));
+}
+
+robust::CorrelatedParameters use_identified_uncertainty(SimulationStudy& study, robust::CorrelatedParameters correlated) {
   correlated.non_physical = robust::parse_non_physical(study.non_physical, "uncertainty.non_physical");
   // The nominal plant is the identification's estimate, around which the samples vary.
   for (std::size_t d = 0; d < correlated.names.size(); ++d)
@@ -957,7 +960,7 @@ std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStu
     for (int i = 0; i < kNumUncertain; ++i)
       if (name == kUncertainNames[i] && !study.uncertainty[i].empty() && study.uncertainty[i] != "fixed")
         throw InputError(study.file + ": uncertainty." + name + " = " + study.uncertainty[i] + ": " + name +
-                         " already varies with the covariance of " + path.string());
+                         " already varies with the covariance of " + correlated.source);
   return correlated;
 }
 
@@ -983,6 +986,23 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
       if (pipeline.excitation.sample_period == 0.0) d = control::DigitalOptions{};  // continuous, exact angles
       else d.sample_period = pipeline.excitation.sample_period;
     }
+  }
+  // What the stage's study file can say: the sections of its kind; the others are at their defaults
+  // there, and so here (e.g. a tune stage's ensembles use the default robustness.seed).
+  const SimulationStudy defaults;
+  const auto lacks = [kind](const char* section) { return !in_kind(std::string(section) + ".", kind); };
+  if (lacks("robustness")) s.robustness = defaults.robustness;
+  if (lacks("tuning")) s.tuning = defaults.tuning;
+  if (lacks("identification")) s.identification = defaults.identification;
+  if (lacks("excitation")) s.excitation = defaults.excitation;
+  if (lacks("experiment")) {
+    s.experiment_spec = defaults.experiment_spec;
+    s.experiment = defaults.experiment;
+  }
+  if (lacks("uncertainty")) {
+    s.uncertainty = defaults.uncertainty;
+    s.uncertainty_from_identification = defaults.uncertainty_from_identification;
+    s.non_physical = defaults.non_physical;
   }
   return s;
 }

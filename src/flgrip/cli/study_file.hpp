@@ -169,9 +169,12 @@ std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStu
 /// nullopt without the key. Throws InputError for a bad file or a parameter that also has its own
 /// distribution.
 std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStudy& study);
+/// The same for correlated parameters at hand (an identify stage's, named by their `source`).
+robust::CorrelatedParameters use_identified_uncertainty(SimulationStudy& study, robust::CorrelatedParameters correlated);
 
 /// One stage of a `study` pipeline (kind identification, tuning or robustness): the pipeline with
-/// that kind; for identification, [trajectory] becomes the [excitation] experiment (a Fourier
+/// that kind, the sections that kind lacks at their defaults (as its study file has them); for
+/// identification, [trajectory] becomes the [excitation] experiment (a Fourier
 /// series the identify stage designs, unless identification.data is given).
 SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind);
 

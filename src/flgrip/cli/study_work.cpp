@@ -8,8 +8,6 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <system_error>
 
@@ -58,28 +56,14 @@ bool bookkeeping(const std::string& name) {
   return name.empty() || name[0] == '.' || name.rfind(kKeyFile, 0) == 0 || ends_with(".done") || ends_with(".done.tmp");
 }
 
-void place(const fs::path& from, const fs::path& to, const std::string& old_text, const std::string& new_text) {
+void place(const fs::path& from, const fs::path& to) {
   const fs::file_status st = fs::symlink_status(from);
   if (fs::is_directory(st)) {
     fs::create_directory(to);
-    for (const fs::directory_entry& e : fs::directory_iterator(from)) place(e.path(), to / e.path().filename(), old_text, new_text);
+    for (const fs::directory_entry& e : fs::directory_iterator(from)) place(e.path(), to / e.path().filename());
     return;
   }
   if (!fs::is_regular_file(st)) return;  // symlinks and the rest: never followed, never placed
-  const fs::path ext = from.extension();
-  if (ext == ".ini" || ext == ".md" || ext == ".html" || ext == ".json") {
-    std::ifstream in(from, std::ios::binary);
-    std::stringstream buffer;
-    buffer << in.rdbuf();
-    std::string text = buffer.str();
-    for (std::size_t at = text.find(old_text); at != std::string::npos; at = text.find(old_text, at + new_text.size()))
-      text.replace(at, old_text.size(), new_text);
-    std::ofstream out(to, std::ios::binary);
-    out << text;
-    out.close();
-    if (!in || !out) throw std::runtime_error("cannot write " + to.string());
-    return;
-  }
   std::error_code ec;
   fs::create_hard_link(from, to, ec);
   if (ec) fs::copy_file(from, to);  // a filesystem without hard links
@@ -145,10 +129,10 @@ void StudyWork::mark_done(const std::string& name, int code) {
   write_at(fd_, path_, name + ".done", "exit " + std::to_string(code) + "\n");
 }
 
-void StudyWork::export_to(const fs::path& destination, const std::string& from, const std::string& to) const {
+void StudyWork::export_to(const fs::path& destination) const {
   for (const fs::directory_entry& e : fs::directory_iterator(path_)) {
     const std::string name = e.path().filename().string();
-    if (!bookkeeping(name)) place(e.path(), destination / name, from, to);
+    if (!bookkeeping(name)) place(e.path(), destination / name);
   }
 }
 

@@ -33,10 +33,9 @@ class StudyWork {
   void mark_done(const std::string& name, int code);
 
   /// Places the study's results (every entry but the folder's bookkeeping and hidden entries) into
-  /// `destination`: files as hard links (copies where links fail), text files (.ini, .md, .html,
-  /// .json) rewritten with every `from` replaced by `to` (so that they name the final folder, not
-  /// the work folder). Symbolic links are skipped.
-  void export_to(const std::filesystem::path& destination, const std::string& from, const std::string& to) const;
+  /// `destination`: files as hard links (copies where links fail), as they are (the stages wrote
+  /// the final folder's names into them). Symbolic links are skipped.
+  void export_to(const std::filesystem::path& destination) const;
 
   /// The folder is of no use to a rerun (a stage refused its input: the study must change): it
   /// goes when this object does.

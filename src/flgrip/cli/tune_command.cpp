@@ -126,18 +126,25 @@ int tune_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
+  return tune_study(std::move(study), {}, nullptr,
+                    cl.overrides.count("abort-after-evaluations") ? cl.overrides["abort-after-evaluations"].as<int>() : -1);
+}
+
+int tune_study(SimulationStudy study, const StageContext& context, report::TuningOutcome* outcome,
+               int abort_after_evaluations) {
   tune::TuningOptions options = tuning_options(study);
   const bool terminal = ::isatty(STDERR_FILENO) != 0;
   if (terminal) options.progress = print_progress;
   g_start = std::chrono::steady_clock::now();
-  report::OutputDir out(study.output_dir, output_owner(study));
+  report::OutputDir out(context.write_dir.empty() ? study.output_dir : context.write_dir, output_owner(study));
 
   // Robust: the [uncertainty] ensemble (common random numbers for every candidate).
   std::optional<tune::RobustTuning> robust;
   if (study.tuning.robust) {
     robust.emplace();
     robust->uncertain = uncertain_parameters(study);
-    robust->correlated = identified_uncertainty(study);
+    robust->correlated = context.identified != nullptr ? use_identified_uncertainty(study, *context.identified)
+                                                       : identified_uncertainty(study);
     if (robust->uncertain.empty() && !robust->correlated)
       throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution "
                        "or from_identification");
@@ -174,8 +181,7 @@ int tune_command(const std::vector<std::string>& args) {
     std::fprintf(stderr, "flgrip tune: checkpoint %s: a corrupt record (bad checksum) and all after it were dropped; "
                  "they are recomputed\n", checkpoint.path().string().c_str());
   std::optional<AbortingJournal> aborting;
-  if (cl.overrides.count("abort-after-evaluations"))
-    aborting.emplace(checkpoint, cl.overrides["abort-after-evaluations"].as<int>());
+  if (abort_after_evaluations >= 0) aborting.emplace(checkpoint, abort_after_evaluations);
   options.journal = aborting ? static_cast<tune::EvaluationJournal*>(&*aborting) : &checkpoint;
   tune::TuningResult r;
   try {
@@ -225,10 +231,11 @@ int tune_command(const std::vector<std::string>& args) {
   report::write_reports(out, report::tuning_markdown(run, plots), "flgrip tuning: " + study.name);
   out.commit();
   checkpoint.remove();
+  if (outcome != nullptr) *outcome = report::tuning_outcome(run);
   const report::Flags flags = report::tuning_flags(run);
   std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\n%sreport: %s\n", study.name.c_str(),
               std::string(tune::to_string(options.objective)).c_str(), r.objective,
-              report::objective_value(options.objective, study_gains.metrics),
+              tune::objective_value(options.objective, study_gains.metrics),
               r.feasible ? "feasible" : "INFEASIBLE", r.evaluations, r.time_s, report::flags_text(flags).c_str(),
               (out.final_dir() / "report.md").string().c_str());
   return flags.empty() ? kExitOk : kExitNumerical;

@@ -7,10 +7,13 @@
 #include <sstream>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/user_file.hpp"
 #include "flgrip/core/version.hpp"
 #include "flgrip/ident/differentiate.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/report/plots.hpp"
+#include "flgrip/robust/campaign.hpp"
+#include "flgrip/robust/sampling.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -579,6 +582,98 @@ PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun&
   }
   run_gnuplot_script(dir, gp.str(), set);
   return set;
+}
+
+robust::CorrelatedParameters read_identification_estimates(const std::string& path) {
+  // A regular file only (a FIFO or /dev/zero is refused before it is read), of at most 16 MiB.
+  const std::string text = read_user_file(path, "identification estimates", 16 * kMiB);
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception& e) {
+    throw InputError(path + ": not valid JSON: " + e.what());
+  }
+  robust::CorrelatedParameters c;
+  c.source = path;
+  // Flagged not identifiable: its covariance does not bound what the data left undetermined.
+  const bool refused = j.is_object() && ((j.contains("identifiable") && j["identifiable"] == false) ||
+                                         (j.contains("identifiability") && j["identifiability"].is_object() &&
+                                          j["identifiability"].contains("rank") && j["identifiability"]["rank"].is_number() &&
+                                          j.contains("names") && j["names"].is_array() &&
+                                          j["identifiability"]["rank"].get<double>() < static_cast<double>(j["names"].size())));
+  if (refused) {
+    std::string why = j.contains("identifiable_reason") && j["identifiable_reason"].is_string()
+                          ? j["identifiable_reason"].get<std::string>()
+                          : std::string("rank below the number of parameters");
+    for (char& ch : why)
+      if (ch == '\n' || ch == '\r') ch = ' ';  // the message stays on one line
+    throw InputError(path + ": identifiable = false: an estimate flagged not identifiable (" + why +
+                     ") has no finite covariance and cannot be the mismatch of a later stage; identify from an "
+                     "experiment that excites every parameter");
+  }
+  try {
+    const json& names = j.at("names");
+    const json& cov = j.at("covariance");
+    const std::size_t n = names.size();
+    if (n == 0) throw InputError(path + ": names: must list at least one parameter");
+    c.mean.resize(static_cast<Eigen::Index>(n));
+    c.covariance.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+    if (cov.size() != n) throw InputError(path + ": covariance: must be " + std::to_string(n) + " x " + std::to_string(n));
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::string name = names.at(i).get<std::string>();
+      bool known = false;
+      for (const std::string& k : robust::uncertain_parameter_names()) known = known || k == name;
+      // The name as JSON (quoted, escaped): the message stays on one line whatever the file holds.
+      if (!known)
+        throw InputError(path + ": names[" + std::to_string(i) + "] = " + json(name).dump() + ": not a plant parameter");
+      for (std::size_t k = 0; k < i; ++k)
+        if (c.names[k] == name)
+          throw InputError(path + ": names[" + std::to_string(i) + "] = " + name + ": already listed as names[" +
+                           std::to_string(k) + "]; each parameter may appear once");
+      c.names.push_back(name);
+      const json& value = j.at("parameters").at(name).at("value");
+      if (!value.is_number()) throw InputError(path + ": parameters." + name + ".value: must be a number");
+      c.mean[static_cast<Eigen::Index>(i)] = value.get<double>();
+      if (cov.at(i).size() != n) throw InputError(path + ": covariance[" + std::to_string(i) + "]: must have " + std::to_string(n) + " entries");
+      for (std::size_t k = 0; k < n; ++k) {
+        if (!cov.at(i).at(k).is_number())
+          throw InputError(path + ": covariance[" + std::to_string(i) + "][" + std::to_string(k) + "]: must be a number");
+        c.covariance(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(k)) = cov.at(i).at(k).get<double>();
+      }
+    }
+  } catch (const json::exception& e) {
+    throw InputError(path + ": missing or malformed field: " + e.what());
+  }
+  robust::MultivariateNormal(c.mean, c.covariance, path);  // SPD check: "<path>: covariance: <rule>"
+  return c;
+}
+
+IdentificationOutcome identification_outcome(const IdentificationRun& run) {
+  IdentificationOutcome o;
+  const ident::NlsResult& n = run.result.nls;
+  o.usable = run.result.ok && identifiable(n);  // as identification_usable reads summary.json
+  o.flags = identification_flags(run);
+  o.document = json::parse(estimates_json(run));  // what estimates.json holds
+  if (!o.usable) return o;
+  o.estimates.mean.resize(static_cast<Eigen::Index>(n.estimates.size()));
+  for (std::size_t i = 0; i < n.estimates.size(); ++i) {
+    o.estimates.names.push_back(n.estimates[i].name);
+    o.estimates.mean[static_cast<Eigen::Index>(i)] = n.estimates[i].value;
+  }
+  o.estimates.covariance = n.covariance;
+  return o;
+}
+
+IdentificationOutcome read_identification_outcome(const std::filesystem::path& dir) {
+  IdentificationOutcome o;
+  const std::filesystem::path summary = dir / "summary.json";
+  o.usable = identification_usable(summary);
+  if (std::filesystem::exists(summary)) o.flags = read_flags(summary, "identify");
+  if (!o.usable) return o;
+  const std::string estimates = (dir / "estimates.json").string();
+  o.estimates = read_identification_estimates(estimates);
+  o.document = json::parse(read_user_file(estimates, "identification estimates", 16 * kMiB));
+  return o;
 }
 
 }  // namespace flgrip::report

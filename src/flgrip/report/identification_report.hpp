@@ -2,6 +2,7 @@
 // Files of a `flgrip identify` run: estimates.json, identified.ini, fit.csv, repetitions.csv,
 // report.md and figures (PNG + SVG).
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
@@ -13,6 +14,7 @@
 #include "flgrip/report/flags.hpp"
 #include "flgrip/report/output_dir.hpp"
 #include "flgrip/report/simulation_report.hpp"
+#include "flgrip/robust/campaign.hpp"
 
 namespace flgrip::report {
 
@@ -75,5 +77,25 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
 /// Writes plots.gp (figures of fit.csv and repetitions.csv) and runs gnuplot; never throws on a
 /// missing or failing gnuplot (made = false with the reason).
 PlotSet make_identification_plots(const OutputDir& dir, const IdentificationRun& run);
+
+/// Reads the estimates and covariance of an `flgrip identify` run (estimates.json) as correlated
+/// parameters. Throws InputError naming the file and the field unless it has names, values and a
+/// covariance of matching sizes, finite numbers and names flgrip knows, and refuses (InputError
+/// naming the file and the rule) an estimate flagged not identifiable ("identifiable": false, or
+/// an identifiability rank below the number of parameters).
+robust::CorrelatedParameters read_identification_estimates(const std::string& path);
+
+/// What an identify run hands to later stages (`flgrip study`).
+struct IdentificationOutcome {
+  bool usable = false;                     ///< converged and identifiable (identification_usable)
+  robust::CorrelatedParameters estimates;  ///< names, estimates and covariance; empty unless usable
+  nlohmann::json document;                 ///< estimates.json, as parsed (null unless written)
+  Flags flags;                             ///< identification_flags (stage "identify")
+};
+/// The outcome of `run`, in memory: the values estimates.json holds.
+IdentificationOutcome identification_outcome(const IdentificationRun& run);
+/// The outcome of the identify folder `dir` (summary.json, and estimates.json through
+/// read_identification_estimates when usable); throws InputError naming a malformed file.
+IdentificationOutcome read_identification_outcome(const std::filesystem::path& dir);
 
 }  // namespace flgrip::report

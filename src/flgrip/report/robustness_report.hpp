@@ -1,5 +1,7 @@
 #pragma once
 // Files of a `flgrip robustness` run: samples.csv, summary.json, report.md and figures.
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -53,13 +55,6 @@ std::string envelopes_csv(const robust::Envelopes& envelopes);
 /// oat.csv / corners.csv: parameter, quantile level, every parameter's value, status, metrics.
 std::string sweep_csv(const RobustnessRun& run, const std::vector<robust::SweepPoint>& points, bool corners);
 
-/// Reads the estimates and covariance of an `flgrip identify` run (estimates.json) as correlated
-/// parameters. Throws InputError naming the file and the field unless it has names, values and a
-/// covariance of matching sizes, finite numbers and names flgrip knows, and refuses (InputError
-/// naming the file and the rule) an estimate flagged not identifiable ("identifiable": false, or
-/// an identifiability rank below the number of parameters).
-robust::CorrelatedParameters read_identification_estimates(const std::string& path);
-
 /// The header line of samples.csv (no newline): the one place its columns are named.
 std::string samples_csv_header(const RobustnessRun& run);
 /// The header line of envelopes.csv (no newline).
@@ -73,5 +68,16 @@ std::string robustness_summary_json(const RobustnessRun& run);
 std::string robustness_markdown(const RobustnessRun& run, const PlotSet& plots);
 /// Histograms and ECDFs of the error metrics, from samples.csv; never throws for gnuplot's sake.
 PlotSet make_robustness_plots(const OutputDir& dir, const RobustnessRun& run);
+
+/// What a robustness run hands to `flgrip study`: its summary.json document and its flags.
+struct RobustnessOutcome {
+  nlohmann::json summary;  ///< robustness_summary_json, as parsed
+  Flags flags;             ///< robustness_flags (stage "robustness")
+};
+/// The outcome of `run`, in memory.
+RobustnessOutcome robustness_outcome(const RobustnessRun& run);
+/// Reads a `flgrip robustness` summary.json; throws InputError naming the file unless it is JSON
+/// with well-formed flags.
+RobustnessOutcome read_robustness_outcome(const std::filesystem::path& summary_json);
 
 }  // namespace flgrip::report

@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -24,40 +23,6 @@ std::string fmt(double v, const char* f = "%.4g") {
 double parameter_of(model::Parameters p, const std::string& name) { return robust::plant_parameter(p, name); }
 
 nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
-nlohmann::json read_json(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path.string() + ": cannot open");
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(path.string() + ": not JSON: " + e.what());
-  }
-}
-
-// A number at `key` of `j`; null reads as NaN (the JSON form of "not available").
-double get_number(const nlohmann::json& j, const char* key, const std::filesystem::path& file) {
-  if (!j.is_object() || !j.contains(key) || !(j[key].is_number() || j[key].is_null()))
-    throw InputError(file.string() + ": field " + key + ": missing or not a number");
-  return j[key].is_null() ? std::nan("") : j[key].get<double>();
-}
-
-tune::RobustVerification read_check(const nlohmann::json& j, const std::filesystem::path& file) {
-  tune::RobustVerification v;
-  v.samples = static_cast<std::size_t>(get_number(j, "samples", file));
-  v.failures = static_cast<std::size_t>(get_number(j, "failures", file));
-  v.objective_quantile = get_number(j, "objective_quantile", file);
-  const nlohmann::json& ci = j.at("objective_quantile_ci95");
-  v.objective_quantile_ci95 = {ci[0].is_null() ? std::nan("") : ci[0].get<double>(),
-                               ci[1].is_null() ? std::nan("") : ci[1].get<double>()};
-  for (int k = 0; k < 2; ++k) {
-    const nlohmann::json& e = j.at("torque_exceedance").at(k);
-    v.torque_exceedance[k].probability = get_number(e, "probability", file);
-    v.torque_exceedance[k].n = v.samples;
-    v.torque_exceedance[k].ci95 = {e.at("wilson_ci95")[0].get<double>(), e.at("wilson_ci95")[1].get<double>()};
-  }
-  return v;
-}
 
 // "value (low, high)" of a fresh-ensemble check, in mrad.
 std::string quantile_text(const tune::RobustVerification& v) {
@@ -111,13 +76,7 @@ nlohmann::json metrics_json(const sim::SimSummary& s) {
 }  // namespace
 
 Flags study_flags(const StudyRun& run) {
-  Flags flags;
-  for (const std::string& stage : kStudyStages) {
-    const std::filesystem::path summary = run.root / stage / "summary.json";
-    if (!std::filesystem::exists(summary)) continue;  // the stage did not run
-    const Flags f = read_flags(summary, stage);
-    flags.insert(flags.end(), f.begin(), f.end());
-  }
+  Flags flags = run.stage_flags;
   flags.insert(flags.end(), run.own_flags.begin(), run.own_flags.end());
   return flags;
 }
@@ -141,51 +100,10 @@ std::string study_stopped_markdown(const StudyRun& run) {
   return md.str();
 }
 
-TuningOutcome read_tuning_outcome(const std::filesystem::path& file) {
-  const nlohmann::json j = read_json(file);
-  TuningOutcome t;
-  try {
-    for (const auto& [name, v] : j.at("variables").items()) {
-      t.names.push_back(name);
-      t.x.push_back(v.at("value").get<double>());
-    }
-    const nlohmann::json& tuned = j.at("tuned");
-    for (int k = 0; k < 2; ++k) {
-      t.kp[k] = tuned.at("kp").at(k).get<double>();
-      t.kd[k] = tuned.at("kd").at(k).get<double>();
-    }
-    t.ta = tuned.at("ta").get<double>();
-    t.feasible = j.at("feasible").get<bool>();
-    t.active = j.at("active").get<std::vector<std::string>>();
-    t.algorithm = j.at("algorithm").get<std::string>();
-    t.stopping_reason = j.at("stopping_reason").get<std::string>();
-    t.evaluations = j.at("evaluations").get<int>();
-    t.time_s = j.at("time_s").get<double>();
-    t.objective = get_number(j, "value", file);
-    if (j.contains("robust")) {
-      const nlohmann::json& fresh = j.at("robust").at("fresh_ensemble");
-      t.fresh = read_check(fresh.at("tuned"), file);
-      t.fresh_study = read_check(fresh.at("study_gains"), file);
-      t.backoff_rounds = j.at("robust").at("backoff").size();
-    }
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(file.string() + ": not a tune summary: " + e.what());
-  }
-  for (int k = 0; k < 2; ++k)
-    require(std::isfinite(t.kp[k]) && t.kp[k] > 0.0 && std::isfinite(t.kd[k]) && t.kd[k] >= 0.0, file.string(),
-            "tuned.kp", t.kp[k], "gains must be finite, kp > 0, kd >= 0");
-  return t;
-}
-
-bool chance_constraint_met(const tune::RobustVerification& v, const Vec2& tau_max, double alpha) {
-  for (int k = 0; k < 2; ++k)
-    if (std::isfinite(tau_max[k]) && !(v.torque_exceedance[k].ci95.high <= alpha)) return false;
-  return true;
-}
-
 std::string study_summary_json(const StudyRun& run) {
-  const nlohmann::json estimates = read_json(run.root / "identify" / "estimates.json");
-  const nlohmann::json robustness = read_json(run.root / "robustness" / "summary.json");
+  FLGRIP_DEMAND(run.identification != nullptr && run.robustness != nullptr);
+  const nlohmann::json& estimates = run.identification->document;
+  const nlohmann::json& robustness = run.robustness->summary;
   nlohmann::json identified = nlohmann::json::object();
   for (std::size_t i = 0; i < run.identified.size(); ++i) {
     const std::string& name = run.identified[i];
@@ -257,8 +175,9 @@ PlotSet make_study_plots(const OutputDir& dir, const StudyRun& run) {
 }
 
 std::string study_markdown(const StudyRun& run, const PlotSet& plots) {
-  const nlohmann::json estimates = read_json(run.root / "identify" / "estimates.json");
-  const nlohmann::json robustness = read_json(run.root / "robustness" / "summary.json");
+  FLGRIP_DEMAND(run.identification != nullptr && run.robustness != nullptr);
+  const nlohmann::json& estimates = run.identification->document;
+  const nlohmann::json& robustness = run.robustness->summary;
   std::ostringstream md;
   md << "# Gripper study: " << run.study_name << "\n\n" << flags_markdown(study_flags(run));
   if (!run.description.empty()) md << run.description << "\n\n";

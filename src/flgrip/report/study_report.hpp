@@ -1,6 +1,7 @@
 #pragma once
 // Files of a `flgrip study` pipeline run: the one report (summary.json, report.md/html) over the
-// stage folders identify/, tune-nominal/, tune-robust/ and robustness/ that the stages wrote.
+// stage folders identify/, tune-nominal/, tune-robust/ and robustness/ that the stages wrote. It
+// formats what the stages handed over (StudyRun); it reads no file and decides nothing.
 #include <array>
 #include <filesystem>
 #include <optional>
@@ -9,41 +10,20 @@
 
 #include "flgrip/model/parameters.hpp"
 #include "flgrip/report/flags.hpp"
+#include "flgrip/report/identification_report.hpp"
 #include "flgrip/report/output_dir.hpp"
+#include "flgrip/report/robustness_report.hpp"
 #include "flgrip/report/simulation_report.hpp"
+#include "flgrip/report/tuning_report.hpp"
 #include "flgrip/robust/statistics.hpp"
 #include "flgrip/sim/result.hpp"
 #include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::report {
 
-/// What a tune stage's summary.json says, as far as the pipeline needs it.
-struct TuningOutcome {
-  std::vector<std::string> names;  ///< decision variables
-  std::vector<double> x;           ///< their tuned values
-  Vec2 kp = Vec2::Zero(), kd = Vec2::Zero();
-  double ta = 0.0;
-  bool feasible = false;
-  std::vector<std::string> active;
-  std::string algorithm, stopping_reason;
-  int evaluations = 0;
-  double time_s = 0.0;
-  double objective = kInf;  ///< on the tuning's own model (robust: the ensemble quantile)
-  /// Robust stage: the check on the fresh ensemble, of the tuned gains and of the study's own gains.
-  std::optional<tune::RobustVerification> fresh, fresh_study;
-  std::size_t backoff_rounds = 0;
-};
-
-/// Reads a `flgrip tune` summary.json; throws InputError naming the file and field when it is not one.
-TuningOutcome read_tuning_outcome(const std::filesystem::path& summary_json);
-
-/// True if every finite torque limit's exceedance has its Wilson upper end <= alpha.
-bool chance_constraint_met(const tune::RobustVerification& v, const Vec2& tau_max, double alpha);
-
-/// Everything the pipeline report shows besides what it reads from the stage folders under `root`.
+/// Everything the pipeline report shows: what the stages handed over and the study's own checks.
 struct StudyRun {
   std::string study_name, study_file, description;
-  std::filesystem::path root;          ///< the folder with identify/, tune-nominal/, ...
   model::Parameters prior;             ///< what the controller believed before the identification
   std::optional<model::Parameters> truth;  ///< the simulated "true" gripper (none for measured data)
   std::vector<std::string> identified;     ///< the estimated parameters' names
@@ -63,14 +43,16 @@ struct StudyRun {
   const sim::TrajectoryLog* truth_after_log = nullptr;
   Vec2 final_error_limit = Vec2::Constant(1e-3);
   double time_s = 0.0;
+  const IdentificationOutcome* identification = nullptr;  ///< the identify stage's outcome
+  const RobustnessOutcome* robustness = nullptr;          ///< the robustness stage's (when it ran)
+  Flags stage_flags;  ///< every stage's flags that ran, in order, each with its stage folder named
   Flags own_flags;  ///< the pipeline's own checks (stage "study"), besides the stages' flags
 };
 
 /// The stages whose folders a study writes, in order.
 inline const std::vector<std::string> kStudyStages = {"identify", "tune-nominal", "tune-robust", "robustness"};
 
-/// Every flag of the study: each stage's that ran (its summary.json under run.root, the stage
-/// named), then run.own_flags. Throws InputError naming the file when a stage's summary is malformed.
+/// Every flag of the study: run.stage_flags, then run.own_flags.
 Flags study_flags(const StudyRun& run);
 
 /// summary.json and report.md of a study that stopped after its identify stage (the estimate is

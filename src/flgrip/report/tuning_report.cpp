@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -52,7 +54,7 @@ Flags tuning_flags(const TuningRun& run) {
     for (int k = 0; k < 2; ++k) {
       if (!std::isfinite(run.options.tau_max[k])) continue;
       const robust::Exceedance& e = run.verified->torque_exceedance[k];
-      if (!(e.ci95.high <= run.robust->alpha))
+      if (!tune::chance_constraint_holds(*run.verified, run.options.tau_max, k, run.robust->alpha))
         not_met += (not_met.empty() ? "" : "; ") + std::string("P(peak tau") + std::to_string(k + 1) + " > " +
                    fmt(1e3 * run.options.tau_max[k]) + " mN m) = " + fmt(100.0 * e.probability, "%.3g") +
                    " %, Wilson 95 % upper end " + fmt(100.0 * e.ci95.high, "%.3g") + " %";
@@ -71,16 +73,6 @@ Flags tuning_flags(const TuningRun& run) {
                            "grippers are not controlled. Narrow the [uncertainty] or lower the gains' upper bounds."});
   }
   return flags;
-}
-
-double objective_value(tune::Objective objective, const sim::Metrics& m) {
-  switch (objective) {
-    case tune::Objective::rms_error: return m.rms_error.sum();
-    case tune::Objective::max_error: return m.max_abs_error.sum();
-    case tune::Objective::final_error: return m.final_error.sum();
-    case tune::Objective::ise: return m.ise.sum();
-  }
-  return kInf;
 }
 
 std::string tuned_ini(const TuningRun& run) {
@@ -164,7 +156,7 @@ std::string tuning_summary_json(const TuningRun& run) {
         {"torque_margin", {limit(run.options.tau_max[0] - tuned.peak_abs_torque[0]),
                            limit(run.options.tau_max[1] - tuned.peak_abs_torque[1])}}}},
       {"study_gains",
-       {{"value", run.study_gains.ok() ? limit(objective_value(run.options.objective, before)) : nlohmann::json(nullptr)},
+       {{"value", run.study_gains.ok() ? limit(tune::objective_value(run.options.objective, before)) : nlohmann::json(nullptr)},
         {"peak_abs_torque", {before.peak_abs_torque[0], before.peak_abs_torque[1]}},
         {"torque_margin", {limit(run.options.tau_max[0] - before.peak_abs_torque[0]),
                            limit(run.options.tau_max[1] - before.peak_abs_torque[1])}}}},
@@ -276,7 +268,7 @@ PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run) {
 
 std::string tuning_markdown(const TuningRun& run, const PlotSet& plots) {
   const tune::TuningResult& r = run.result;
-  const double before = run.study_gains.ok() ? objective_value(run.options.objective, run.study_gains.metrics) : NAN;
+  const double before = run.study_gains.ok() ? tune::objective_value(run.options.objective, run.study_gains.metrics) : NAN;
   std::ostringstream md;
   md << "# Tuning report: " << run.study_name << "\n\n" << flags_markdown(tuning_flags(run)) << "**Headline.** ";
   for (std::size_t i = 0; i < run.options.variables.size(); ++i)
@@ -290,7 +282,7 @@ std::string tuning_markdown(const TuningRun& run, const PlotSet& plots) {
     for (int k = 0; k < 2; ++k) {
       if (!std::isfinite(run.options.tau_max[k])) continue;
       const robust::Exceedance& e = v.torque_exceedance[k];
-      const bool met = e.ci95.high <= run.robust->alpha;
+      const bool met = tune::chance_constraint_holds(v, run.options.tau_max, k, run.robust->alpha);
       md << " Joint " << k + 1 << " exceeds its torque limit in " << fmt(100.0 * e.probability, "%.3g") << " % of them (Wilson 95 % ["
          << fmt(100.0 * e.ci95.low, "%.3g") << ", " << fmt(100.0 * e.ci95.high, "%.3g") << "] %): the chance constraint of "
          << fmt(100.0 * run.robust->alpha, "%.3g") << " % is " << (met ? "met" : "**not demonstrated**")
@@ -355,6 +347,109 @@ std::string tuning_markdown(const TuningRun& run, const PlotSet& plots) {
   else
     for (const PlotSet::Figure& f : plots.figures) md << "## " << f.title << "\n\n![" << f.title << "](" << f.stem << ".png)\n\n";
   return md.str();
+}
+
+TuningOutcome tuning_outcome(const TuningRun& run) {
+  const tune::TuningResult& r = run.result;
+  TuningOutcome t;
+  std::map<std::string, double> by_name;  // in the order of summary.json's "variables" object
+  for (std::size_t i = 0; i < run.options.variables.size(); ++i) by_name[run.options.variables[i].name] = r.x[i];
+  for (const auto& [name, value] : by_name) {
+    t.names.push_back(name);
+    t.x.push_back(value);
+  }
+  t.kp = run.tuned.controller.gains.kp;
+  t.kd = run.tuned.controller.gains.kd;
+  t.ta = run.tuned.reference.Ta();
+  t.feasible = r.feasible;
+  t.active = r.active;
+  t.algorithm = r.algorithm;
+  t.stopping_reason = r.stopping_reason;
+  t.evaluations = r.evaluations;
+  t.time_s = r.time_s;
+  t.objective = std::isfinite(r.objective) ? r.objective : std::nan("");  // summary.json: null
+  if (run.robust != nullptr && run.verified != nullptr && run.verified_study != nullptr) {
+    t.fresh = *run.verified;
+    t.fresh_study = *run.verified_study;
+    t.backoff_rounds = r.backoff.size();
+  }
+  t.flags = tuning_flags(run);
+  return t;
+}
+
+namespace {
+
+nlohmann::json read_json(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path.string() + ": cannot open");
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path.string() + ": not JSON: " + e.what());
+  }
+}
+
+// A number at `key` of `j`; null reads as NaN (the JSON form of "not available").
+double get_number(const nlohmann::json& j, const char* key, const std::filesystem::path& file) {
+  if (!j.is_object() || !j.contains(key) || !(j[key].is_number() || j[key].is_null()))
+    throw InputError(file.string() + ": field " + key + ": missing or not a number");
+  return j[key].is_null() ? std::nan("") : j[key].get<double>();
+}
+
+tune::RobustVerification read_check(const nlohmann::json& j, const std::filesystem::path& file) {
+  tune::RobustVerification v;
+  v.samples = static_cast<std::size_t>(get_number(j, "samples", file));
+  v.failures = static_cast<std::size_t>(get_number(j, "failures", file));
+  v.objective_quantile = get_number(j, "objective_quantile", file);
+  const nlohmann::json& ci = j.at("objective_quantile_ci95");
+  v.objective_quantile_ci95 = {ci[0].is_null() ? std::nan("") : ci[0].get<double>(),
+                               ci[1].is_null() ? std::nan("") : ci[1].get<double>()};
+  for (int k = 0; k < 2; ++k) {
+    const nlohmann::json& e = j.at("torque_exceedance").at(k);
+    v.torque_exceedance[k].probability = get_number(e, "probability", file);
+    v.torque_exceedance[k].n = v.samples;
+    v.torque_exceedance[k].ci95 = {e.at("wilson_ci95")[0].get<double>(), e.at("wilson_ci95")[1].get<double>()};
+  }
+  return v;
+}
+
+}  // namespace
+
+TuningOutcome read_tuning_outcome(const std::filesystem::path& file) {
+  const nlohmann::json j = read_json(file);
+  TuningOutcome t;
+  try {
+    for (const auto& [name, v] : j.at("variables").items()) {
+      t.names.push_back(name);
+      t.x.push_back(v.at("value").get<double>());
+    }
+    const nlohmann::json& tuned = j.at("tuned");
+    for (int k = 0; k < 2; ++k) {
+      t.kp[k] = tuned.at("kp").at(k).get<double>();
+      t.kd[k] = tuned.at("kd").at(k).get<double>();
+    }
+    t.ta = tuned.at("ta").get<double>();
+    t.feasible = j.at("feasible").get<bool>();
+    t.active = j.at("active").get<std::vector<std::string>>();
+    t.algorithm = j.at("algorithm").get<std::string>();
+    t.stopping_reason = j.at("stopping_reason").get<std::string>();
+    t.evaluations = j.at("evaluations").get<int>();
+    t.time_s = j.at("time_s").get<double>();
+    t.objective = get_number(j, "value", file);
+    if (j.contains("robust")) {
+      const nlohmann::json& fresh = j.at("robust").at("fresh_ensemble");
+      t.fresh = read_check(fresh.at("tuned"), file);
+      t.fresh_study = read_check(fresh.at("study_gains"), file);
+      t.backoff_rounds = j.at("robust").at("backoff").size();
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file.string() + ": not a tune summary: " + e.what());
+  }
+  for (int k = 0; k < 2; ++k)
+    require(std::isfinite(t.kp[k]) && t.kp[k] > 0.0 && std::isfinite(t.kd[k]) && t.kd[k] >= 0.0, file.string(),
+            "tuned.kp", t.kp[k], "gains must be finite, kp > 0, kd >= 0");
+  t.flags = read_flags(file, "tune");
+  return t;
 }
 
 }  // namespace flgrip::report

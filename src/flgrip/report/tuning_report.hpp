@@ -1,6 +1,9 @@
 #pragma once
 // Files of a `flgrip tune` run: tuned.ini, history.csv, summary.json, report.md.
+#include <filesystem>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "flgrip/report/flags.hpp"
 #include "flgrip/report/output_dir.hpp"
@@ -29,8 +32,6 @@ struct TuningRun {
 /// chance_constraint_not_demonstrated and verification_failures (docs/architecture.md).
 Flags tuning_flags(const TuningRun& run);
 
-/// The objective's value for a simulation's metrics (the same definition as the tuning's).
-double objective_value(tune::Objective objective, const sim::Metrics& m);
 std::string tuned_ini(const TuningRun& run);
 std::string tuning_history_csv(const TuningRun& run);
 /// summary.json: flags (tuning_flags), objective, value, variables, feasible, tuned gains, robust checks.
@@ -42,5 +43,30 @@ std::string landscape_csv(const TuningRun& run);
 /// Convergence, before/after tracking errors and torques with the limits (from study.csv and
 /// tuned.csv, which it writes), and the landscape when there is one. Never throws for gnuplot's sake.
 PlotSet make_tuning_plots(const OutputDir& dir, const TuningRun& run);
+
+/// What a tune run hands to a later stage (`flgrip study`): what its summary.json says of the
+/// tuned point, as far as the pipeline needs it.
+struct TuningOutcome {
+  std::vector<std::string> names;  ///< decision variables, by name (as summary.json lists them)
+  std::vector<double> x;           ///< their tuned values, in the order of `names`
+  Vec2 kp = Vec2::Zero(), kd = Vec2::Zero();
+  double ta = 0.0;
+  bool feasible = false;
+  std::vector<std::string> active;
+  std::string algorithm, stopping_reason;
+  int evaluations = 0;
+  double time_s = 0.0;
+  double objective = kInf;  ///< on the tuning's own model (robust: the ensemble quantile)
+  /// Robust stage: the check on the fresh ensemble, of the tuned gains and of the study's own gains.
+  std::optional<tune::RobustVerification> fresh, fresh_study;
+  std::size_t backoff_rounds = 0;
+  Flags flags;  ///< tuning_flags (stage "tune")
+};
+
+/// The outcome of `run`, in memory: the same values read_tuning_outcome reads from its summary.json.
+TuningOutcome tuning_outcome(const TuningRun& run);
+/// Reads a `flgrip tune` summary.json (tuning_summary_json); throws InputError naming the file and
+/// field when it is not one.
+TuningOutcome read_tuning_outcome(const std::filesystem::path& summary_json);
 
 }  // namespace flgrip::report
