@@ -4,6 +4,7 @@
 #include <iostream>
 #include <optional>
 
+#include "flgrip/cli/stages.hpp"
 #include "flgrip/cli/command_line.hpp"
 #include "flgrip/cli/commands.hpp"
 #include "flgrip/cli/study_file.hpp"
@@ -59,7 +60,8 @@ ident::ExcitationDesignOptions design_options(const SimulationStudy& study, cons
 
 // A simulated experiment that did not run to the end: resolved.ini, the failure and its flag are
 // written, nothing is identified.
-int experiment_failed(report::OutputDir& out, const SimulationStudy& study, const sim::SimSummary& summary) {
+int experiment_failed(report::OutputDir& out, const SimulationStudy& study, const sim::SimSummary& summary,
+                      report::IdentificationOutcome* handed_over) {
   std::fprintf(stderr, "flgrip identify: the simulated experiment failed: %s: %s\n",
                std::string(sim::to_string(summary.status)).c_str(), summary.message.c_str());
   out.write("resolved.ini", resolved_ini(study));
@@ -73,6 +75,7 @@ int experiment_failed(report::OutputDir& out, const SimulationStudy& study, cons
   report::write_reports(out, "# Identification report: " + study.name + "\n\n" + report::flags_markdown(flags),
                         "flgrip identification: " + study.name);
   out.commit();
+  if (handed_over != nullptr) *handed_over = {false, {}, nullptr, flags};
   std::printf("%s", report::flags_text(flags).c_str());
   return kExitNumerical;
 }
@@ -132,7 +135,7 @@ void add_experiment_facts(report::IdentificationRun& run, const SimulationStudy&
 
 // Writes the results and prints the estimates; returns the exit code.
 int write_results(report::OutputDir& out, const SimulationStudy& study, const report::IdentificationRun& run,
-                  bool simulated) {
+                  bool simulated, report::IdentificationOutcome* handed_over) {
   const ident::IdentificationResult& result = run.result;
   out.write("estimates.json", report::estimates_json(run));
   out.write("summary.json", report::identification_summary_json(run));
@@ -146,6 +149,7 @@ int write_results(report::OutputDir& out, const SimulationStudy& study, const re
   else plots.message = "output.plots = false";
   report::write_reports(out, report::identification_markdown(run, plots), "flgrip identification: " + study.name);
   out.commit();
+  if (handed_over != nullptr) *handed_over = report::identification_outcome(run);
 
   const report::Flags flags = report::identification_flags(run);
   // "identification ok" only when every check passed: a flagged fit says so on its first line.
@@ -189,6 +193,10 @@ int identify_command(const std::vector<std::string>& args) {
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::identification);
   if (cl.overrides.count("data")) study.identification.data = cl.overrides["data"].as<std::string>();
   if (cl.out_dir) study.output_dir = *cl.out_dir;
+  return identify_study(std::move(study), {}, nullptr);
+}
+
+int identify_study(SimulationStudy study, const StageContext& context, report::IdentificationOutcome* handed_over) {
   const ident::IdentificationOptions options = identification_options(study);
   const int repetitions = study.identification.repetition.repetitions;
   if (!study.identification.data.empty() && repetitions > 0)
@@ -207,7 +215,8 @@ int identify_command(const std::vector<std::string>& args) {
     measured = ident::load_dataset_csv(study.identification.data);
     source = study.identification.data;
   }
-  report::OutputDir out(study.output_dir, output_owner(study));  // bad output directory: exit 2 before any work
+  // A bad output directory: exit 2 before any work.
+  report::OutputDir out(context.write_dir.empty() ? study.output_dir : context.write_dir, output_owner(study));
   std::optional<ident::ExcitationDesign> design;
   if (designed) {
     if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: designing the excitation...\n");
@@ -216,7 +225,7 @@ int identify_command(const std::vector<std::string>& args) {
   }
   if (study.identification.data.empty()) {
     experiment = ident::simulate_experiment(study.scenario, study.sim, study.experiment);
-    if (!experiment->summary.ok()) return experiment_failed(out, study, experiment->summary);
+    if (!experiment->summary.ok()) return experiment_failed(out, study, experiment->summary, handed_over);
     measured = experiment->measured;
     source = "simulated experiment";
   }
@@ -226,7 +235,7 @@ int identify_command(const std::vector<std::string>& args) {
   report::IdentificationRun run{study.name, study.file, source, measured, options, result, v.truth, v.crb,
                                 v.repetitions ? &*v.repetitions : nullptr, {}, design ? &*design : nullptr};
   add_experiment_facts(run, study, limits, experiment.has_value(), designed);
-  return write_results(out, study, run, experiment.has_value());
+  return write_results(out, study, run, experiment.has_value(), handed_over);
 }
 
 }  // namespace flgrip::cli

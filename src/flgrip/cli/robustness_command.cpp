@@ -15,6 +15,7 @@
 
 #include "flgrip/cli/command_line.hpp"
 #include "flgrip/cli/commands.hpp"
+#include "flgrip/cli/stages.hpp"
 #include "flgrip/cli/study_file.hpp"
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/version.hpp"
@@ -75,10 +76,11 @@ struct CampaignSetup {
   int dimensions() const { return robust::design_dimensions(uncertain, joint()); }
 };
 
-CampaignSetup campaign_setup(SimulationStudy& study) {
+CampaignSetup campaign_setup(SimulationStudy& study, const StageContext& context) {
   CampaignSetup c;
   c.uncertain = uncertain_parameters(study);
-  c.correlated = identified_uncertainty(study);
+  c.correlated = context.identified != nullptr ? std::optional(use_identified_uncertainty(study, *context.identified))
+                                               : identified_uncertainty(study);
   if (c.correlated) {
     if (study.robustness.sensitivity)
       throw InputError(study.file + ": robustness.sensitivity = true: Sobol indices need independent parameters, "
@@ -156,14 +158,10 @@ report::CheckpointCounts resume(report::CampaignCheckpoint& checkpoint, robust::
 }
 
 // The hidden fault options: exit abruptly (as if killed), or raise SIGINT, after that many chunks (-1: never).
-struct ChunkFaults {
-  int abort_after = -1, interrupt_after = -1;
-};
-
-ChunkFaults chunk_faults(const po::variables_map& vm) {
-  ChunkFaults f;
-  if (vm.count("abort-after-chunks")) f.abort_after = vm["abort-after-chunks"].as<int>();
-  if (vm.count("interrupt-after-chunks")) f.interrupt_after = vm["interrupt-after-chunks"].as<int>();
+CampaignFaults campaign_faults(const po::variables_map& vm) {
+  CampaignFaults f;
+  if (vm.count("abort-after-chunks")) f.abort_after_chunks = vm["abort-after-chunks"].as<int>();
+  if (vm.count("interrupt-after-chunks")) f.interrupt_after_chunks = vm["interrupt-after-chunks"].as<int>();
   return f;
 }
 
@@ -171,7 +169,7 @@ ChunkFaults chunk_faults(const po::variables_map& vm) {
 // rank; stops after the chunk during which Ctrl-C came. Returns the number of completed samples.
 std::size_t run_chunks(robust::Campaign& campaign, std::size_t first_sample, const SimulationStudy& study,
                        const CampaignSetup& c, const robust::Ranks& ranks, report::CampaignCheckpoint* checkpoint,
-                       const ChunkFaults& faults, int& threads_used) {
+                       const CampaignFaults& faults, int& threads_used) {
   const robust::CampaignOptions& options = c.options;
   const std::size_t chunk = std::max<std::size_t>(256, options.samples / 50);
   int chunks = 0;
@@ -186,8 +184,8 @@ std::size_t run_chunks(robust::Campaign& campaign, std::size_t first_sample, con
     threads_used = std::max(threads_used, campaign.threads_used);
     if (checkpoint != nullptr) checkpoint->append(campaign, first, count);
     completed = first + count;
-    if (++chunks == faults.abort_after) std::_Exit(137);
-    if (chunks == faults.interrupt_after) std::raise(SIGINT);
+    if (++chunks == faults.abort_after_chunks) std::_Exit(137);
+    if (chunks == faults.interrupt_after_chunks) std::raise(SIGINT);
     // Every rank stops after the same chunk.
     if (ranks.max(static_cast<std::size_t>(g_interrupted)) != 0) break;
   }
@@ -244,7 +242,7 @@ Phases run_phases(const SimulationStudy& study, const CampaignSetup& c, bool par
 int write_results(report::OutputDir& out, const SimulationStudy& study, const CampaignSetup& c,
                   const robust::Campaign& campaign, const sim::SimSummary& nominal, const Phases& p,
                   std::size_t resumed, std::size_t completed, const report::CheckpointCounts& counts, bool partial,
-                  bool several_ranks, report::CampaignCheckpoint& checkpoint) {
+                  bool several_ranks, report::CampaignCheckpoint& checkpoint, report::RobustnessOutcome* outcome) {
   const bool interrupted = partial || p.interrupted_in != nullptr;
   std::vector<double> nominal_values;
   for (const robust::UncertainParameter& u : c.uncertain)
@@ -271,6 +269,7 @@ int write_results(report::OutputDir& out, const SimulationStudy& study, const Ca
   report::write_reports(out, report::robustness_markdown(run, plots), "flgrip robustness: " + study.name);
   out.commit();
   if (!interrupted) checkpoint.remove();  // a partial result keeps it: the same command resumes
+  if (outcome != nullptr && !interrupted) *outcome = report::robustness_outcome(run);
   std::printf("study %s: %zu samples (%zu resumed from the checkpoint, %zu computed in %.3g s on %d rank(s) x %d threads, "
               "%.0f samples/s), %zu failed\n",
               study.name.c_str(), campaign.samples.size(), resumed, completed - resumed, campaign.time_s, campaign.ranks,
@@ -301,16 +300,21 @@ int robustness_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::robustness);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
-  const CampaignSetup c = campaign_setup(study);
   if (cl.overrides.count("replay"))
-    return replay_sample(study, c, cl.overrides["replay"].as<long long>(), cl.out_dir.has_value());
+    return replay_sample(study, campaign_setup(study, {}), cl.overrides["replay"].as<long long>(), cl.out_dir.has_value());
+  return robustness_study(std::move(study), {}, nullptr, campaign_faults(cl.overrides));
+}
+
+int robustness_study(SimulationStudy study, const StageContext& context, report::RobustnessOutcome* outcome,
+                     CampaignFaults faults) {
+  const CampaignSetup c = campaign_setup(study, context);
   // The samples are kept in memory until the statistics: refuse before the run what cannot fit.
   check_campaign_memory(study, c.dimensions(), c.uncertain.size());
 
   // Every rank validates and stages alike (so no rank waits in a collective for one that failed);
   // rank 0 alone writes, checkpoints and commits.
   const robust::Ranks& ranks = robust::Ranks::world();
-  report::OutputDir out(study.output_dir, output_owner(study));
+  report::OutputDir out(context.write_dir.empty() ? study.output_dir : context.write_dir, output_owner(study));
   const sim::SimSummary nominal = sim::simulate(study.scenario, study.sim);
   g_start = std::chrono::steady_clock::now();
   // The campaign runs in chunks, each appended to a checkpoint next to the output directory; a
@@ -333,7 +337,6 @@ int robustness_command(const std::vector<std::string>& args) {
     counts = resume(*checkpoint, campaign, study, c);
   }
   const std::size_t resumed = ranks.broadcast(counts.resumed_samples);
-  const ChunkFaults faults = chunk_faults(cl.overrides);
   int threads_used = 0;  // threads of the chunks computed in this run (0: none)
   const std::size_t completed =
       run_chunks(campaign, resumed, study, c, ranks, checkpoint ? &*checkpoint : nullptr, faults, threads_used);
@@ -359,7 +362,7 @@ int robustness_command(const std::vector<std::string>& args) {
     std::fprintf(stderr, "\nflgrip robustness: interrupted during %s after all %zu samples; the same command resumes "
                  "(the samples are checkpointed)\n", phases.interrupted_in, completed);
   return write_results(out, study, c, campaign, nominal, phases, resumed, completed, counts, partial,
-                       ranks.size() > 1, *checkpoint);
+                       ranks.size() > 1, *checkpoint, outcome);
 }
 
 }  // namespace flgrip::cli

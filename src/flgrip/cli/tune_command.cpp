@@ -8,6 +8,7 @@
 #include <optional>
 #include <sstream>
 
+#include "flgrip/cli/stages.hpp"
 #include "flgrip/cli/command_line.hpp"
 #include "flgrip/cli/commands.hpp"
 #include "flgrip/cli/stages.hpp"
@@ -112,12 +113,14 @@ const char* const kAbout =
     "fresh ensemble (result written, flags in summary.json and on the report's first screen), 1 I/O failure.";
 
 // Robust tuning (tuning.robust): the [uncertainty] ensemble, common random numbers for every candidate.
-std::optional<tune::RobustTuning> robust_tuning(SimulationStudy& study, const tune::TuningOptions& options) {
+std::optional<tune::RobustTuning> robust_tuning(SimulationStudy& study, const tune::TuningOptions& options,
+                                               const StageContext& context) {
   if (!study.tuning.robust) return std::nullopt;
   std::optional<tune::RobustTuning> robust;
   robust.emplace();
   robust->uncertain = uncertain_parameters(study);
-  robust->correlated = identified_uncertainty(study);
+  robust->correlated = context.identified != nullptr ? use_identified_uncertainty(study, *context.identified)
+                                                     : identified_uncertainty(study);
   if (robust->uncertain.empty() && !robust->correlated)
     throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution "
                      "or from_identification");
@@ -151,7 +154,7 @@ std::string tuning_identity(const SimulationStudy& study, const std::optional<tu
 // After the optimization: the independent checks, the results written, the summary printed; the exit code.
 int write_results(report::OutputDir& out, report::TuningCheckpoint& checkpoint, const SimulationStudy& study,
                   const tune::TuningOptions& options, const std::optional<tune::RobustTuning>& robust,
-                  const tune::TuningResult& r) {
+                  const tune::TuningResult& r, report::TuningOutcome* outcome) {
   sim::TrajectoryLog study_log, tuned_log;
   const sim::SimSummary study_gains = sim::simulate(study.scenario, study.sim, study.plots ? &study_log : nullptr);
   const sim::Scenario tuned = tune::apply(study.scenario, options.variables, r.x);
@@ -188,10 +191,11 @@ int write_results(report::OutputDir& out, report::TuningCheckpoint& checkpoint, 
   report::write_reports(out, report::tuning_markdown(run, plots), "flgrip tuning: " + study.name);
   out.commit();
   checkpoint.remove();
+  if (outcome != nullptr) *outcome = report::tuning_outcome(run);
   const report::Flags flags = report::tuning_flags(run);
   std::printf("study %s: %s %.6g rad (study's gains %.6g), %s, %d evaluations, %.3g s\n%sreport: %s\n", study.name.c_str(),
               std::string(tune::to_string(options.objective)).c_str(), r.objective,
-              report::objective_value(options.objective, study_gains.metrics),
+              tune::objective_value(options.objective, study_gains.metrics),
               r.feasible ? "feasible" : "INFEASIBLE", r.evaluations, r.time_s, report::flags_text(flags).c_str(),
               (out.final_dir() / "report.md").string().c_str());
   return flags.empty() ? kExitOk : kExitNumerical;
@@ -212,12 +216,18 @@ int tune_command(const std::vector<std::string>& args) {
   }
   SimulationStudy study = load_study(cl.study_file, cl.overrides, StudyKind::tuning);
   if (cl.out_dir) study.output_dir = *cl.out_dir;
+  return tune_study(std::move(study), {}, nullptr,
+                    cl.overrides.count("abort-after-evaluations") ? cl.overrides["abort-after-evaluations"].as<int>() : -1);
+}
+
+int tune_study(SimulationStudy study, const StageContext& context, report::TuningOutcome* outcome,
+               int abort_after_evaluations) {
   tune::TuningOptions options = tuning_options(study);
   const bool terminal = ::isatty(STDERR_FILENO) != 0;
   if (terminal) options.progress = print_progress;
   g_start = std::chrono::steady_clock::now();
-  report::OutputDir out(study.output_dir, output_owner(study));
-  const std::optional<tune::RobustTuning> robust = robust_tuning(study, options);
+  report::OutputDir out(context.write_dir.empty() ? study.output_dir : context.write_dir, output_owner(study));
+  const std::optional<tune::RobustTuning> robust = robust_tuning(study, options, context);
 
   // Every evaluation is appended to a checkpoint next to the output folder; a restart of the same
   // configuration replays the optimizer's path from it (docs/tuning.md, "Resuming").
@@ -231,8 +241,7 @@ int tune_command(const std::vector<std::string>& args) {
     std::fprintf(stderr, "flgrip tune: checkpoint %s: a corrupt record (bad checksum) and all after it were dropped; "
                  "they are recomputed\n", checkpoint.path().string().c_str());
   std::optional<AbortingJournal> aborting;
-  if (cl.overrides.count("abort-after-evaluations"))
-    aborting.emplace(checkpoint, cl.overrides["abort-after-evaluations"].as<int>());
+  if (abort_after_evaluations >= 0) aborting.emplace(checkpoint, abort_after_evaluations);
   options.journal = aborting ? static_cast<tune::EvaluationJournal*>(&*aborting) : &checkpoint;
   tune::TuningResult r;
   try {
@@ -246,7 +255,7 @@ int tune_command(const std::vector<std::string>& args) {
     std::fprintf(stderr, "flgrip tune: %zu evaluations replayed from the checkpoint, %zu evaluated live\n",
                  checkpoint.replayed(), checkpoint.recorded());
   if (terminal) std::fprintf(stderr, "\r  %d evaluations in %.3g s; checking the result...%20s\n", r.evaluations, r.time_s, "");
-  return write_results(out, checkpoint, study, options, robust, r);
+  return write_results(out, checkpoint, study, options, robust, r, outcome);
 }
 
 }  // namespace flgrip::cli
