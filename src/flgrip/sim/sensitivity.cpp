@@ -1,10 +1,6 @@
 #include "flgrip/sim/sensitivity.hpp"
 
-#include <cvodes/cvodes.h>
-#include <nvector/nvector_serial.h>
-#include <sundials/sundials_context.h>
-#include <sunlinsol/sunlinsol_dense.h>
-#include <sunmatrix/sunmatrix_dense.h>
+#include "flgrip/sim/sundials.hpp"  // SUNDIALS and one RAII owner per object
 
 #include <algorithm>
 #include <cmath>
@@ -243,12 +239,13 @@ bool same_instant(double a, double b) {
 // ---- CVODES workspace ------------------------------------------------------------------------
 
 struct SmoothEvaluator::Impl {
-  SUNContext ctx = nullptr;
-  void* mem = nullptr;
-  N_Vector y = nullptr, atol = nullptr;
-  N_Vector* yS = nullptr;
-  SUNMatrix A = nullptr;
-  SUNLinearSolver ls = nullptr;
+  // RAII owners (sundials.hpp), in creation order: destroyed in reverse, integrator first.
+  sundials::Context ctx;
+  sundials::Vector y{kNy, ctx}, atol{kNy, ctx};
+  sundials::VectorArray yS;  // one per parameter, cloned from y (none without parameters)
+  sundials::DenseMatrix A{kNy, kNy, ctx};
+  sundials::DenseLinearSolver ls{y, A, ctx};
+  sundials::CvodeMemory mem{CV_ADAMS, ctx};
   int ns = 0;
   bool initialized = false, sens_initialized = false;
   std::array<double, kMaxParameters> pbar{};
@@ -327,17 +324,7 @@ SmoothEvaluator::SmoothEvaluator(const SimOptions& options, std::vector<Paramete
   Impl& m = *impl_;
   m.ns = static_cast<int>(parameters_.size());
   for (int k = 0; k < m.ns; ++k) m.param_index[k] = static_cast<int>(parameters_[k]);
-  FLGRIP_DEMAND(SUNContext_Create(nullptr, &m.ctx) == 0);
-  m.y = N_VNew_Serial(kNy, m.ctx);
-  m.atol = N_VNew_Serial(kNy, m.ctx);
-  m.A = SUNDenseMatrix(kNy, kNy, m.ctx);
-  m.ls = SUNLinSol_Dense(m.y, m.A, m.ctx);
-  m.mem = CVodeCreate(CV_ADAMS, m.ctx);
-  FLGRIP_DEMAND(m.y && m.atol && m.A && m.ls && m.mem);
-  if (m.ns > 0) {
-    m.yS = N_VCloneVectorArray(m.ns, m.y);
-    FLGRIP_DEMAND(m.yS != nullptr);
-  }
+  m.yS = sundials::VectorArray(m.ns, m.y);
   // Absolute tolerances: the errors as given; the quadratures start at 0 and grow, so a tiny
   // floor lets the relative tolerance govern them.
   double* a = N_VGetArrayPointer(m.atol);
@@ -353,16 +340,7 @@ SmoothEvaluator::SmoothEvaluator(const SimOptions& options, std::vector<Paramete
   result_.d_dq.assign(2 * n * kMaxParameters, 0.0);
 }
 
-SmoothEvaluator::~SmoothEvaluator() {
-  Impl& m = *impl_;
-  CVodeFree(&m.mem);
-  if (m.yS != nullptr) N_VDestroyVectorArray(m.yS, m.ns);
-  SUNLinSolFree(m.ls);
-  SUNMatDestroy(m.A);
-  N_VDestroy(m.atol);
-  N_VDestroy(m.y);
-  SUNContext_Free(&m.ctx);
-}
+SmoothEvaluator::~SmoothEvaluator() = default;  // Impl's owners free the SUNDIALS objects
 
 const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
   using trajectory::Phase;

@@ -1,11 +1,5 @@
 #include "flgrip/sim/steppers.hpp"
 
-#include <cvodes/cvodes.h>
-#include <nvector/nvector_serial.h>
-#include <sundials/sundials_context.h>
-#include <sunlinsol/sunlinsol_dense.h>
-#include <sunmatrix/sunmatrix_dense.h>
-
 #include <algorithm>
 #include <boost/numeric/odeint.hpp>
 #include <cmath>
@@ -14,6 +8,7 @@
 #include <limits>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/sim/sundials.hpp"
 
 namespace flgrip::sim {
 namespace {
@@ -167,23 +162,13 @@ class Rkf78Stepper final : public Stepper {
 
 class CvodesStepper final : public Stepper {
  public:
-  explicit CvodesStepper(const SimOptions& o) : options_(o) {
-    FLGRIP_DEMAND(SUNContext_Create(nullptr, &ctx_) == 0);
-    y_ = N_VNew_Serial(kStateSize, ctx_);
-    tmp_ = N_VNew_Serial(kStateSize, ctx_);
-    A_ = SUNDenseMatrix(kStateSize, kStateSize, ctx_);
-    ls_ = SUNLinSol_Dense(y_, A_, ctx_);
-    mem_ = CVodeCreate(CV_ADAMS, ctx_);
-    FLGRIP_DEMAND(y_ && tmp_ && A_ && ls_ && mem_);
-  }
-  ~CvodesStepper() override {
-    CVodeFree(&mem_);
-    SUNLinSolFree(ls_);
-    SUNMatDestroy(A_);
-    N_VDestroy(tmp_);
-    N_VDestroy(y_);
-    SUNContext_Free(&ctx_);
-  }
+  explicit CvodesStepper(const SimOptions& o)
+      : options_(o),
+        y_(kStateSize, ctx_),
+        tmp_(kStateSize, ctx_),
+        A_(kStateSize, kStateSize, ctx_),
+        ls_(y_, A_, ctx_),
+        mem_(CV_ADAMS, ctx_) {}
   CvodesStepper(const CvodesStepper&) = delete;
   CvodesStepper& operator=(const CvodesStepper&) = delete;
 
@@ -263,11 +248,12 @@ class CvodesStepper final : public Stepper {
   }
 
   SimOptions options_;
-  SUNContext ctx_ = nullptr;
-  N_Vector y_ = nullptr, tmp_ = nullptr;
-  SUNMatrix A_ = nullptr;
-  SUNLinearSolver ls_ = nullptr;
-  void* mem_ = nullptr;
+  // RAII owners (sundials.hpp), in creation order: destroyed in reverse, integrator first.
+  sundials::Context ctx_;
+  sundials::Vector y_, tmp_;
+  sundials::DenseMatrix A_;
+  sundials::DenseLinearSolver ls_;
+  sundials::CvodeMemory mem_;
   bool initialized_ = false;
   const ClosedLoop* system_ = nullptr;
   double t_ = 0.0;
