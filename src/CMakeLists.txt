@@ -2,8 +2,9 @@
 # core -> model -> trajectory -> control -> sim -> ident, robust, tune -> report -> cli), so the build enforces the direction.
 
 add_library(flgrip_core STATIC flgrip/core/error.cpp flgrip/core/version.cpp flgrip/core/user_file.cpp)
+target_sources(flgrip_core PRIVATE flgrip/core/statistics.cpp flgrip/core/parallel.cpp)
 target_include_directories(flgrip_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(flgrip_core PUBLIC Eigen3::Eigen)
+target_link_libraries(flgrip_core PUBLIC Eigen3::Eigen PRIVATE Threads::Threads Boost::headers)
 target_compile_features(flgrip_core PUBLIC cxx_std_20)
 target_compile_definitions(flgrip_core PRIVATE FLGRIP_VERSION="${PROJECT_VERSION}")
 
@@ -26,12 +27,12 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
 # Identification: estimators need no simulator (the simulated experiment uses sim).
 add_library(flgrip_ident STATIC flgrip/ident/dataset.cpp flgrip/ident/differentiate.cpp flgrip/ident/linear_ls.cpp
   flgrip/ident/nonlinear_ls.cpp flgrip/ident/experiment.cpp flgrip/ident/identify.cpp flgrip/ident/repetition.cpp flgrip/ident/excitation.cpp)
-target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres Threads::Threads NLopt::nlopt)
+target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres NLopt::nlopt)
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.
 add_library(flgrip_robust STATIC flgrip/robust/statistics.cpp flgrip/robust/sampling.cpp flgrip/robust/metrics.cpp flgrip/robust/campaign.cpp
   flgrip/robust/sensitivity.cpp flgrip/robust/sweeps.cpp flgrip/robust/envelopes.cpp flgrip/robust/distributed.cpp)
-target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Threads::Threads Boost::headers MPI::MPI_CXX)
+target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Boost::headers MPI::MPI_CXX)
 
 # Tuning: NLopt over simulations.
 add_library(flgrip_tune STATIC flgrip/tune/tuning.cpp flgrip/tune/algorithms.cpp flgrip/tune/gradient.cpp)

@@ -1,17 +1,15 @@
 #include "flgrip/ident/repetition.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
 #include <limits>
-#include <system_error>
-#include <thread>
-#include <tuple>
 #include <utility>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/parallel.hpp"
+#include "flgrip/core/statistics.hpp"
 #include "flgrip/core/random.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 
@@ -21,7 +19,6 @@ namespace {
 constexpr std::string_view kWhere = "repeat_identification";
 constexpr std::uint64_t kRepetitionStream = 0x5265706574ULL;  // "Repet": stream of the seeds
 constexpr int kMaxThreads = 1024;
-constexpr double kZ95 = 1.959963984540054;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// What one repetition leaves behind (small: the full IdentificationResult holds the data).
@@ -69,16 +66,6 @@ Outcome run_one(const Dataset& truth, const ExperimentOptions& sensors,
     out.reason = "exception: unknown";
   }
   return out;
-}
-
-/// Wilson score interval for `hits` successes in `n` trials at z = 1.96.
-std::pair<double, double> wilson95(int hits, int n) {
-  if (n <= 0) return {kNaN, kNaN};
-  const double nn = n, ph = hits / nn, z2 = kZ95 * kZ95;
-  const double denom = 1.0 + z2 / nn;
-  const double centre = (ph + z2 / (2.0 * nn)) / denom;
-  const double half = kZ95 / denom * std::sqrt(ph * (1.0 - ph) / nn + z2 / (4.0 * nn * nn));
-  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
 }
 
 }  // namespace
@@ -130,29 +117,12 @@ RepetitionSummary repeat_identification(const Dataset& truth, const model::Param
   summary.repetitions = repetition.repetitions;
   summary.crb = cramer_rao_bound(exact, true_parameters, options.unknowns, options.noise);
 
-  // Workers pull indices from a shared counter and write outcome r at index r only.
+  // Repetition r writes outcome r only (run_one catches everything: nothing is rethrown).
   const int R = repetition.repetitions;
   std::vector<Outcome> outcomes(static_cast<std::size_t>(R));
-  std::atomic<int> next{0};
-  const auto worker = [&] {
-    for (int r = next.fetch_add(1); r < R; r = next.fetch_add(1)) {
-      outcomes[static_cast<std::size_t>(r)] = run_one(truth, sensors, options, repetition, r);
-    }
-  };
-  int threads = repetition.threads;
-  if (threads == 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::min(threads, R);
-  std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) {
-    try {
-      pool.emplace_back(worker);
-    } catch (const std::system_error&) {
-      break;  // fewer threads than asked: the others share the work, the result is the same
-    }
-  }
-  summary.threads_used = 1 + static_cast<int>(pool.size());
-  worker();  // the calling thread works too
-  for (std::thread& t : pool) t.join();
+  summary.threads_used = parallel_for(outcomes.size(), repetition.threads, [&](std::size_t r, int) {
+    outcomes[r] = run_one(truth, sensors, options, repetition, static_cast<int>(r));
+  });
 
   // Reduce in index order (independent of which thread ran what).
   const std::vector<std::string> names = parameter_names(options.unknowns);
@@ -193,7 +163,9 @@ RepetitionSummary repeat_identification(const Dataset& truth, const model::Param
     s.mean_reported_std = ok > 0 ? std::sqrt(sum_var[i] / ok) : kNaN;
     s.crb_std = std::sqrt(std::max(0.0, summary.crb(i, i)));
     s.coverage95 = ok > 0 ? static_cast<double>(covered[i]) / ok : kNaN;
-    std::tie(s.coverage_low, s.coverage_high) = wilson95(covered[i], ok);
+    const Interval coverage = wilson_interval(static_cast<std::size_t>(covered[i]), static_cast<std::size_t>(ok), 0.95, kWhere);
+    s.coverage_low = coverage.low;
+    s.coverage_high = coverage.high;
     summary.parameters.push_back(std::move(s));
   }
   summary.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -72,8 +72,8 @@ struct RepetitionSummary {
 /// Runs R = repetition.repetitions times: measure(truth, sensors, repetition_seed(seed, r)) (plus
 /// the truth's derivatives when repetition.true_derivatives; sensors.seed is not used), then
 /// identify(.., options); spread
-/// over threads by an atomic counter with each outcome written at its index r, so the summary is
-/// bit-identical for any thread count. `truth` is the noise-free experiment (t, q, dq, ddq, tau,
+/// over threads by flgrip::parallel_for (core/parallel.hpp) with each outcome written at its
+/// index r, so the summary is bit-identical for any thread count. `truth` is the noise-free experiment (t, q, dq, ddq, tau,
 /// e.g. Experiment::truth); the Cramer-Rao bound is computed on it (true q, dq, ddq, the
 /// samples identify() fits: the filter interior when derivatives are estimated) at
 /// `true_parameters` with options.noise, so it accounts for torque noise only. Throws InputError

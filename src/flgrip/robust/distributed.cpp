@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/parallel.hpp"
 
 namespace flgrip::robust {
 namespace {
@@ -16,13 +17,6 @@ bool launched_by_mpirun() {
   return false;
 }
 
-// Contiguous block [begin, end) of `count` items for rank r of `size`.
-std::pair<std::size_t, std::size_t> block(std::size_t count, int r, int size) {
-  const std::size_t base = count / static_cast<std::size_t>(size), extra = count % static_cast<std::size_t>(size);
-  const std::size_t rr = static_cast<std::size_t>(r);
-  const std::size_t begin = rr * base + std::min(rr, extra);
-  return {begin, begin + base + (rr < extra ? 1 : 0)};
-}
 
 }  // namespace
 
@@ -66,7 +60,7 @@ void Ranks::run_range(Campaign& c, std::size_t first, std::size_t count, const s
     run_campaign_range(c, first, count, nominal, sim_options, uncertain, options, progress, correlated, stop);
     return;
   }
-  const auto [begin, end] = block(count, rank_, size_);
+  const auto [begin, end] = block_range(count, rank_, size_);  // contiguous block of this rank
   run_campaign_range(c, first + begin, end - begin, nominal, sim_options, uncertain, options,
                      is_root() ? progress : nullptr, correlated, stop);
   // Gather the blocks' records at rank 0.
@@ -76,7 +70,7 @@ void Ranks::run_range(Campaign& c, std::size_t first, std::size_t count, const s
   for (std::size_t i = begin; i < end; ++i) pack_sample(c.samples[first + i], dims, mine.data() + (i - begin) * doubles);
   std::vector<int> counts(static_cast<std::size_t>(size_)), offsets(static_cast<std::size_t>(size_));
   for (int r = 0; r < size_; ++r) {
-    const auto [b, e] = block(count, r, size_);
+    const auto [b, e] = block_range(count, r, size_);
     counts[static_cast<std::size_t>(r)] = static_cast<int>((e - b) * doubles);
     offsets[static_cast<std::size_t>(r)] = static_cast<int>(b * doubles);
   }

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/statistics.hpp"
 #include "flgrip/robust/metrics.hpp"
 
 namespace flgrip::robust {
@@ -49,14 +50,9 @@ Envelopes time_envelopes(const sim::Scenario& nominal, const sim::SimOptions& si
         continue;
       }
       std::sort(column.begin(), column.end());
-      // The order statistic X_(ceil(n p)), as robust::summarize uses.
-      const auto at = [&](double p) {
-        const std::size_t r = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(column.size() * p - 1e-9)));
-        return column[std::min(r, column.size()) - 1];
-      };
-      q05[j] = at(0.05);
-      q50[j] = at(0.5);
-      q95[j] = at(0.95);
+      q05[j] = sorted_quantile(column, 0.05);  // the empirical quantile rule (core/statistics.hpp)
+      q50[j] = sorted_quantile(column, 0.5);
+      q95[j] = sorted_quantile(column, 0.95);
     }
     out.p05.push_back(q05);
     out.p50.push_back(q50);

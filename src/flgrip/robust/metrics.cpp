@@ -1,8 +1,8 @@
 #include "flgrip/robust/metrics.hpp"
 
-#include <algorithm>
-#include <atomic>
-#include <thread>
+#include <memory>
+
+#include "flgrip/core/parallel.hpp"
 
 namespace flgrip::robust {
 
@@ -25,22 +25,13 @@ const std::vector<MetricColumn>& metric_columns() {
 int parallel_for(std::size_t n, int threads, const sim::SimOptions& options,
                  const std::function<void(std::size_t, sim::Simulator&)>& body,
                  const volatile std::sig_atomic_t* stop) {
-  int count = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
-  count = std::max(1, std::min<int>(count, static_cast<int>(std::max<std::size_t>(n, 1))));
-  std::atomic<std::size_t> next{0};
-  const auto worker = [&] {
-    sim::Simulator simulator(options);
-    while (stop == nullptr || *stop == 0) {
-      const std::size_t i = next.fetch_add(1);
-      if (i >= n) break;
-      body(i, simulator);
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < count; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-  return count;
+  // One Simulator per worker, built on first use by the worker's own thread.
+  std::vector<std::unique_ptr<sim::Simulator>> simulators(static_cast<std::size_t>(worker_count(n, threads)));
+  return flgrip::parallel_for(n, threads, [&](std::size_t i, int worker) {
+    std::unique_ptr<sim::Simulator>& simulator = simulators[static_cast<std::size_t>(worker)];
+    if (!simulator) simulator = std::make_unique<sim::Simulator>(options);
+    body(i, *simulator);
+  }, stop);
 }
 
 }  // namespace flgrip::robust

@@ -23,9 +23,10 @@ struct MetricColumn {
 /// max_abs_error, rms_error, final_error, peak_abs_torque, saturated_fraction for joints 1, 2.
 const std::vector<MetricColumn>& metric_columns();
 
-/// Calls body(i, simulator) for i in [0, n) on `threads` threads (0 = all cores), each with its own
-/// Simulator built from `options`; indices are handed out by an atomic counter, so `body` must
-/// write its result at index i. Returns the number of threads used. When `stop` is given and
+/// Calls body(i, simulator) for i in [0, n) on `threads` threads (0 = all cores) by
+/// flgrip::parallel_for (core/parallel.hpp: a static partition of the indices, the lowest failed
+/// index's exception rethrown), each worker with its own Simulator built from `options`; `body`
+/// must write its result at index i. Returns the number of threads used. When `stop` is given and
 /// becomes non-zero (a signal handler's flag), no further index is started: the caller must then
 /// treat the results as incomplete.
 int parallel_for(std::size_t n, int threads, const sim::SimOptions& options,

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <boost/math/distributions/binomial.hpp>
-#include <boost/math/distributions/normal.hpp>
 #include <boost/math/distributions/students_t.hpp>
 #include <cmath>
 #include <numeric>
@@ -28,20 +27,6 @@ void require_finite(std::span<const double> values, std::string_view where,
 
 void require_probability(double x, std::string_view where, std::string_view field) {
   require(x > 0.0 && x < 1.0, where, field, x, "must lie in the open interval (0, 1)");
-}
-
-/// 1-based rank k = max(1, ceil(n p)) of the empirical p-quantile (header: type 1); n p within a
-/// relative 1e-9 of an integer is taken as that integer, so 0.95 * 100 gives 95, not 96.
-std::size_t quantile_rank(std::size_t n, double p) {
-  const double x = static_cast<double>(n) * p;
-  const double r = std::round(x);
-  const double k = std::abs(x - r) <= 1e-9 * std::max(1.0, x) ? r : std::ceil(x);
-  return std::clamp<std::size_t>(static_cast<std::size_t>(k), 1, n);
-}
-
-/// Empirical p-quantile of an ascending, non-empty sample.
-double sorted_quantile(const std::vector<double>& sorted, double p) {
-  return sorted[quantile_rank(sorted.size(), p) - 1];
 }
 
 Interval order_statistic_interval(const std::vector<double>& sorted, double p) {
@@ -153,27 +138,6 @@ SummaryStatistics summarize(std::span<const double> values) {
   for (std::size_t j = k - 1; j < s.n; ++j) tail += sorted[j];
   s.cvar95 = tail / static_cast<double>(s.n - k + 1);
   return s;
-}
-
-Interval wilson_interval(std::size_t successes, std::size_t n, double confidence) {
-  constexpr std::string_view kWhere = "robust::wilson_interval";
-  require(successes <= n, kWhere, "successes", static_cast<double>(successes),
-          "must not exceed n = " + format_number(static_cast<double>(n)));
-  require_probability(confidence, kWhere, "confidence");
-  if (n == 0) return {};
-  const double z =
-      boost::math::quantile(boost::math::normal(), 0.5 * (1.0 + confidence));
-  const double nn = static_cast<double>(n);
-  const double phat = static_cast<double>(successes) / nn;
-  const double z2n = z * z / nn;
-  const double centre = (phat + 0.5 * z2n) / (1.0 + z2n);
-  const double half =
-      z / (1.0 + z2n) * std::sqrt(phat * (1.0 - phat) / nn + 0.25 * z2n / nn);
-  Interval out{std::max(0.0, centre - half), std::min(1.0, centre + half)};
-  // Algebraically exact, but round-off would leave ~1e-17 instead.
-  if (successes == 0) out.low = 0.0;
-  if (successes == n) out.high = 1.0;
-  return out;
 }
 
 Exceedance exceedance(std::span<const double> values, double threshold) {

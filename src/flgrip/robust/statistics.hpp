@@ -7,9 +7,10 @@
 // Conventions used throughout:
 //   * order statistics X_(1) <= ... <= X_(n) are 1-based in formulas and comments, but every index
 //     returned by this API is 0-based (X_(k) is sorted[k - 1]);
-//   * the empirical p-quantile is the order statistic X_(k) with k = max(1, ceil(n p)), i.e. the
-//     left-continuous inverse of the empirical CDF (Hyndman & Fan 1996, type 1); n p within 1e-9
-//     (relative) of an integer counts as that integer, so p = 0.95, n = 100 gives X_(95);
+//   * the empirical p-quantile is flgrip's one rule (core/statistics.hpp): the order statistic
+//     X_(k) with k = max(1, ceil(n p)), i.e. the left-continuous inverse of the empirical CDF
+//     (Hyndman & Fan 1996, type 1); n p within 1e-9 (relative) of an integer counts as that
+//     integer, so p = 0.95, n = 100 gives X_(95);
 //   * bad arguments (non-finite values, p or confidence outside (0, 1), mismatched sizes) throw
 //     InputError naming the function, the field and the rule; statistics that a sample is too
 //     small to support are NaN, never an exception.
@@ -21,16 +22,12 @@
 #include <utility>
 #include <vector>
 
+#include "flgrip/core/statistics.hpp"
+
 namespace flgrip::robust {
 
-/// A closed interval [low, high] in the units of the statistic it brackets; NaN ends mean
-/// "not available" (sample too small, no data).
-struct Interval {
-  double low = std::numeric_limits<double>::quiet_NaN();
-  double high = std::numeric_limits<double>::quiet_NaN();
-  /// True if both ends are numbers and low <= x <= high.
-  bool contains(double x) const { return low <= x && x <= high; }
-};
+/// A closed interval [low, high]; NaN ends mean "not available" (core/statistics.hpp).
+using flgrip::Interval;
 
 /// Distribution-free and parametric summaries of a sample (the successful Monte-Carlo samples of
 /// one metric), all in the units of the metric. With n = 0 every number is NaN and argmin =
@@ -60,11 +57,11 @@ struct SummaryStatistics {
 /// value is finite. O(n log n).
 SummaryStatistics summarize(std::span<const double> values);
 
-/// Wilson score interval for a binomial proportion (Wilson 1927; Newcombe 1998 method 3) at the
-/// two-sided `confidence` level, without continuity correction; the ends lie in [0, 1] and are
-/// exactly 0 for 0 successes and exactly 1 for n successes. n = 0 gives NaN ends. Throws
-/// InputError unless successes <= n and 0 < confidence < 1.
-Interval wilson_interval(std::size_t successes, std::size_t n, double confidence = 0.95);
+/// Wilson score interval for a binomial proportion: flgrip::wilson_interval (core/statistics.hpp),
+/// its InputError naming "robust::wilson_interval".
+inline Interval wilson_interval(std::size_t successes, std::size_t n, double confidence = 0.95) {
+  return flgrip::wilson_interval(successes, n, confidence, "robust::wilson_interval");
+}
 
 /// The fraction of a sample above a threshold, with its 95 % Wilson interval.
 struct Exceedance {

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/statistics.hpp"
 #include "flgrip/robust/metrics.hpp"
 #include "flgrip/sim/sensitivity.hpp"
 #include "flgrip/sim/simulate.hpp"
@@ -221,13 +222,8 @@ const Evaluation& evaluate(Context& c, const double* u) {
       peak1.push_back(r.status == sim::Status::success ? r.metrics.peak_abs_torque[0] : 1e6);
       peak2.push_back(r.status == sim::Status::success ? r.metrics.peak_abs_torque[1] : 1e6);
     }
-    const auto quantile = [](std::vector<double> v, double p) {
-      std::sort(v.begin(), v.end());
-      const std::size_t k = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(v.size() * p - 1e-9)));
-      return v[std::min(k, v.size()) - 1];
-    };
-    e.objective = quantile(objective, c.robust->quantile);
-    e.peak_torque = Vec2(quantile(peak1, 1.0 - c.robust->alpha), quantile(peak2, 1.0 - c.robust->alpha));
+    e.objective = empirical_quantile(objective, c.robust->quantile);
+    e.peak_torque = Vec2(empirical_quantile(peak1, 1.0 - c.robust->alpha), empirical_quantile(peak2, 1.0 - c.robust->alpha));
     e.status = campaign.failures == 0 ? sim::Status::success : sim::Status::integrator_failure;
   }
   if (journal != nullptr && !replayed) journal->record(kind, x, pack(e));
@@ -541,11 +537,10 @@ RobustVerification check_on_ensemble(const sim::Scenario& base, const sim::SimOp
     if (ok) objective.push_back(objective_of(r.metrics, options.objective));
     for (int j = 0; j < 2; ++j) peaks[j].push_back(ok ? r.metrics.peak_abs_torque[j] : kInf);
   }
-  if (!objective.empty()) {  // the empirical quantile X_(ceil(n p)) and its order-statistic interval
+  if (!objective.empty()) {  // the empirical quantile and its order-statistic interval
     std::sort(objective.begin(), objective.end());
     const std::size_t n = objective.size();
-    const std::size_t k = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(n * robust.quantile - 1e-9)));
-    v.objective_quantile = objective[std::min(k, n) - 1];
+    v.objective_quantile = sorted_quantile(objective, robust.quantile);
     if (const auto ci = robust::quantile_order_statistics(n, robust.quantile))
       v.objective_quantile_ci95 = {objective[ci->first], objective[ci->second]};
   }
@@ -591,9 +586,7 @@ TuningResult tune_robust(const sim::Scenario& base, const sim::SimOptions& sim_o
       b.met = false;
       // Scale the design limit so that the calibration's (1 - alpha/2) quantile would meet tau_max.
       std::sort(peaks[j].begin(), peaks[j].end());
-      const std::size_t k = std::min(peaks[j].size() - 1,
-                                     static_cast<std::size_t>(std::ceil((1.0 - 0.5 * robust.alpha) * peaks[j].size())) - 1);
-      const double q = peaks[j][k];
+      const double q = sorted_quantile(peaks[j], 1.0 - 0.5 * robust.alpha);
       next[j] = std::isfinite(q) && q > 0.0 ? design.tau_max[j] * std::min(0.99, options.tau_max[j] / q)
                                             : 0.5 * design.tau_max[j];
     }
