@@ -5,6 +5,10 @@ add_library(flgrip_core STATIC flgrip/core/error.cpp flgrip/core/version.cpp flg
 target_sources(flgrip_core PRIVATE flgrip/core/statistics.cpp flgrip/core/parallel.cpp)
 target_include_directories(flgrip_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flgrip_core PUBLIC Eigen3::Eigen PRIVATE Threads::Threads Boost::headers)
+
+# The one NLopt driver (its header is in core/, its target apart so that flgrip_core needs no NLopt).
+add_library(flgrip_optimize STATIC flgrip/core/nlopt_driver.cpp)
+target_link_libraries(flgrip_optimize PUBLIC flgrip_core NLopt::nlopt)
 target_compile_features(flgrip_core PUBLIC cxx_std_20)
 target_compile_definitions(flgrip_core PRIVATE FLGRIP_VERSION="${PROJECT_VERSION}")
 
@@ -27,7 +31,8 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
 # Identification: estimators need no simulator (the simulated experiment uses sim).
 add_library(flgrip_ident STATIC flgrip/ident/dataset.cpp flgrip/ident/differentiate.cpp flgrip/ident/linear_ls.cpp
   flgrip/ident/nonlinear_ls.cpp flgrip/ident/experiment.cpp flgrip/ident/identify.cpp flgrip/ident/repetition.cpp flgrip/ident/excitation.cpp)
-target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres NLopt::nlopt)
+target_sources(flgrip_ident PRIVATE flgrip/ident/cramer_rao.cpp)
+target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres flgrip_optimize)
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.
 add_library(flgrip_robust STATIC flgrip/robust/statistics.cpp flgrip/robust/sampling.cpp flgrip/robust/metrics.cpp flgrip/robust/campaign.cpp
@@ -36,7 +41,7 @@ target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Boost::headers MPI
 
 # Tuning: NLopt over simulations.
 add_library(flgrip_tune STATIC flgrip/tune/tuning.cpp flgrip/tune/algorithms.cpp flgrip/tune/gradient.cpp)
-target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE NLopt::nlopt)
+target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE flgrip_optimize)
 
 add_library(flgrip_report STATIC flgrip/report/output_dir.cpp flgrip/report/simulation_report.cpp flgrip/report/plots.cpp
   flgrip/report/identification_report.cpp flgrip/report/robustness_report.cpp flgrip/report/checkpoint.cpp

@@ -9,8 +9,8 @@ function(flgrip_add_test name library)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-# The shared numerics of core: quantile rule, Wilson interval, parallel for.
-flgrip_add_test(core_numerics_test flgrip_core)
+# The shared numerics of core: quantile rule, Wilson interval, parallel for, NLopt driver.
+flgrip_add_test(core_numerics_test flgrip_optimize)
 
 foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_test fourier_test sensitivity_test)
   flgrip_add_test(${name} flgrip_sim)

@@ -1,7 +1,8 @@
 // Tests of the shared numerics in src/flgrip/core: the empirical-quantile rule on small samples
 // with known order statistics (and the round-off case it exists for), the Wilson interval against
 // Newcombe (1998), the parallel for (each index once, on the worker the partition names, the same
-// result for any thread count, the lowest failed index's exception rethrown).
+// result for any thread count, the lowest failed index's exception rethrown) and the NLopt
+// driver's callback error policy (a throwing callback stops the run, which reports the message).
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -12,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "flgrip/core/nlopt_driver.hpp"
 #include "flgrip/core/parallel.hpp"
 #include "flgrip/core/random.hpp"
 #include "flgrip/core/statistics.hpp"
@@ -157,6 +159,92 @@ TEST(CoreParallelFor, WorkerCountAndBlocks) {
   EXPECT_EQ(block_range(10, 1, 3), (Range{4, 7}));
   EXPECT_EQ(block_range(10, 2, 3), (Range{7, 10}));
   EXPECT_EQ(block_range(2, 2, 3), (Range{2, 2}));
+}
+
+// ---- NLopt driver ------------------------------------------------------------------------
+
+/// (x0 - 0.3)^2 + (x1 + 0.2)^2 with its gradient; throws on evaluation `throw_at` (1-based).
+struct Quadratic {
+  int calls = 0, throw_at = 0;
+  double operator()(const double* x, double* grad) {
+    if (++calls == throw_at) throw std::runtime_error("model evaluation failed");
+    if (grad != nullptr) {
+      grad[0] = 2.0 * (x[0] - 0.3);
+      grad[1] = 2.0 * (x[1] + 0.2);
+    }
+    return (x[0] - 0.3) * (x[0] - 0.3) + (x[1] + 0.2) * (x[1] + 0.2);
+  }
+};
+
+nlopt::opt bounded(nlopt::algorithm algorithm) {
+  nlopt::opt opt(algorithm, 2);
+  opt.set_lower_bounds(std::vector<double>(2, -1.0));
+  opt.set_upper_bounds(std::vector<double>(2, 1.0));
+  opt.set_xtol_rel(1e-10);
+  opt.set_maxeval(500);
+  return opt;
+}
+
+TEST(CoreNloptDriver, ConvergesAndReportsNloptsResult) {
+  Quadratic f;
+  NloptDriver driver([&f](const double* x, double* g) { return f(x, g); });
+  nlopt::opt opt = bounded(nlopt::LD_SLSQP);
+  driver.set_min_objective(opt);
+  std::vector<double> x = {0.9, 0.9};
+  double value = 0.0;
+  const NloptOutcome out = driver.run(opt, x, value);
+  ASSERT_EQ(out.stop, NloptOutcome::Stop::result) << out.message;
+  EXPECT_GT(out.result, 0);
+  EXPECT_TRUE(out.message.empty());
+  EXPECT_NEAR(x[0], 0.3, 1e-6);
+  EXPECT_NEAR(x[1], -0.2, 1e-6);
+  EXPECT_EQ(nlopt_result_name(nlopt::XTOL_REACHED), "xtol_reached");
+}
+
+TEST(CoreNloptDriver, AThrowingObjectiveStopsTheRunWhichReportsTheMessage) {
+  // Local (COBYLA, SLSQP) and nested (MLSL with a local optimizer) runs: the objective is not
+  // evaluated again after it threw, and nothing escapes run().
+  for (nlopt::algorithm algorithm : {nlopt::LN_COBYLA, nlopt::LD_SLSQP, nlopt::G_MLSL_LDS}) {
+    Quadratic f;
+    f.throw_at = 5;
+    NloptDriver driver([&f](const double* x, double* g) { return f(x, g); });
+    nlopt::opt opt = bounded(algorithm);
+    nlopt::opt local(nlopt::LN_COBYLA, 2);
+    local.set_xtol_rel(1e-6);
+    if (algorithm == nlopt::G_MLSL_LDS) opt.set_local_optimizer(local);
+    driver.set_min_objective(opt);
+    std::vector<double> x = {0.9, 0.9};
+    double value = 0.0;
+    const NloptOutcome out = driver.run(opt, x, value, 1);
+    EXPECT_EQ(out.stop, NloptOutcome::Stop::callback_failed) << opt.get_algorithm_name();
+    EXPECT_EQ(out.message, "model evaluation failed") << opt.get_algorithm_name();
+    EXPECT_EQ(f.calls, 5) << opt.get_algorithm_name();
+  }
+}
+
+TEST(CoreNloptDriver, AThrowingConstraintStopsTheRunAndTheNextRunStartsClean) {
+  Quadratic f;
+  int constraint_calls = 0;
+  NloptDriver driver([&f](const double* x, double* g) { return f(x, g); },
+                     [&constraint_calls](const double* x, double* c, double*) {
+                       if (++constraint_calls == 3) throw 42;  // not a std::exception
+                       c[0] = x[0] + x[1] - 0.5;
+                     });
+  nlopt::opt opt = bounded(nlopt::LN_COBYLA);
+  driver.set_min_objective(opt);
+  driver.add_inequality_constraints(opt, {1e-9});
+  std::vector<double> x = {0.0, 0.0};
+  double value = 0.0;
+  const NloptOutcome failed = driver.run(opt, x, value);
+  EXPECT_EQ(failed.stop, NloptOutcome::Stop::callback_failed);
+  EXPECT_EQ(failed.message, "unknown exception");
+  EXPECT_EQ(constraint_calls, 3);
+  // The same driver again: the recorded failure belongs to the run that had it.
+  x = {0.0, 0.0};
+  const NloptOutcome again = driver.run(opt, x, value);
+  EXPECT_EQ(again.stop, NloptOutcome::Stop::result) << again.message;
+  EXPECT_NEAR(x[0], 0.3, 1e-4);
+  EXPECT_NEAR(x[1], -0.2, 1e-4);
 }
 
 }  // namespace

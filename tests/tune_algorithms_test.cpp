@@ -9,12 +9,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/sim/linear_error.hpp"
 #include "flgrip/sim/simulate.hpp"
 #include "flgrip/trajectory/trapezoid.hpp"
+#include "flgrip/tune/algorithms.hpp"
 #include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::tune {
@@ -303,6 +305,30 @@ TEST(TuningAlgorithms, GradientAlgorithmsRefuseNonSmoothStudiesAndObjectives) {
   EXPECT_EQ(message_of(g, digital), "");
   EXPECT_EQ(g.local_algorithm(digital), Algorithm::cobyla);
   EXPECT_EQ(g.local_algorithm(sim::Scenario{}), Algorithm::slsqp);
+}
+
+TEST(TuningAlgorithms, AnEvaluationThatThrowsStopsTheSearchWithItsMessage) {
+  // The one NLopt driver's policy (core/nlopt_driver.hpp): the exception is caught inside the
+  // callback, the run stops and its stopping reason carries the message; minimize() returns.
+  for (Algorithm a : {Algorithm::cobyla, Algorithm::bobyqa, Algorithm::slsqp, Algorithm::mma, Algorithm::mlsl,
+                      Algorithm::isres, Algorithm::direct}) {
+    int calls = 0;
+    Problem p;
+    p.n = 2;
+    p.start = {0.5, 0.5};
+    p.objective = [&calls](const double* u, double* grad) {
+      if (++calls == 3) throw std::runtime_error("simulation exploded");
+      if (grad != nullptr) grad[0] = grad[1] = 1.0;
+      return u[0] + u[1];
+    };
+    OptimizerOptions o;
+    o.algorithm = a;
+    o.local = is_gradient_based(a) ? Algorithm::slsqp : Algorithm::cobyla;
+    const OptimizerOutcome out = minimize(p, o);
+    const std::string& first = is_global(a) ? out.global_stopping_reason : out.stopping_reason;
+    EXPECT_EQ(first, "forced stop (an evaluation failed: simulation exploded)") << to_string(a);
+    if (!is_global(a)) EXPECT_EQ(calls, 3) << to_string(a);  // nothing evaluated after the failure
+  }
 }
 
 }  // namespace

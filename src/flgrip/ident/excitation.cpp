@@ -12,14 +12,14 @@
 #include <nlopt.hpp>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/nlopt_driver.hpp"
+#include "flgrip/ident/cramer_rao.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/model/dynamics.hpp"
 
 namespace flgrip::ident {
 namespace {
 
-constexpr double kScaleFloor = 1e-6;          // relative scale [SI] of a parameter at zero
-constexpr double kPinvThreshold = 1e-16;      // eigenvalues <= this * lambda_max count as zero
 constexpr double kFeasibilityTolerance = 1e-9;  // relative violation still called feasible
 constexpr double kSingularCriterion = 1e3;    // criterion of a singular information (log scale)
 constexpr int kNumConstraints = 8;            // per joint: q upper, q lower, |dq|, |tau|
@@ -28,59 +28,25 @@ constexpr int kMinRestartBudget = 20;          // evaluations worth a COBYLA res
 constexpr int kMaxRestarts = 50;
 constexpr double kRestartImprovement = 1e-6;  // criterion gain [log units] that earns another
 
-using LumpedMatrix = Eigen::Matrix<double, model::kNumLumped, model::kNumLumped>;
-
-/// sum_k Y_k^T Sigma^-1 Y_k accumulated one sample at a time.
-void accumulate(LumpedMatrix& A, const model::Parameters& nominal, const Vec2& inv_var,
-                const Vec2& q, const Vec2& dq, const Vec2& ddq) {
-  const model::RegressorMatrix Y =
-      model::regressor(nominal.g, nominal.coulomb_velocity, q, dq, ddq);
-  A.noalias() += Y.transpose() * inv_var.asDiagonal() * Y;
+/// The predicted accuracy and its summaries from the Cramer-Rao bound (cramer_rao.hpp) of
+/// `num_samples` samples: infinite stds when the information is singular.
+PredictedAccuracy accuracy_of(const CramerRaoBound& bound, const std::vector<std::string>& names, int num_samples) {
+  const Eigen::Index p = bound.scale.size();
+  PredictedAccuracy out;
+  out.names = names;
+  out.num_samples = num_samples;
+  out.std = Eigen::VectorXd::Constant(p, kInf);
+  out.relative_std = Eigen::VectorXd::Constant(p, kInf);
+  if (bound.singular()) return out;
+  const Eigen::VectorXd& lambda = bound.eigenvalues;  // ascending
+  const Eigen::VectorXd rel_var = bound.relative_variances();
+  out.relative_std = rel_var.cwiseSqrt();
+  out.std = out.relative_std.cwiseProduct(bound.scale);
+  out.max_relative_std = out.relative_std.maxCoeff();
+  out.log_det_information = lambda.array().log().sum();
+  out.condition_number = lambda[p - 1] / lambda[0];
+  return out;
 }
-
-/// The parts of the Fisher information that do not depend on the reference.
-struct InformationMap {
-  Eigen::MatrixXd D;  // d pi / d theta, 9 x p
-  Eigen::VectorXd s;  // relative scales
-  std::vector<std::string> names;
-
-  InformationMap(const model::Parameters& nominal, const Unknowns& unknowns)
-      : D(lumped_jacobian(nominal, unknowns)), names(parameter_names(unknowns)) {
-    const Eigen::VectorXd values = parameter_values(nominal, unknowns);
-    s.resize(values.size());
-    for (Eigen::Index c = 0; c < values.size(); ++c) {
-      s[c] = values[c] != 0.0 ? std::abs(values[c]) : kScaleFloor;
-    }
-  }
-
-  /// The Cramer-Rao bound and its summaries from A = sum Y^T Sigma^-1 Y: F = D^T A D, inverted
-  /// in relative coordinates S F S (the formula of cramer_rao_bound).
-  PredictedAccuracy accuracy(const LumpedMatrix& A, int num_samples) const {
-    const Eigen::Index p = s.size();
-    const Eigen::MatrixXd F = D.transpose() * A * D;
-    const Eigen::MatrixXd Fs = s.asDiagonal() * F * s.asDiagonal();
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Fs);
-    PredictedAccuracy out;
-    out.names = names;
-    out.num_samples = num_samples;
-    out.std = Eigen::VectorXd::Constant(p, kInf);
-    out.relative_std = Eigen::VectorXd::Constant(p, kInf);
-    if (eig.info() != Eigen::Success) return out;
-    const Eigen::VectorXd& lambda = eig.eigenvalues();  // ascending
-    const double lambda_max = lambda[p - 1];
-    if (!(lambda_max > 0.0) || !(lambda[0] > kPinvThreshold * lambda_max)) return out;
-    const Eigen::MatrixXd& V = eig.eigenvectors();
-    const Eigen::VectorXd inv = lambda.cwiseInverse();
-    // diag(V Lambda^-1 V^T)_i = sum_c V_ic^2 / lambda_c
-    const Eigen::VectorXd rel_var = V.cwiseAbs2() * inv;
-    out.relative_std = rel_var.cwiseSqrt();
-    out.std = out.relative_std.cwiseProduct(s);
-    out.max_relative_std = out.relative_std.maxCoeff();
-    out.log_det_information = lambda.array().log().sum();
-    out.condition_number = lambda_max / lambda[0];
-    return out;
-  }
-};
 
 double criterion_of(const PredictedAccuracy& a, DesignCriterion criterion) {
   const double v = criterion == DesignCriterion::max_relative_std ? std::log(a.max_relative_std)
@@ -150,23 +116,6 @@ double feasible_scale(const trajectory::FourierTrajectory& f, const model::Model
   return lo;
 }
 
-std::string result_name(nlopt::result r) {
-  switch (r) {
-    case nlopt::SUCCESS: return "success";
-    case nlopt::STOPVAL_REACHED: return "stopval_reached";
-    case nlopt::FTOL_REACHED: return "ftol_reached";
-    case nlopt::XTOL_REACHED: return "xtol_reached";
-    case nlopt::MAXEVAL_REACHED: return "maxeval_reached";
-    case nlopt::MAXTIME_REACHED: return "maxtime_reached";
-    case nlopt::FAILURE: return "failure";
-    case nlopt::INVALID_ARGS: return "invalid_args";
-    case nlopt::OUT_OF_MEMORY: return "out_of_memory";
-    case nlopt::ROUNDOFF_LIMITED: return "roundoff_limited";
-    case nlopt::FORCED_STOP: return "forced_stop";
-    default: return "nlopt result " + std::to_string(static_cast<int>(r));
-  }
-}
-
 /// Criterion and constraints of a decision vector x (coefficients over scale()), evaluated from
 /// precomputed sin/cos tables; remembers the last x (NLopt asks for the objective and the
 /// constraints at the same point) and the best feasible x seen.
@@ -174,15 +123,14 @@ class Evaluator {
  public:
   Evaluator(const model::Parameters& nominal, const Unknowns& unknowns, const NoiseModel& noise,
             const ExcitationLimits& limits, const ExcitationDesignOptions& options)
-      : nominal_(nominal),
-        model_(nominal),
-        map_(nominal, unknowns),
+      : model_(nominal),
+        information_(nominal, unknowns, noise.tau_std),
+        names_(parameter_names(unknowns)),
         limits_(limits),
         criterion_(options.criterion),
         L_(options.harmonics),
         w_(2.0 * kPi * options.base_frequency),
-        q0_(0.5 * (limits.q_min + limits.q_max)),
-        inv_var_(noise.tau_std.cwiseAbs2().cwiseInverse()) {
+        q0_(0.5 * (limits.q_min + limits.q_max)) {
     const double period = 1.0 / options.base_frequency;
     // Information samples as in predict_accuracy; constraint grid t = 0, grid_dt, ..., period.
     std::vector<double> sample_times, grid_times;
@@ -235,36 +183,6 @@ class Evaluator {
   const std::vector<double>& best_x() const { return best_x_; }
   double best_objective() const { return best_objective_; }
 
-  // NLopt callbacks: nothing may escape into the C library (STYLE tier 4).
-  nlopt::opt* active = nullptr;
-  std::string callback_error;
-
-  static double objective_callback(unsigned /*n*/, const double* x, double* /*grad*/, void* data) {
-    auto* self = static_cast<Evaluator*>(data);
-    try {
-      return self->objective(x);
-    } catch (const std::exception& e) {
-      self->fail(e.what());
-    } catch (...) {
-      self->fail("unknown exception");
-    }
-    return HUGE_VAL;
-  }
-  static void constraint_callback(unsigned m, double* result, unsigned /*n*/, const double* x,
-                                  double* /*grad*/, void* data) {
-    auto* self = static_cast<Evaluator*>(data);
-    try {
-      const auto& c = self->constraints(x);
-      for (unsigned i = 0; i < m; ++i) result[i] = c[i];
-      return;
-    } catch (const std::exception& e) {
-      self->fail(e.what());
-    } catch (...) {
-      self->fail("unknown exception");
-    }
-    for (unsigned i = 0; i < m; ++i) result[i] = HUGE_VAL;
-  }
-
  private:
   int index(int joint, int l) const { return 2 * (joint * L_ + l); }
   /// Scale of a_il, b_il (l 0-based) [rad/s]: the smaller of dq_max_i and r_i w (l + 1), the
@@ -309,12 +227,12 @@ class Evaluator {
     last_x_.assign(x, x + size());
     ++evaluations_;
     Vec2 q, dq, ddq;
-    LumpedMatrix A = LumpedMatrix::Zero();
+    information_.clear();
     for (Eigen::Index k = 0; k < sample_sin_.rows(); ++k) {
       reference_at(sample_sin_, sample_cos_, k, x, q, dq, ddq);
-      accumulate(A, nominal_, inv_var_, q, dq, ddq);
+      information_.add(q, dq, ddq);
     }
-    objective_ = criterion_of(map_.accuracy(A, static_cast<int>(sample_sin_.rows())), criterion_);
+    objective_ = criterion_of(accuracy_of(information_.bound(), names_, static_cast<int>(sample_sin_.rows())), criterion_);
 
     const Vec2 range = limits_.q_max - limits_.q_min;
     constraints_.fill(-kInf);
@@ -337,20 +255,14 @@ class Evaluator {
     }
   }
 
-  void fail(const std::string& what) {
-    if (callback_error.empty()) callback_error = what;
-    if (active != nullptr) active->force_stop();
-  }
-
-  model::Parameters nominal_;
   model::Model model_;
-  InformationMap map_;
+  FisherInformation information_;
+  std::vector<std::string> names_;
   ExcitationLimits limits_;
   DesignCriterion criterion_;
   int L_;
   double w_;
   Vec2 q0_;
-  Vec2 inv_var_;
   Eigen::MatrixXd sample_sin_, sample_cos_, grid_sin_, grid_cos_;
 
   std::vector<double> last_x_;
@@ -361,34 +273,35 @@ class Evaluator {
   double best_objective_ = kInf;
 };
 
-/// Runs one NLopt phase from x (updated in place); returns its stopping reason. Exceptions from
+/// Runs one NLopt phase from x (updated in place) through the one NloptDriver (a callback's
+/// exception stops the phase with its message); returns its stopping reason. Exceptions from
 /// NLopt are outcomes here: roundoff_limited usually means the point is fine.
 std::string run_phase(nlopt::algorithm algorithm, Evaluator& ev, std::vector<double>& x,
                       int max_evaluations) {
+  NloptDriver driver([&ev](const double* u, double*) { return ev.objective(u); },
+                     [&ev](const double* u, double* c, double*) {
+                       const auto& values = ev.constraints(u);
+                       std::copy(values.begin(), values.end(), c);
+                     });
   nlopt::opt opt(algorithm, static_cast<unsigned>(ev.size()));
   opt.set_lower_bounds(std::vector<double>(x.size(), -1.0));
   opt.set_upper_bounds(std::vector<double>(x.size(), 1.0));
-  opt.set_min_objective(&Evaluator::objective_callback, &ev);
-  opt.add_inequality_mconstraint(&Evaluator::constraint_callback, &ev,
-                                 std::vector<double>(kNumConstraints, 0.0));
+  driver.set_min_objective(opt);
+  driver.add_inequality_constraints(opt, std::vector<double>(kNumConstraints, 0.0));
   opt.set_maxeval(max_evaluations);
   opt.set_xtol_rel(1e-7);
   opt.set_ftol_abs(1e-10);
   if (algorithm == nlopt::LN_COBYLA) opt.set_initial_step(0.05);
-  ev.active = &opt;
-  std::string reason;
   double f = 0.0;
-  try {
-    reason = result_name(opt.optimize(x, f));
-  } catch (const nlopt::roundoff_limited&) {
-    reason = "roundoff_limited";
-  } catch (const nlopt::forced_stop&) {
-    reason = "forced_stop: " + ev.callback_error;
-  } catch (const std::exception& e) {
-    reason = std::string("nlopt error: ") + e.what();
+  const NloptOutcome outcome = driver.run(opt, x, f);
+  switch (outcome.stop) {
+    case NloptOutcome::Stop::result: return nlopt_result_name(outcome.result);
+    case NloptOutcome::Stop::roundoff_limited: return "roundoff_limited";
+    case NloptOutcome::Stop::callback_failed:
+    case NloptOutcome::Stop::forced_stop: return "forced_stop: " + outcome.message;
+    case NloptOutcome::Stop::error: return "nlopt error: " + outcome.message;
   }
-  ev.active = nullptr;
-  return reason;
+  return "?";
 }
 
 }  // namespace
@@ -457,14 +370,12 @@ PredictedAccuracy predict_accuracy(const trajectory::Trajectory& reference,
           "must give more residuals (2 per sample at sample_rate) than unknowns (" +
               std::to_string(unknowns.count()) + ")");
 
-  const InformationMap map(nominal, unknowns);
-  const Vec2 inv_var = noise.tau_std.cwiseAbs2().cwiseInverse();
-  LumpedMatrix A = LumpedMatrix::Zero();
+  FisherInformation information(nominal, unknowns, noise.tau_std);
   for (long long k = 0; k < n; ++k) {
     const trajectory::Reference r = reference.at(static_cast<double>(k) / sample_rate);
-    accumulate(A, nominal, inv_var, r.q, r.dq, r.ddq);
+    information.add(r.q, r.dq, r.ddq);
   }
-  return map.accuracy(A, static_cast<int>(n));
+  return accuracy_of(information.bound(), parameter_names(unknowns), static_cast<int>(n));
 }
 
 trajectory::FourierTrajectory hand_picked_excitation(const ExcitationLimits& limits,

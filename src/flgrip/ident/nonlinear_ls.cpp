@@ -418,37 +418,4 @@ NlsResult nonlinear_least_squares(const FitData& data, const model::Parameters& 
   return result;
 }
 
-Eigen::MatrixXd cramer_rao_bound(const FitData& data, const model::Parameters& truth,
-                                 const Unknowns& unknowns, const NoiseModel& noise) {
-  constexpr std::string_view kWhere = "cramer_rao_bound";
-  const int p = unknowns.count();
-  data.validate(kWhere, p);
-  noise.validate(kWhere);
-  truth.validate(std::string(kWhere) + ": truth");
-
-  // Fisher information D^T (sum_k Y_k^T Sigma^-1 Y_k) D, with D = d pi / d theta.
-  const Eigen::Matrix2d inv_var = noise.tau_std.cwiseAbs2().cwiseInverse().asDiagonal();
-  Eigen::Matrix<double, kAll, kAll> A = Eigen::Matrix<double, kAll, kAll>::Zero();
-  for (std::size_t s = 0; s < data.size(); ++s) {
-    const model::RegressorMatrix Y =
-        model::regressor(truth.g, truth.coulomb_velocity, data.q[s], data.dq[s], data.ddq[s]);
-    A.noalias() += Y.transpose() * inv_var * Y;
-  }
-  const Eigen::MatrixXd D = lumped_jacobian(truth, unknowns);
-  const Eigen::MatrixXd F = D.transpose() * A * D;
-  // Invert in relative coordinates (grams and centimetres alike); pseudo-inverse if singular.
-  const Eigen::VectorXd values = parameter_values(truth, unknowns);
-  Eigen::VectorXd s(p);
-  for (int c = 0; c < p; ++c) s[c] = values[c] != 0.0 ? std::abs(values[c]) : kScaleFloor;
-  const Eigen::MatrixXd Fs = s.asDiagonal() * F * s.asDiagonal();
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Fs, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Eigen::VectorXd& ev = svd.singularValues();
-  Eigen::VectorXd inv = Eigen::VectorXd::Zero(p);
-  for (int c = 0; c < p; ++c) {
-    if (ev[c] > 1e-16 * ev[0]) inv[c] = 1.0 / ev[c];
-  }
-  const Eigen::MatrixXd Fs_pinv = svd.matrixV() * inv.asDiagonal() * svd.matrixU().transpose();
-  return s.asDiagonal() * Fs_pinv * s.asDiagonal();
-}
-
 }  // namespace flgrip::ident

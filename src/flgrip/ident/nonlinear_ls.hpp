@@ -91,6 +91,7 @@ NlsResult nonlinear_least_squares(const FitData& data, const model::Parameters& 
 /// The Cramer-Rao bound (J^T Sigma^-1 J)^-1 (p x p, SI units, parameter_names order) of the
 /// estimated physical parameters at `truth`, for independent Gaussian torque noise of std
 /// noise.tau_std and exactly known q, dq, ddq; a pseudo-inverse when the information is singular.
+/// The one bound of cramer_rao.hpp (FisherInformation), defined in cramer_rao.cpp.
 /// Throws InputError for invalid data, noise or truth.
 Eigen::MatrixXd cramer_rao_bound(const FitData& data, const model::Parameters& truth,
                                  const Unknowns& unknowns, const NoiseModel& noise);

@@ -5,6 +5,7 @@
 #include <nlopt.hpp>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/nlopt_driver.hpp"
 
 namespace flgrip::tune {
 
@@ -43,45 +44,36 @@ nlopt::algorithm local_algorithm(Algorithm a) {
   }
 }
 
-// The callbacks' view of the problem. `penalty` > 0: the objective is f + penalty sum max(0, c)^2
-// and the constraints are not given to NLopt (for the bounds-only global searches).
+// The objective and constraints NLopt sees (through the one NloptDriver). `penalty` > 0: the
+// objective is f + penalty sum max(0, c)^2 and the constraints are not given to NLopt (for the
+// bounds-only global searches). Non-finite values become 1e300.
 struct Callbacks {
   const Problem* problem;
   double penalty = 0.0;
   std::vector<double> c, jac;  // scratch, sized once
-};
 
-double objective(unsigned n, const double* u, double* grad, void* data) {
-  auto& cb = *static_cast<Callbacks*>(data);
-  try {
-    double f = cb.problem->objective(u, grad);
-    if (cb.penalty > 0.0 && cb.problem->m > 0) {
-      const std::size_t m = cb.problem->m;
-      cb.problem->constraints(u, cb.c.data(), grad != nullptr ? cb.jac.data() : nullptr);
+  double objective(const double* u, double* grad) {
+    const std::size_t n = problem->n;
+    double f = problem->objective(u, grad);
+    if (penalty > 0.0 && problem->m > 0) {
+      const std::size_t m = problem->m;
+      problem->constraints(u, c.data(), grad != nullptr ? jac.data() : nullptr);
       for (std::size_t i = 0; i < m; ++i) {
-        const double v = std::max(0.0, cb.c[i]);
-        f += cb.penalty * v * v;
+        const double v = std::max(0.0, c[i]);
+        f += penalty * v * v;
         if (grad != nullptr && v > 0.0)
-          for (unsigned k = 0; k < n; ++k) grad[k] += 2.0 * cb.penalty * v * cb.jac[i * n + k];
+          for (std::size_t k = 0; k < n; ++k) grad[k] += 2.0 * penalty * v * jac[i * n + k];
       }
     }
     return std::isfinite(f) ? f : 1e300;
-  } catch (...) {
-    throw nlopt::forced_stop();  // NLopt's C++ wrapper turns this into a clean stop
   }
-}
 
-void constraints(unsigned m, double* result, unsigned n, const double* u, double* grad, void* data) {
-  auto& cb = *static_cast<Callbacks*>(data);
-  (void)n;
-  try {
-    cb.problem->constraints(u, result, grad);
-    for (unsigned i = 0; i < m; ++i)
+  void constraints(const double* u, double* result, double* grad) const {
+    problem->constraints(u, result, grad);
+    for (std::size_t i = 0; i < problem->m; ++i)
       if (!std::isfinite(result[i])) result[i] = 1e300;
-  } catch (...) {
-    throw nlopt::forced_stop();
   }
-}
+};
 
 std::string reason(nlopt::result r) {
   switch (r) {
@@ -95,18 +87,18 @@ std::string reason(nlopt::result r) {
   }
 }
 
-// One NLopt run from u; returns the stopping reason (exceptions included) and updates u, value.
-std::string run(nlopt::opt& opt, std::vector<double>& u, double& value, std::uint64_t seed) {
-  nlopt::srand(seed);  // process-wide: set right before each optimization
-  try {
-    return reason(opt.optimize(u, value));
-  } catch (const nlopt::roundoff_limited&) {
-    return "roundoff limited (a normal stop: no further progress at this precision)";
-  } catch (const nlopt::forced_stop&) {
-    return "forced stop (an evaluation failed)";
-  } catch (const std::exception& e) {
-    return std::string("stopped: ") + e.what();
+// One NLopt run from u, seeded; returns the stopping reason and updates u, value.
+std::string run(NloptDriver& driver, nlopt::opt& opt, std::vector<double>& u, double& value, std::uint64_t seed) {
+  const NloptOutcome outcome = driver.run(opt, u, value, seed);
+  switch (outcome.stop) {
+    case NloptOutcome::Stop::result: return reason(outcome.result);
+    case NloptOutcome::Stop::roundoff_limited:
+      return "roundoff limited (a normal stop: no further progress at this precision)";
+    case NloptOutcome::Stop::callback_failed: return "forced stop (an evaluation failed: " + outcome.message + ")";
+    case NloptOutcome::Stop::forced_stop: return "forced stop";
+    case NloptOutcome::Stop::error: return "stopped: " + outcome.message;
   }
+  return "?";
 }
 
 void common(nlopt::opt& opt, std::size_t n) {
@@ -137,19 +129,21 @@ OptimizerOutcome minimize(const Problem& p, const OptimizerOptions& o) {
   for (double& v : out.u) v = std::clamp(v, 0.0, 1.0);
   const unsigned n = static_cast<unsigned>(p.n);
   Callbacks cb{&p, 0.0, std::vector<double>(p.m), std::vector<double>(p.m * p.n)};
+  NloptDriver driver([&cb](const double* u, double* grad) { return cb.objective(u, grad); },
+                     [&cb](const double* u, double* c, double* jac) { cb.constraints(u, c, jac); });
 
   const auto local = [&](Algorithm a, std::vector<double>& u) {
     FLGRIP_DEMAND(!(a == Algorithm::bobyqa && p.m > 0));
     nlopt::opt opt(local_algorithm(a), n);
     common(opt, p.n);
     cb.penalty = 0.0;
-    opt.set_min_objective(objective, &cb);
-    if (p.m > 0) opt.add_inequality_mconstraint(constraints, &cb, std::vector<double>(p.m, o.constraint_tol));
+    driver.set_min_objective(opt);
+    if (p.m > 0) driver.add_inequality_constraints(opt, std::vector<double>(p.m, o.constraint_tol));
     opt.set_xtol_rel(o.xtol_rel);
     // With exact gradients a flat objective near the optimum is no reason to stop: xtol decides.
     opt.set_ftol_rel(is_gradient_based(a) ? 0.0 : o.ftol_rel);
     opt.set_maxeval(o.max_evaluations);
-    return run(opt, u, out.value, o.seed);
+    return run(driver, opt, u, out.value, o.seed);
   };
 
   if (!is_global(o.algorithm)) {
@@ -165,7 +159,7 @@ OptimizerOutcome minimize(const Problem& p, const OptimizerOptions& o) {
   nlopt::opt opt(global, n);
   common(opt, p.n);
   if (o.algorithm == Algorithm::isres && p.m > 0) {
-    opt.add_inequality_mconstraint(constraints, &cb, std::vector<double>(p.m, o.constraint_tol));
+    driver.add_inequality_constraints(opt, std::vector<double>(p.m, o.constraint_tol));
   } else if (p.m > 0) {
     // MLSL and DIRECT-L take bounds only: a quadratic penalty on the (relative) constraint values,
     // weighted by 1e3 times the objective's scale at the start.
@@ -173,7 +167,7 @@ OptimizerOutcome minimize(const Problem& p, const OptimizerOptions& o) {
     const double f0 = std::abs(p.objective(out.u.data(), nullptr));
     cb.penalty = 1e3 * std::max(f0, 1e-300);
   }
-  opt.set_min_objective(objective, &cb);
+  driver.set_min_objective(opt);
   opt.set_maxeval(o.global_evaluations);
   nlopt::opt sub(local_algorithm(o.local), n);  // MLSL's local searches (unconstrained: penalty)
   if (o.algorithm == Algorithm::mlsl) {
@@ -184,7 +178,7 @@ OptimizerOutcome minimize(const Problem& p, const OptimizerOptions& o) {
     opt.set_local_optimizer(sub);
   }
   opt.set_xtol_rel(o.algorithm == Algorithm::isres ? 0.0 : 1e-6);
-  out.global_stopping_reason = run(opt, out.u, out.value, o.seed);
+  out.global_stopping_reason = run(driver, opt, out.u, out.value, o.seed);
   out.algorithm = nlopt_name(o.algorithm);
   if (o.algorithm == Algorithm::mlsl) out.algorithm.append("(").append(nlopt_name(o.local)).append(")");
   out.algorithm.append(" + ").append(nlopt_name(o.local));
