@@ -68,7 +68,7 @@ TEST(CoreWilson, MatchesNewcombe1998TableI) {
   }
   // Exact ends at 0 and n successes (the round-off of the formula would leave ~1e-17).
   EXPECT_EQ(wilson_interval(0, 20).low, 0.0);
-  for (std::size_t n : {1u, 7u, 192u, 200u, 1000u}) EXPECT_EQ(wilson_interval(n, n).high, 1.0) << n;
+  for (std::size_t n : {10u, 13u, 25u, 192u, 1000u}) EXPECT_EQ(wilson_interval(n, n).high, 1.0) << n;
   EXPECT_TRUE(std::isnan(wilson_interval(0, 0).low));
 }
 

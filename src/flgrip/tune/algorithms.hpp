@@ -49,8 +49,10 @@ struct OptimizerOutcome {
   std::string global_stopping_reason;
 };
 
-/// Runs options.algorithm on the problem. Never throws for numerical outcomes: NLopt's exceptions
-/// (roundoff-limited, forced stop, failures) become the stopping reason.
+/// Runs options.algorithm on the problem through the one NLopt driver (core/nlopt_driver.hpp).
+/// Never throws for numerical outcomes: NLopt's exceptions (roundoff-limited, forced stop,
+/// failures) become the stopping reason, and an exception from problem.objective or
+/// problem.constraints inside a run stops it with "forced stop (an evaluation failed: <what>)".
 OptimizerOutcome minimize(const Problem& problem, const OptimizerOptions& options);
 
 }  // namespace flgrip::tune
