@@ -316,10 +316,13 @@ TEST(TuningAlgorithms, AnEvaluationThatThrowsStopsTheSearchWithItsMessage) {
     Problem p;
     p.n = 2;
     p.start = {0.5, 0.5};
-    p.objective = [&calls](const double* u, double* grad) {
-      if (++calls == 3) throw std::runtime_error("simulation exploded");
-      if (grad != nullptr) grad[0] = grad[1] = 1.0;
-      return u[0] + u[1];
+    p.objective = [&calls](const double* u, double* grad) {  // (u0 - 0.3)^2 + (u1 - 0.7)^2
+      if (++calls == 2) throw std::runtime_error("simulation exploded");
+      if (grad != nullptr) {
+        grad[0] = 2.0 * (u[0] - 0.3);
+        grad[1] = 2.0 * (u[1] - 0.7);
+      }
+      return (u[0] - 0.3) * (u[0] - 0.3) + (u[1] - 0.7) * (u[1] - 0.7);
     };
     OptimizerOptions o;
     o.algorithm = a;
@@ -327,7 +330,9 @@ TEST(TuningAlgorithms, AnEvaluationThatThrowsStopsTheSearchWithItsMessage) {
     const OptimizerOutcome out = minimize(p, o);
     const std::string& first = is_global(a) ? out.global_stopping_reason : out.stopping_reason;
     EXPECT_EQ(first, "forced stop (an evaluation failed: simulation exploded)") << to_string(a);
-    if (!is_global(a)) EXPECT_EQ(calls, 3) << to_string(a);  // nothing evaluated after the failure
+    if (!is_global(a)) {
+      EXPECT_EQ(calls, 2) << to_string(a);  // nothing evaluated after the failure
+    }
   }
 }
 
