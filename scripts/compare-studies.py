@@ -66,26 +66,23 @@ def strip(o):
     return o
 
 
-def first_difference(a, b, path=""):
+def differences(a, b, path=""):
+    """Every differing leaf, as "path: A != B" lines."""
     if type(a) is not type(b):
-        return f"{path}: {a!r} != {b!r}"
-    if isinstance(a, dict):
+        yield f"{path}: {a!r} != {b!r}"
+    elif isinstance(a, dict):
         for k in sorted(set(a) | set(b)):
             if k not in a or k not in b:
-                return f"{path}.{k}: only in {'B' if k not in a else 'A'}"
-            d = first_difference(a[k], b[k], f"{path}.{k}")
-            if d:
-                return d
-        return None
-    if isinstance(a, list):
-        if len(a) != len(b):
-            return f"{path}: length {len(a)} != {len(b)}"
+                yield f"{path}.{k}: only in {'B' if k not in a else 'A'}"
+            else:
+                yield from differences(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list) and len(a) != len(b):
+        yield f"{path}: length {len(a)} != {len(b)}"
+    elif isinstance(a, list):
         for i, (x, y) in enumerate(zip(a, b)):
-            d = first_difference(x, y, f"{path}[{i}]")
-            if d:
-                return d
-        return None
-    return None if a == b else f"{path}: {a!r} != {b!r}"
+            yield from differences(x, y, f"{path}[{i}]")
+    elif a != b:
+        yield f"{path}: {a!r} != {b!r}"
 
 
 def verify_table(text):
@@ -112,13 +109,13 @@ def diff(a, b, only=()):
             differing += 1
             continue
         if rel.suffix == ".json":
-            d = first_difference(strip(json.loads(pa.read_text())), strip(json.loads(pb.read_text())))
+            d = "\n  ".join(differences(strip(json.loads(pa.read_text())), strip(json.loads(pb.read_text()))))
         elif rel.name.endswith(".verify.txt"):
             d = None if verify_table(pa.read_text()) == verify_table(pb.read_text()) else "table differs"
         else:
             d = None if pa.read_bytes() == pb.read_bytes() else "bytes differ"
         if d:
-            print(f"{rel}: {d}")
+            print(f"{rel}:\n  {d}")
             differing += 1
     print(f"compare-studies: {compared} files compared, {differing} differ")
     return 1 if differing else 0
