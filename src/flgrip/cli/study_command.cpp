@@ -73,9 +73,7 @@ void use_identified(SimulationStudy& s, const robust::CorrelatedParameters& iden
 
 // The move with direct gains and acceleration time, in the study's keys and its scenario alike.
 void use_gains(SimulationStudy& s, const Vec2& kp, const Vec2& kd, double ta) {
-  s.gains.form = "direct";
-  s.gains.kp = kp;
-  s.gains.kd = kd;
+  s.gain_form = GainForm::direct;
   s.scenario.controller.gains.kp = kp;
   s.scenario.controller.gains.kd = kd;
   const trajectory::TrapezoidTrajectory& tr = s.scenario.reference.trapezoid();

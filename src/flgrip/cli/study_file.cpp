@@ -74,8 +74,8 @@ const char* group_text(Group g) {
 bool group_active(Group g, const S& s) {
   switch (g) {
     case Group::always: return true;
-    case Group::damping: return s.gains.form == "damping";
-    case Group::direct: return s.gains.form == "direct";
+    case Group::damping: return s.gain_form == GainForm::damping;
+    case Group::direct: return s.gain_form == GainForm::direct;
     case Group::times: return s.trajectory.mode == "times";
     case Group::limits: return s.trajectory.mode == "limits";
     case Group::move: return s.trajectory.mode != "fourier";
@@ -152,7 +152,8 @@ double key_units(const NumberKey& k, const S& s, double field) {
   if (given != s.given.end() && deg_to_rad(given->second) == field) return given->second;
   return rad_to_deg(field);
 }
-double key_value(const NumberKey& k, const S& s) { return key_units(k, s, k.ref(const_cast<S&>(s))); }  // read only
+// Not on a const study: a damping key's field is made at its default when first read.
+double key_value(const NumberKey& k, S& s) { return key_units(k, s, k.ref(s)); }
 
 // Reads `value` (key units) into the bound field.
 void set_key(const NumberKey& k, S& s, double value) {
@@ -164,7 +165,14 @@ void set_key(const NumberKey& k, S& s, double value) {
   s.given[k.key] = value;
 }
 
+// The damping form's zeta or omega0 `key`: kept as given in the study's `given`, `fallback` until
+// read (control::Gains holds the Kp, Kd they make).
+double& damping_value(S& s, const std::string& key, double fallback) { return s.given.try_emplace(key, fallback).first->second; }
+
 std::string text_value(const TextKey& k, const S& s) { return k.get ? k.get(s) : k.ref(const_cast<S&>(s)); }
+
+// The damping form's defaults: control::Gains' default Kp = omega0^2, Kd = 2 zeta omega0.
+constexpr double kDefaultZeta = 0.9815, kDefaultOmega0 = 9.3731;
 
 struct IntegerKey {
   std::string key, help;
@@ -213,13 +221,14 @@ const std::vector<NumberKey>& number_keys() {
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
       add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative,
-          Group::damping, [i](S& s) -> double& { return s.gains.zeta[i]; });
+          Group::damping, [key = "controller.zeta" + n](S& s) -> double& { return damping_value(s, key, kDefaultZeta); });
       add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)",
-          Rule::non_negative, Group::damping, [i](S& s) -> double& { return s.gains.omega0[i]; });
+          Rule::non_negative, Group::damping,
+          [key = "controller.omega0_" + n](S& s) -> double& { return damping_value(s, key, kDefaultOmega0); });
       add("controller.kp" + n, "1/s^2", "proportional gain of joint " + n, Rule::non_negative, Group::direct,
-          [i](S& s) -> double& { return s.gains.kp[i]; });
+          [i](S& s) -> double& { return s.scenario.controller.gains.kp[i]; });
       add("controller.kd" + n, "1/s", "derivative gain of joint " + n, Rule::non_negative, Group::direct,
-          [i](S& s) -> double& { return s.gains.kd[i]; });
+          [i](S& s) -> double& { return s.scenario.controller.gains.kd[i]; });
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
@@ -448,8 +457,10 @@ std::vector<TextKey> base_text_keys() {
       {"controller.law", "control law", enum_choices(control::kControlLawNames, control::ControlLaw::fl_pd), nullptr,
        [](const S& s) { return std::string(control::to_string(s.scenario.controller.law)); },
        [](S& s, const std::string& v) { s.scenario.controller.law = control::parse_control_law(v, "controller"); }},
-      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
-       [](S& s) -> std::string& { return s.gains.form; }},
+      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)",
+       enum_choices(kGainFormNames, GainForm::damping), nullptr,
+       [](const S& s) { return std::string(enum_name(kGainFormNames, s.gain_form)); },
+       [](S& s, const std::string& v) { s.gain_form = parse_enum(kGainFormNames, v, "controller", "gains"); }},
       {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
        enum_choices(control::kVelocityEstimateNames, control::VelocityEstimate::difference), nullptr,
        [](const S& s) { return std::string(control::to_string(s.scenario.controller.digital.velocity)); },
@@ -601,7 +612,8 @@ S defaults() {
 
 std::string default_text(const NumberKey& k) {
   if (k.defaults_to_plant) return "the plant's value";
-  return format_number(key_value(k, defaults()));
+  S d = defaults();
+  return format_number(key_value(k, d));
 }
 
 // Where each key of the study file stands, and a syntax pre-check of sections.
@@ -730,15 +742,17 @@ void build_scenario(S& s) {
         trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
   }
   s.scenario.initial_offset = t.offset_deg * (kPi / 180.0);
-  control::Gains& g = s.scenario.controller.gains;
-  const Vec2 ki = g.ki;
-  if (s.gains.form == "damping") {
-    g = control::Gains::from_damping(s.gains.zeta, s.gains.omega0);
-  } else {
-    g.kp = s.gains.kp;
-    g.kd = s.gains.kd;
+  if (s.gain_form == GainForm::damping) {  // direct: the kp, kd keys are bound to the gains
+    Vec2 zeta, omega0;
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      zeta[i] = number_key("controller.zeta" + n).ref(s);
+      omega0[i] = number_key("controller.omega0_" + n).ref(s);
+    }
+    const control::Gains g = control::Gains::from_damping(zeta, omega0);
+    s.scenario.controller.gains.kp = g.kp;
+    s.scenario.controller.gains.kd = g.kd;
   }
-  g.ki = ki;
 }
 
 std::string choices_text(const std::vector<std::string>& choices, const char* separator) {

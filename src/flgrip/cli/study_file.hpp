@@ -51,12 +51,10 @@ struct TrajectorySpec {
                                               b = trajectory::FourierTrajectory::zero_coefficients();
 };
 
-/// Gains as given: damping form (zeta, omega0; paper eq. 29) or direct (Kp, Kd).
-struct GainSpec {
-  std::string form = "damping";
-  Vec2 zeta = Vec2::Constant(0.9815), omega0 = Vec2::Constant(9.3731);
-  Vec2 kp = Vec2::Constant(9.3731 * 9.3731), kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
-};
+/// controller.gains: the form the gains are given in. damping: controller.zeta*, omega0_* (paper
+/// eq. 29) make the controller's Kp, Kd; direct: controller.kp*, kd* are its Kp, Kd.
+enum class GainForm { damping, direct };
+inline constexpr EnumNames<GainForm, 2> kGainFormNames{{{GainForm::damping, "damping"}, {GainForm::direct, "direct"}}};
 
 /// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
 /// (the pipeline's [trajectory] is the move that is tuned).
@@ -119,7 +117,7 @@ struct SimulationStudy {
   std::string file;  ///< the study file as given on the command line
   std::string include;  ///< [study] include, as given
   TrajectorySpec trajectory;
-  GainSpec gains;
+  GainForm gain_form = GainForm::damping;  ///< the gains themselves: scenario.controller.gains
   sim::Scenario scenario;               ///< [plant], [controller_model], [controller] (law, limits, digital)
   sim::SimOptions sim;                  ///< [sim]
   ident::ExperimentOptions experiment;  ///< [experiment]
@@ -134,7 +132,8 @@ struct SimulationStudy {
   std::filesystem::path output_dir;
   bool plots = true;
   /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
-  /// resolved.ini repeats them as given while the field still holds their conversion.
+  /// resolved.ini repeats them as given while the field still holds their conversion. Also the
+  /// damping form's zeta and omega0 (key -> value, the default where not read), which make Kp, Kd.
   std::map<std::string, double> given;
 };
 
