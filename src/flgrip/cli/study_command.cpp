@@ -279,7 +279,7 @@ void choose_gains(Pipeline& p) {
   if (robust_met || !nominal_met) {
     run.chosen = "robust";
     run.choice_reason =
-        robust_met ? "They minimize the P" + format_number(100.0 * p.study.tuning.quantile) + " of " + p.study.tuning.objective +
+        robust_met ? "They minimize the P" + format_number(100.0 * p.study.tuning.quantile) + " of " + std::string(tune::to_string(p.study.tuning.options.objective)) +
                          " over the identified uncertainty, and on a fresh ensemble each torque limit is exceeded with a "
                          "probability whose Wilson 95 % upper end is below alpha = " + alpha_text + "."
                    : "**Neither tuning demonstrated the torque chance constraint (alpha = " + alpha_text +
@@ -352,7 +352,7 @@ report::Flags finish(Pipeline& p) {
   run.tau_max = p.options.tau_max;
   run.alpha = study.tuning.alpha;
   run.quantile = study.tuning.quantile;
-  run.objective = study.tuning.objective;
+  run.objective = tune::to_string(study.tuning.options.objective);
   for (const robust::UncertainParameter& u : p.ensemble.uncertain) run.extra_uncertainty.push_back(u.name + " = " + u.description);
   run.final_error_limit = study.robustness.final_error_limit;
   run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - p.start).count();

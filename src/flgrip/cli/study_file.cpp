@@ -384,7 +384,9 @@ std::vector<std::string> local_algorithm_choices() {
 std::vector<TextKey> tuning_keys() {
   std::vector<TextKey> keys = {
       {"tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
-       enum_choices(tune::kObjectiveNames, tune::Objective::rms_error), [](S& s) -> std::string& { return s.tuning.objective; }},
+       enum_choices(tune::kObjectiveNames, tune::Objective::rms_error), nullptr,
+       [](const S& s) { return std::string(tune::to_string(s.tuning.options.objective)); },
+       [](S& s, const std::string& v) { s.tuning.options.objective = tune::parse_objective(v, "tuning"); }},
       {"tuning.algorithm",
        "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
        "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",

@@ -93,11 +93,10 @@ struct RobustnessSpec : robust::CampaignOptions {
 
 /// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
 struct TuningSpec {
-  std::string objective = "rms_error";
   /// per sim::quantity_names(sim::kTunable)
   std::vector<std::string> bounds = std::vector<std::string>(sim::count_quantities(sim::kTunable));
-  /// The limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
-  /// constraint_samples); objective and variables come from the two fields above.
+  /// The objective, the limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
+  /// constraint_samples); the variables come from the field above.
   tune::TuningOptions options;
   bool robust = false;                 ///< over the [uncertainty] ensemble
   long long ensemble_samples = 64;

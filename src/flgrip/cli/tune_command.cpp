@@ -71,8 +71,7 @@ class AbortingJournal final : public tune::EvaluationJournal {
 }  // namespace
 
 tune::TuningOptions tuning_options(const SimulationStudy& study) {
-  tune::TuningOptions options = study.tuning.options;  // limits and optimizer, bound to the [tuning] keys
-  options.objective = tune::parse_objective(study.tuning.objective, "tuning");
+  tune::TuningOptions options = study.tuning.options;  // objective, limits and optimizer, bound to the [tuning] keys
   // The decision variables in table order, each starting from the study's own value.
   std::size_t i = 0;
   std::string ta_bounds;
