@@ -78,7 +78,7 @@ void use_gains(SimulationStudy& s, const Vec2& kp, const Vec2& kd, double ta) {
   s.scenario.controller.gains.kd = kd;
   const trajectory::TrapezoidTrajectory& tr = s.scenario.reference.trapezoid();
   const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
-  s.trajectory.mode = "times";
+  s.trajectory.mode = TrajectoryMode::times;
   s.trajectory.tf = tr.Tf();
   s.trajectory.ta = ta;
   s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, tr.Tf(), ta);

@@ -76,10 +76,10 @@ bool group_active(Group g, const S& s) {
     case Group::always: return true;
     case Group::damping: return s.gain_form == GainForm::damping;
     case Group::direct: return s.gain_form == GainForm::direct;
-    case Group::times: return s.trajectory.mode == "times";
-    case Group::limits: return s.trajectory.mode == "limits";
-    case Group::move: return s.trajectory.mode != "fourier";
-    case Group::fourier: return s.trajectory.mode == "fourier";
+    case Group::times: return s.trajectory.mode == TrajectoryMode::times;
+    case Group::limits: return s.trajectory.mode == TrajectoryMode::limits;
+    case Group::move: return s.trajectory.mode != TrajectoryMode::fourier;
+    case Group::fourier: return s.trajectory.mode == TrajectoryMode::fourier;
   }
   return true;
 }
@@ -275,8 +275,9 @@ const std::vector<NumberKey>& number_keys() {
       }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
-          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.offset_deg[i]; });
+      k.push_back({"trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
+                   Rule::finite, Group::always, [i](S& s) -> double& { return s.scenario.initial_offset[i]; }, false,
+                   true});
     }
     add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
     add("sim.rtol", "-", "relative tolerance", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.rtol; });
@@ -470,7 +471,9 @@ std::vector<TextKey> base_text_keys() {
          s.scenario.controller.digital.velocity = control::parse_velocity_estimate(v, "controller");
        }},
       {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
-       "(excitation series)", {"times", "limits", "fourier"}, [](S& s) -> std::string& { return s.trajectory.mode; }},
+       "(excitation series)", enum_choices(kTrajectoryModeNames, TrajectoryMode::times), nullptr,
+       [](const S& s) { return std::string(enum_name(kTrajectoryModeNames, s.trajectory.mode)); },
+       [](S& s, const std::string& v) { s.trajectory.mode = parse_enum(kTrajectoryModeNames, v, "trajectory", "mode"); }},
       {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
        enum_choices(sim::kIntegratorNames, sim::Integrator::dopri5), nullptr, [](const S& s) { return std::string(sim::to_string(s.sim.integrator)); },
        [](S& s, const std::string& v) { s.sim.integrator = sim::parse_integrator(v, "sim"); }},
@@ -720,7 +723,7 @@ class Source {
 
 // Limits mode needs both limits of each joint (their default, inf, means "not given").
 void check_limits_given(const Source& src, const S& s) {
-  if (s.trajectory.mode != "limits") return;
+  if (s.trajectory.mode != TrajectoryMode::limits) return;
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
     if (!std::isfinite(s.trajectory.v_max_deg_s[i]))
@@ -734,16 +737,15 @@ void build_scenario(S& s) {
   const TrajectorySpec& t = s.trajectory;
   const Vec2 q0(deg_to_rad(t.q_start_deg[0]), deg_to_rad(t.q_start_deg[1]));
   const Vec2 qf(deg_to_rad(t.q_goal_deg[0]), deg_to_rad(t.q_goal_deg[1]));
-  if (t.mode == "times") {
+  if (t.mode == TrajectoryMode::times) {
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, t.tf, t.ta, "trajectory");
-  } else if (t.mode == "limits") {
+  } else if (t.mode == TrajectoryMode::limits) {
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_limits(
         q0, qf, t.v_max_deg_s * (kPi / 180.0), t.a_max_deg_s2 * (kPi / 180.0), 1e-3, "trajectory");
   } else {
     s.scenario.reference =
         trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
   }
-  s.scenario.initial_offset = t.offset_deg * (kPi / 180.0);
   if (s.gain_form == GainForm::damping) {  // direct: the kp, kd keys are bound to the gains
     Vec2 zeta, omega0;
     for (int i = 0; i < 2; ++i) {
@@ -922,7 +924,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     if (value < k.min || value > k.max)
       fail(src, k.key, std::to_string(value), "must be an integer in [" + std::to_string(k.min) + ", " +
                                                   std::to_string(k.max) + "]");
-    if (k.key == "trajectory.harmonics" && s.trajectory.mode != "fourier")
+    if (k.key == "trajectory.harmonics" && s.trajectory.mode != TrajectoryMode::fourier)
       fail(src, k.key, std::to_string(value), "applies only with trajectory.mode = fourier");
     k.set(s, value);
   }
@@ -963,7 +965,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     fail(src, "identification.design", src.find("identification.design")->as<std::string>(),
          "not a key of a study: its excitation is always designed ([excitation])");
   if (s.identification.design) {
-    if (s.trajectory.mode != "fourier")
+    if (s.trajectory.mode != TrajectoryMode::fourier)
       fail(src, "identification.design", "true", "needs trajectory.mode = fourier (it designs its coefficients)");
     for (const std::string& key : fourier_coefficient_keys(0))
       if (src.find(key) != nullptr)
@@ -971,7 +973,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
              "not allowed with identification.design = true (the design chooses it)");
   }
   // Fourier coefficients beyond `harmonics` must not be given (they would be silently unused).
-  if (s.trajectory.mode == "fourier")
+  if (s.trajectory.mode == TrajectoryMode::fourier)
     for (const std::string& key : fourier_coefficient_keys(s.trajectory.harmonics))
       if (src.find(key) != nullptr)
         fail(src, key, format_number(src.find(key)->as<double>()),
@@ -990,7 +992,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   // scenario is built, so that angles are in the units scenario_parameter expects).
   if (kind == StudyKind::study && s.excitation.sample_period < 0.0 && s.excitation.sample_period != -1.0)
     fail(src, "excitation.sample_period", format_number(s.excitation.sample_period), "must be >= 0 s, or -1 for the [controller]'s");
-  if (kind == StudyKind::study && s.trajectory.mode == "fourier")
+  if (kind == StudyKind::study && s.trajectory.mode == TrajectoryMode::fourier)
     fail(src, "trajectory.mode", "fourier", "must be times or limits in a study: [trajectory] is the move that is tuned "
                                             "([excitation] describes the identification experiment)");
   const std::vector<std::string> uncertain_names = sim::quantity_names(sim::kUncertain);
@@ -1055,11 +1057,11 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
   s.kind = kind;
   if (kind == StudyKind::identification) {
     // The experiment: a Fourier excitation designed by the identify stage (unless data is given).
-    s.trajectory.mode = "fourier";
+    s.trajectory.mode = TrajectoryMode::fourier;
     s.trajectory.base_frequency = pipeline.excitation.base_frequency;
     s.trajectory.harmonics = pipeline.excitation.harmonics;
     s.trajectory.a = s.trajectory.b = trajectory::FourierTrajectory::zero_coefficients();
-    s.trajectory.offset_deg = Vec2::Zero();
+    for (const char* key : {"trajectory.q1_offset_deg", "trajectory.q2_offset_deg"}) s.given.erase(key);
     s.identification.design = s.identification.data.empty();
     s.sim.t_end = pipeline.excitation.duration;
     s.scenario.reference = trajectory::FourierTrajectory::make(s.trajectory.q_start_deg * (kPi / 180.0),
@@ -1114,7 +1116,7 @@ std::string resolved_ini(const SimulationStudy& s_in) {
       if (in_section(k.key) && !(s.kind == StudyKind::study && k.key == "identification.design"))  // implied there
         out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
     for (const IntegerKey& k : integer_keys())
-      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == "fourier"))
+      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == TrajectoryMode::fourier))
         out << name(k.key) << " = " << k.get(s) << "\n";
     for (const NumberKey& k : number_keys()) {
       if (!in_section(k.key) || !group_active(k.group, s)) continue;

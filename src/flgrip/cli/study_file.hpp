@@ -38,13 +38,18 @@ inline constexpr EnumNames<StudyKind, 5> kStudyKindCommands{{{StudyKind::simulat
 /// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
 const char* command_name(StudyKind kind);
 
-/// Trajectory keys as the user gives them (degrees), before the reference is built.
+/// trajectory.mode: times (tf, ta), limits (v_max, a_max) or fourier.
+enum class TrajectoryMode { times, limits, fourier };
+inline constexpr EnumNames<TrajectoryMode, 3> kTrajectoryModeNames{
+    {{TrajectoryMode::times, "times"}, {TrajectoryMode::limits, "limits"}, {TrajectoryMode::fourier, "fourier"}}};
+
+/// Trajectory keys as the user gives them (degrees), before the reference is built (the offset keys
+/// are bound to scenario.initial_offset).
 struct TrajectorySpec {
-  std::string mode = "times";  ///< "times" (tf, ta), "limits" (v_max, a_max) or "fourier"
+  TrajectoryMode mode = TrajectoryMode::times;
   Vec2 q_start_deg{80.0, -30.0}, q_goal_deg{45.0, -45.0};
   double tf = 6.0, ta = 2.0;
   Vec2 v_max_deg_s = Vec2::Constant(kInf), a_max_deg_s2 = Vec2::Constant(kInf);
-  Vec2 offset_deg = Vec2::Zero();
   double base_frequency = 0.1;  ///< Fourier [Hz]
   int harmonics = 5;            ///< Fourier
   trajectory::FourierTrajectory::Coefficients a = trajectory::FourierTrajectory::zero_coefficients(),

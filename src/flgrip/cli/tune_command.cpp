@@ -83,7 +83,7 @@ tune::TuningOptions tuning_options(const SimulationStudy& study) {
     if (q.name == "ta") ta_bounds = bounds;
   }
   if (!study.scenario.reference.is_trapezoid())
-    throw InputError(study.file + ": trajectory.mode = " + study.trajectory.mode + ": tuning needs a trapezoidal move");
+    throw InputError(study.file + ": trajectory.mode = " + std::string(enum_name(kTrajectoryModeNames, study.trajectory.mode)) + ": tuning needs a trapezoidal move");
   if (options.variables.empty())
     throw InputError(study.file + ": [tuning]: no decision variable: give at least one of tuning." +
                      sim::quantity_names_text(sim::kTunable) + " as LOWER UPPER");
