@@ -261,8 +261,8 @@ std::pair<int, int> tune_stages(Pipeline& p) {
   p.ensemble.uncertain = uncertain_parameters(nominal);
   p.ensemble.correlated = p.identification.estimates;
   p.ensemble.seed = p.study.robustness.seed;
-  p.ensemble.quantile = p.study.tuning.quantile;
-  p.ensemble.verification_samples = static_cast<std::size_t>(p.study.tuning.verification_samples);
+  p.ensemble.quantile = p.study.tuning.robust_options.quantile;
+  p.ensemble.verification_samples = p.study.tuning.robust_options.verification_samples;
   p.run.nominal_fresh = tune::verify_robust(nominal.scenario, nominal.sim, p.options, p.ensemble,
                                             tuned_values(p.options, p.run.nominal, p.root / "tune-nominal"));
   return {rc_nominal, rc_robust};
@@ -272,14 +272,14 @@ std::pair<int, int> tune_stages(Pipeline& p) {
 // ensemble demonstrates them, else the nominal ones if it demonstrates those, else the robust ones.
 void choose_gains(Pipeline& p) {
   report::StudyRun& run = p.run;
-  const double alpha = p.study.tuning.alpha;
+  const double alpha = p.study.tuning.robust_options.alpha;
   const bool robust_met = run.robust.fresh && tune::chance_constraint_demonstrated(*run.robust.fresh, p.options.tau_max, alpha);
   const bool nominal_met = tune::chance_constraint_demonstrated(run.nominal_fresh, p.options.tau_max, alpha);
   const std::string alpha_text = format_number(100.0 * alpha) + " %";
   if (robust_met || !nominal_met) {
     run.chosen = "robust";
     run.choice_reason =
-        robust_met ? "They minimize the P" + format_number(100.0 * p.study.tuning.quantile) + " of " + std::string(tune::to_string(p.study.tuning.options.objective)) +
+        robust_met ? "They minimize the P" + format_number(100.0 * p.study.tuning.robust_options.quantile) + " of " + std::string(tune::to_string(p.study.tuning.options.objective)) +
                          " over the identified uncertainty, and on a fresh ensemble each torque limit is exceeded with a "
                          "probability whose Wilson 95 % upper end is below alpha = " + alpha_text + "."
                    : "**Neither tuning demonstrated the torque chance constraint (alpha = " + alpha_text +
@@ -350,8 +350,8 @@ report::Flags finish(Pipeline& p) {
   run.identified = p.identification.estimates.names;
   run.estimate = p.identification.estimates.mean;
   run.tau_max = p.options.tau_max;
-  run.alpha = study.tuning.alpha;
-  run.quantile = study.tuning.quantile;
+  run.alpha = study.tuning.robust_options.alpha;
+  run.quantile = study.tuning.robust_options.quantile;
   run.objective = tune::to_string(study.tuning.options.objective);
   for (const robust::UncertainParameter& u : p.ensemble.uncertain) run.extra_uncertainty.push_back(u.name + " = " + u.description);
   run.final_error_limit = study.robustness.final_error_limit;

@@ -357,9 +357,9 @@ const std::vector<NumberKey>& number_keys() {
         "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
         Group::always, [](S& s) -> double& { return s.tuning.options.effort_weight; });
     add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.quantile; });
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.quantile; });
     add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.alpha; });
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.alpha; });
     return k;
   }();
   return keys;
@@ -577,13 +577,13 @@ const std::vector<IntegerKey>& integer_keys() {
                   "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
                   [](S& s) -> int& { return s.tuning.options.constraint_samples; }),
       integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
-                  [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
+                  [](S& s) -> std::size_t& { return s.tuning.robust_options.samples; }),
       integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
-                  10000000, [](S& s) -> long long& { return s.tuning.verification_samples; }),
+                  10000000, [](S& s) -> std::size_t& { return s.tuning.robust_options.verification_samples; }),
       integer_key("tuning.backoff_rounds",
                   "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
                   "chance constraint with its Wilson interval (0 = none)",
-                  0, 10, [](S& s) -> int& { return s.tuning.backoff_rounds; }),
+                  0, 10, [](S& s) -> int& { return s.tuning.robust_options.backoff_rounds; }),
       integer_key("tuning.landscape_points",
                   "two-variable nominal tuning: points per axis of the objective landscape (0 = none)", 0, 201,
                   [](S& s) -> int& { return s.tuning.landscape_points; }),

@@ -104,10 +104,9 @@ struct TuningSpec {
   /// constraint_samples); the variables come from the field above.
   tune::TuningOptions options;
   bool robust = false;                 ///< over the [uncertainty] ensemble
-  long long ensemble_samples = 64;
-  double quantile = 0.95, alpha = 0.05;
-  long long verification_samples = 1000;
-  int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
+  /// robust: samples (ensemble_samples), quantile, alpha, verification_samples, backoff_rounds; the
+  /// ensemble's parameters and seed are filled in by the tune command.
+  tune::RobustTuning robust_options;
   int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
 };
 

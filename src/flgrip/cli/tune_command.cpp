@@ -115,20 +115,14 @@ const char* const kAbout =
 std::optional<tune::RobustTuning> robust_tuning(SimulationStudy& study, const tune::TuningOptions& options,
                                                const StageContext& context) {
   if (!study.tuning.robust) return std::nullopt;
-  std::optional<tune::RobustTuning> robust;
-  robust.emplace();
+  std::optional<tune::RobustTuning> robust = study.tuning.robust_options;  // bound to the [tuning] keys
   robust->uncertain = uncertain_parameters(study);
   robust->correlated = context.identified != nullptr ? use_identified_uncertainty(study, *context.identified)
                                                      : identified_uncertainty(study);
   if (robust->uncertain.empty() && !robust->correlated)
     throw InputError(study.file + ": tuning.robust = true: needs an [uncertainty] section with at least one distribution "
                      "or from_identification");
-  robust->samples = static_cast<std::size_t>(study.tuning.ensemble_samples);
-  robust->quantile = study.tuning.quantile;
-  robust->alpha = study.tuning.alpha;
   robust->seed = study.robustness.seed;
-  robust->verification_samples = static_cast<std::size_t>(study.tuning.verification_samples);
-  robust->backoff_rounds = study.tuning.backoff_rounds;
   require(robust->quantile < 1.0, study.file, "tuning.quantile", robust->quantile, "must be in (0, 1)");
   require(robust->alpha < 1.0, study.file, "tuning.alpha", robust->alpha, "must be in (0, 1)");
   if (options.uses_smooth_evaluator(study.scenario))
