@@ -74,12 +74,12 @@ const char* group_text(Group g) {
 bool group_active(Group g, const S& s) {
   switch (g) {
     case Group::always: return true;
-    case Group::damping: return s.gains.form == "damping";
-    case Group::direct: return s.gains.form == "direct";
-    case Group::times: return s.trajectory.mode == "times";
-    case Group::limits: return s.trajectory.mode == "limits";
-    case Group::move: return s.trajectory.mode != "fourier";
-    case Group::fourier: return s.trajectory.mode == "fourier";
+    case Group::damping: return s.gain_form == GainForm::damping;
+    case Group::direct: return s.gain_form == GainForm::direct;
+    case Group::times: return s.trajectory.mode == TrajectoryMode::times;
+    case Group::limits: return s.trajectory.mode == TrajectoryMode::limits;
+    case Group::move: return s.trajectory.mode != TrajectoryMode::fourier;
+    case Group::fourier: return s.trajectory.mode == TrajectoryMode::fourier;
   }
   return true;
 }
@@ -152,7 +152,8 @@ double key_units(const NumberKey& k, const S& s, double field) {
   if (given != s.given.end() && deg_to_rad(given->second) == field) return given->second;
   return rad_to_deg(field);
 }
-double key_value(const NumberKey& k, const S& s) { return key_units(k, s, k.ref(const_cast<S&>(s))); }  // read only
+// Not on a const study: a damping key's field is made at its default when first read.
+double key_value(const NumberKey& k, S& s) { return key_units(k, s, k.ref(s)); }
 
 // Reads `value` (key units) into the bound field.
 void set_key(const NumberKey& k, S& s, double value) {
@@ -164,7 +165,14 @@ void set_key(const NumberKey& k, S& s, double value) {
   s.given[k.key] = value;
 }
 
+// The damping form's zeta or omega0 `key`: kept as given in the study's `given`, `fallback` until
+// read (control::Gains holds the Kp, Kd they make).
+double& damping_value(S& s, const std::string& key, double fallback) { return s.given.try_emplace(key, fallback).first->second; }
+
 std::string text_value(const TextKey& k, const S& s) { return k.get ? k.get(s) : k.ref(const_cast<S&>(s)); }
+
+// The damping form's defaults: control::Gains' default Kp = omega0^2, Kd = 2 zeta omega0.
+constexpr double kDefaultZeta = 0.9815, kDefaultOmega0 = 9.3731;
 
 struct IntegerKey {
   std::string key, help;
@@ -213,13 +221,14 @@ const std::vector<NumberKey>& number_keys() {
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
       add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative,
-          Group::damping, [i](S& s) -> double& { return s.gains.zeta[i]; });
+          Group::damping, [key = "controller.zeta" + n](S& s) -> double& { return damping_value(s, key, kDefaultZeta); });
       add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)",
-          Rule::non_negative, Group::damping, [i](S& s) -> double& { return s.gains.omega0[i]; });
+          Rule::non_negative, Group::damping,
+          [key = "controller.omega0_" + n](S& s) -> double& { return damping_value(s, key, kDefaultOmega0); });
       add("controller.kp" + n, "1/s^2", "proportional gain of joint " + n, Rule::non_negative, Group::direct,
-          [i](S& s) -> double& { return s.gains.kp[i]; });
+          [i](S& s) -> double& { return s.scenario.controller.gains.kp[i]; });
       add("controller.kd" + n, "1/s", "derivative gain of joint " + n, Rule::non_negative, Group::direct,
-          [i](S& s) -> double& { return s.gains.kd[i]; });
+          [i](S& s) -> double& { return s.scenario.controller.gains.kd[i]; });
     }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
@@ -266,8 +275,9 @@ const std::vector<NumberKey>& number_keys() {
       }
     for (int i = 0; i < 2; ++i) {
       const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
-          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.offset_deg[i]; });
+      k.push_back({"trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
+                   Rule::finite, Group::always, [i](S& s) -> double& { return s.scenario.initial_offset[i]; }, false,
+                   true});
     }
     add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
     add("sim.rtol", "-", "relative tolerance", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.rtol; });
@@ -347,9 +357,9 @@ const std::vector<NumberKey>& number_keys() {
         "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
         Group::always, [](S& s) -> double& { return s.tuning.options.effort_weight; });
     add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.quantile; });
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.quantile; });
     add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.alpha; });
+        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.alpha; });
     return k;
   }();
   return keys;
@@ -375,7 +385,9 @@ std::vector<std::string> local_algorithm_choices() {
 std::vector<TextKey> tuning_keys() {
   std::vector<TextKey> keys = {
       {"tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
-       enum_choices(tune::kObjectiveNames, tune::Objective::rms_error), [](S& s) -> std::string& { return s.tuning.objective; }},
+       enum_choices(tune::kObjectiveNames, tune::Objective::rms_error), nullptr,
+       [](const S& s) { return std::string(tune::to_string(s.tuning.options.objective)); },
+       [](S& s, const std::string& v) { s.tuning.options.objective = tune::parse_objective(v, "tuning"); }},
       {"tuning.algorithm",
        "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
        "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
@@ -448,8 +460,10 @@ std::vector<TextKey> base_text_keys() {
       {"controller.law", "control law", enum_choices(control::kControlLawNames, control::ControlLaw::fl_pd), nullptr,
        [](const S& s) { return std::string(control::to_string(s.scenario.controller.law)); },
        [](S& s, const std::string& v) { s.scenario.controller.law = control::parse_control_law(v, "controller"); }},
-      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", {"damping", "direct"},
-       [](S& s) -> std::string& { return s.gains.form; }},
+      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)",
+       enum_choices(kGainFormNames, GainForm::damping), nullptr,
+       [](const S& s) { return std::string(enum_name(kGainFormNames, s.gain_form)); },
+       [](S& s, const std::string& v) { s.gain_form = parse_enum(kGainFormNames, v, "controller", "gains"); }},
       {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
        enum_choices(control::kVelocityEstimateNames, control::VelocityEstimate::difference), nullptr,
        [](const S& s) { return std::string(control::to_string(s.scenario.controller.digital.velocity)); },
@@ -457,7 +471,9 @@ std::vector<TextKey> base_text_keys() {
          s.scenario.controller.digital.velocity = control::parse_velocity_estimate(v, "controller");
        }},
       {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
-       "(excitation series)", {"times", "limits", "fourier"}, [](S& s) -> std::string& { return s.trajectory.mode; }},
+       "(excitation series)", enum_choices(kTrajectoryModeNames, TrajectoryMode::times), nullptr,
+       [](const S& s) { return std::string(enum_name(kTrajectoryModeNames, s.trajectory.mode)); },
+       [](S& s, const std::string& v) { s.trajectory.mode = parse_enum(kTrajectoryModeNames, v, "trajectory", "mode"); }},
       {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
        enum_choices(sim::kIntegratorNames, sim::Integrator::dopri5), nullptr, [](const S& s) { return std::string(sim::to_string(s.sim.integrator)); },
        [](S& s, const std::string& v) { s.sim.integrator = sim::parse_integrator(v, "sim"); }},
@@ -561,13 +577,13 @@ const std::vector<IntegerKey>& integer_keys() {
                   "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
                   [](S& s) -> int& { return s.tuning.options.constraint_samples; }),
       integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
-                  [](S& s) -> long long& { return s.tuning.ensemble_samples; }),
+                  [](S& s) -> std::size_t& { return s.tuning.robust_options.samples; }),
       integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
-                  10000000, [](S& s) -> long long& { return s.tuning.verification_samples; }),
+                  10000000, [](S& s) -> std::size_t& { return s.tuning.robust_options.verification_samples; }),
       integer_key("tuning.backoff_rounds",
                   "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
                   "chance constraint with its Wilson interval (0 = none)",
-                  0, 10, [](S& s) -> int& { return s.tuning.backoff_rounds; }),
+                  0, 10, [](S& s) -> int& { return s.tuning.robust_options.backoff_rounds; }),
       integer_key("tuning.landscape_points",
                   "two-variable nominal tuning: points per axis of the objective landscape (0 = none)", 0, 201,
                   [](S& s) -> int& { return s.tuning.landscape_points; }),
@@ -601,7 +617,8 @@ S defaults() {
 
 std::string default_text(const NumberKey& k) {
   if (k.defaults_to_plant) return "the plant's value";
-  return format_number(key_value(k, defaults()));
+  S d = defaults();
+  return format_number(key_value(k, d));
 }
 
 // Where each key of the study file stands, and a syntax pre-check of sections.
@@ -706,7 +723,7 @@ class Source {
 
 // Limits mode needs both limits of each joint (their default, inf, means "not given").
 void check_limits_given(const Source& src, const S& s) {
-  if (s.trajectory.mode != "limits") return;
+  if (s.trajectory.mode != TrajectoryMode::limits) return;
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
     if (!std::isfinite(s.trajectory.v_max_deg_s[i]))
@@ -720,25 +737,26 @@ void build_scenario(S& s) {
   const TrajectorySpec& t = s.trajectory;
   const Vec2 q0(deg_to_rad(t.q_start_deg[0]), deg_to_rad(t.q_start_deg[1]));
   const Vec2 qf(deg_to_rad(t.q_goal_deg[0]), deg_to_rad(t.q_goal_deg[1]));
-  if (t.mode == "times") {
+  if (t.mode == TrajectoryMode::times) {
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, t.tf, t.ta, "trajectory");
-  } else if (t.mode == "limits") {
+  } else if (t.mode == TrajectoryMode::limits) {
     s.scenario.reference = trajectory::TrapezoidTrajectory::from_limits(
         q0, qf, t.v_max_deg_s * (kPi / 180.0), t.a_max_deg_s2 * (kPi / 180.0), 1e-3, "trajectory");
   } else {
     s.scenario.reference =
         trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
   }
-  s.scenario.initial_offset = t.offset_deg * (kPi / 180.0);
-  control::Gains& g = s.scenario.controller.gains;
-  const Vec2 ki = g.ki;
-  if (s.gains.form == "damping") {
-    g = control::Gains::from_damping(s.gains.zeta, s.gains.omega0);
-  } else {
-    g.kp = s.gains.kp;
-    g.kd = s.gains.kd;
+  if (s.gain_form == GainForm::damping) {  // direct: the kp, kd keys are bound to the gains
+    Vec2 zeta, omega0;
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1);
+      zeta[i] = number_key("controller.zeta" + n).ref(s);
+      omega0[i] = number_key("controller.omega0_" + n).ref(s);
+    }
+    const control::Gains g = control::Gains::from_damping(zeta, omega0);
+    s.scenario.controller.gains.kp = g.kp;
+    s.scenario.controller.gains.kd = g.kd;
   }
-  g.ki = ki;
 }
 
 std::string choices_text(const std::vector<std::string>& choices, const char* separator) {
@@ -906,7 +924,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     if (value < k.min || value > k.max)
       fail(src, k.key, std::to_string(value), "must be an integer in [" + std::to_string(k.min) + ", " +
                                                   std::to_string(k.max) + "]");
-    if (k.key == "trajectory.harmonics" && s.trajectory.mode != "fourier")
+    if (k.key == "trajectory.harmonics" && s.trajectory.mode != TrajectoryMode::fourier)
       fail(src, k.key, std::to_string(value), "applies only with trajectory.mode = fourier");
     k.set(s, value);
   }
@@ -947,7 +965,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     fail(src, "identification.design", src.find("identification.design")->as<std::string>(),
          "not a key of a study: its excitation is always designed ([excitation])");
   if (s.identification.design) {
-    if (s.trajectory.mode != "fourier")
+    if (s.trajectory.mode != TrajectoryMode::fourier)
       fail(src, "identification.design", "true", "needs trajectory.mode = fourier (it designs its coefficients)");
     for (const std::string& key : fourier_coefficient_keys(0))
       if (src.find(key) != nullptr)
@@ -955,7 +973,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
              "not allowed with identification.design = true (the design chooses it)");
   }
   // Fourier coefficients beyond `harmonics` must not be given (they would be silently unused).
-  if (s.trajectory.mode == "fourier")
+  if (s.trajectory.mode == TrajectoryMode::fourier)
     for (const std::string& key : fourier_coefficient_keys(s.trajectory.harmonics))
       if (src.find(key) != nullptr)
         fail(src, key, format_number(src.find(key)->as<double>()),
@@ -974,7 +992,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   // scenario is built, so that angles are in the units scenario_parameter expects).
   if (kind == StudyKind::study && s.excitation.sample_period < 0.0 && s.excitation.sample_period != -1.0)
     fail(src, "excitation.sample_period", format_number(s.excitation.sample_period), "must be >= 0 s, or -1 for the [controller]'s");
-  if (kind == StudyKind::study && s.trajectory.mode == "fourier")
+  if (kind == StudyKind::study && s.trajectory.mode == TrajectoryMode::fourier)
     fail(src, "trajectory.mode", "fourier", "must be times or limits in a study: [trajectory] is the move that is tuned "
                                             "([excitation] describes the identification experiment)");
   const std::vector<std::string> uncertain_names = sim::quantity_names(sim::kUncertain);
@@ -1039,11 +1057,11 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
   s.kind = kind;
   if (kind == StudyKind::identification) {
     // The experiment: a Fourier excitation designed by the identify stage (unless data is given).
-    s.trajectory.mode = "fourier";
+    s.trajectory.mode = TrajectoryMode::fourier;
     s.trajectory.base_frequency = pipeline.excitation.base_frequency;
     s.trajectory.harmonics = pipeline.excitation.harmonics;
     s.trajectory.a = s.trajectory.b = trajectory::FourierTrajectory::zero_coefficients();
-    s.trajectory.offset_deg = Vec2::Zero();
+    for (const char* key : {"trajectory.q1_offset_deg", "trajectory.q2_offset_deg"}) s.given.erase(key);
     s.identification.design = s.identification.data.empty();
     s.sim.t_end = pipeline.excitation.duration;
     s.scenario.reference = trajectory::FourierTrajectory::make(s.trajectory.q_start_deg * (kPi / 180.0),
@@ -1098,7 +1116,7 @@ std::string resolved_ini(const SimulationStudy& s_in) {
       if (in_section(k.key) && !(s.kind == StudyKind::study && k.key == "identification.design"))  // implied there
         out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
     for (const IntegerKey& k : integer_keys())
-      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == "fourier"))
+      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == TrajectoryMode::fourier))
         out << name(k.key) << " = " << k.get(s) << "\n";
     for (const NumberKey& k : number_keys()) {
       if (!in_section(k.key) || !group_active(k.group, s)) continue;

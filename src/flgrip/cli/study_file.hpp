@@ -38,25 +38,28 @@ inline constexpr EnumNames<StudyKind, 5> kStudyKindCommands{{{StudyKind::simulat
 /// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
 const char* command_name(StudyKind kind);
 
-/// Trajectory keys as the user gives them (degrees), before the reference is built.
+/// trajectory.mode: times (tf, ta), limits (v_max, a_max) or fourier.
+enum class TrajectoryMode { times, limits, fourier };
+inline constexpr EnumNames<TrajectoryMode, 3> kTrajectoryModeNames{
+    {{TrajectoryMode::times, "times"}, {TrajectoryMode::limits, "limits"}, {TrajectoryMode::fourier, "fourier"}}};
+
+/// Trajectory keys as the user gives them (degrees), before the reference is built (the offset keys
+/// are bound to scenario.initial_offset).
 struct TrajectorySpec {
-  std::string mode = "times";  ///< "times" (tf, ta), "limits" (v_max, a_max) or "fourier"
+  TrajectoryMode mode = TrajectoryMode::times;
   Vec2 q_start_deg{80.0, -30.0}, q_goal_deg{45.0, -45.0};
   double tf = 6.0, ta = 2.0;
   Vec2 v_max_deg_s = Vec2::Constant(kInf), a_max_deg_s2 = Vec2::Constant(kInf);
-  Vec2 offset_deg = Vec2::Zero();
   double base_frequency = 0.1;  ///< Fourier [Hz]
   int harmonics = 5;            ///< Fourier
   trajectory::FourierTrajectory::Coefficients a = trajectory::FourierTrajectory::zero_coefficients(),
                                               b = trajectory::FourierTrajectory::zero_coefficients();
 };
 
-/// Gains as given: damping form (zeta, omega0; paper eq. 29) or direct (Kp, Kd).
-struct GainSpec {
-  std::string form = "damping";
-  Vec2 zeta = Vec2::Constant(0.9815), omega0 = Vec2::Constant(9.3731);
-  Vec2 kp = Vec2::Constant(9.3731 * 9.3731), kd = Vec2::Constant(2.0 * 0.9815 * 9.3731);
-};
+/// controller.gains: the form the gains are given in. damping: controller.zeta*, omega0_* (paper
+/// eq. 29) make the controller's Kp, Kd; direct: controller.kp*, kd* are its Kp, Kd.
+enum class GainForm { damping, direct };
+inline constexpr EnumNames<GainForm, 2> kGainFormNames{{{GainForm::damping, "damping"}, {GainForm::direct, "direct"}}};
 
 /// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
 /// (the pipeline's [trajectory] is the move that is tuned).
@@ -95,17 +98,15 @@ struct RobustnessSpec : robust::CampaignOptions {
 
 /// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
 struct TuningSpec {
-  std::string objective = "rms_error";
   /// per sim::quantity_names(sim::kTunable)
   std::vector<std::string> bounds = std::vector<std::string>(sim::count_quantities(sim::kTunable));
-  /// The limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
-  /// constraint_samples); objective and variables come from the two fields above.
+  /// The objective, the limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
+  /// constraint_samples); the variables come from the field above.
   tune::TuningOptions options;
   bool robust = false;                 ///< over the [uncertainty] ensemble
-  long long ensemble_samples = 64;
-  double quantile = 0.95, alpha = 0.05;
-  long long verification_samples = 1000;
-  int backoff_rounds = 3;              ///< robust: chance-constraint back-off rounds (0 = none)
+  /// robust: samples (ensemble_samples), quantile, alpha, verification_samples, backoff_rounds; the
+  /// ensemble's parameters and seed are filled in by the tune command.
+  tune::RobustTuning robust_options;
   int landscape_points = 21;           ///< two-variable nominal studies: the grid of the landscape figure
 };
 
@@ -119,7 +120,7 @@ struct SimulationStudy {
   std::string file;  ///< the study file as given on the command line
   std::string include;  ///< [study] include, as given
   TrajectorySpec trajectory;
-  GainSpec gains;
+  GainForm gain_form = GainForm::damping;  ///< the gains themselves: scenario.controller.gains
   sim::Scenario scenario;               ///< [plant], [controller_model], [controller] (law, limits, digital)
   sim::SimOptions sim;                  ///< [sim]
   ident::ExperimentOptions experiment;  ///< [experiment]
@@ -134,7 +135,8 @@ struct SimulationStudy {
   std::filesystem::path output_dir;
   bool plots = true;
   /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
-  /// resolved.ini repeats them as given while the field still holds their conversion.
+  /// resolved.ini repeats them as given while the field still holds their conversion. Also the
+  /// damping form's zeta and omega0 (key -> value, the default where not read), which make Kp, Kd.
   std::map<std::string, double> given;
 };
 
