@@ -11,6 +11,7 @@
 #include "flgrip/core/version.hpp"
 #include "flgrip/ident/differentiate.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/robust/sampling.hpp"
@@ -37,13 +38,6 @@ json vector(const Eigen::VectorXd& v) {
   json out = json::array();
   for (Eigen::Index i = 0; i < v.size(); ++i) out.push_back(number(v[i]));
   return out;
-}
-
-std::string fmt(double v, const char* f = "%.4g") {
-  if (!std::isfinite(v)) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
 }
 
 // Display unit of a parameter for people: grams, millimetres, else SI.

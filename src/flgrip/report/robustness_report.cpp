@@ -12,6 +12,7 @@
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/user_file.hpp"
 #include "flgrip/core/version.hpp"
+#include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
 #include "flgrip/robust/metrics.hpp"
 #include "flgrip/robust/sampling.hpp"
@@ -25,13 +26,6 @@ using nlohmann::json;
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json interval(const robust::Interval& i) { return json::array({number(i.low), number(i.high)}); }
-
-std::string fmt(double v, const char* f = "%.4g") {
-  if (!std::isfinite(v)) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
 
 using robust::MetricColumn;
 using robust::metric_columns;

@@ -7,6 +7,7 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/version.hpp"
+#include "flgrip/report/format.hpp"
 #include "flgrip/model/dynamics.hpp"
 
 namespace flgrip::report {
@@ -16,13 +17,6 @@ using nlohmann::json;
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 json pair(const Vec2& v) { return json::array({number(v[0]), number(v[1])}); }
-
-std::string fmt(double v, const char* f = "%.4g") {
-  if (!std::isfinite(v)) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
 
 void append_row(std::string& out, double t, std::initializer_list<Vec2> cols) {
   out += format_number(t);

@@ -7,18 +7,12 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/version.hpp"
+#include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
 #include "flgrip/robust/campaign.hpp"
 
 namespace flgrip::report {
 namespace {
-
-std::string fmt(double v, const char* f = "%.4g") {
-  if (!std::isfinite(v)) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
 
 double parameter_of(model::Parameters p, const std::string& name) { return robust::plant_parameter(p, name); }
 

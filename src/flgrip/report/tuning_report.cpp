@@ -9,17 +9,11 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/version.hpp"
+#include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
 
 namespace flgrip::report {
 namespace {
-
-std::string fmt(double v, const char* f = "%.4g") {
-  if (!std::isfinite(v)) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
 
 nlohmann::json limit(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
