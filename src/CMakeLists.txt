@@ -23,6 +23,7 @@ target_link_libraries(flgrip_control PUBLIC flgrip_model flgrip_trajectory)
 
 add_library(flgrip_sim STATIC flgrip/sim/simulate.cpp flgrip/sim/steppers.cpp flgrip/sim/linear_error.cpp flgrip/sim/verify.cpp
   flgrip/sim/sensitivity.cpp flgrip/sim/quantities.cpp)
+target_sources(flgrip_sim PRIVATE flgrip/sim/findings.cpp)
 target_link_libraries(flgrip_sim PUBLIC flgrip_control
   PRIVATE SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunmatrixdense SUNDIALS::sunlinsoldense
           Boost::headers)
@@ -32,15 +33,18 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
 add_library(flgrip_ident STATIC flgrip/ident/dataset.cpp flgrip/ident/differentiate.cpp flgrip/ident/linear_ls.cpp
   flgrip/ident/nonlinear_ls.cpp flgrip/ident/experiment.cpp flgrip/ident/identify.cpp flgrip/ident/repetition.cpp flgrip/ident/excitation.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/cramer_rao.cpp)
+target_sources(flgrip_ident PRIVATE flgrip/ident/findings.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres flgrip_optimize)
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.
 add_library(flgrip_robust STATIC flgrip/robust/statistics.cpp flgrip/robust/sampling.cpp flgrip/robust/metrics.cpp flgrip/robust/campaign.cpp
   flgrip/robust/sensitivity.cpp flgrip/robust/sweeps.cpp flgrip/robust/envelopes.cpp flgrip/robust/distributed.cpp)
+target_sources(flgrip_robust PRIVATE flgrip/robust/findings.cpp)
 target_link_libraries(flgrip_robust PUBLIC flgrip_sim PRIVATE Boost::headers MPI::MPI_CXX)
 
 # Tuning: NLopt over simulations.
 add_library(flgrip_tune STATIC flgrip/tune/tuning.cpp flgrip/tune/algorithms.cpp flgrip/tune/gradient.cpp)
+target_sources(flgrip_tune PRIVATE flgrip/tune/findings.cpp)
 target_link_libraries(flgrip_tune PUBLIC flgrip_robust PRIVATE flgrip_optimize)
 
 add_library(flgrip_report STATIC flgrip/report/output_dir.cpp flgrip/report/simulation_report.cpp flgrip/report/plots.cpp

@@ -7,6 +7,13 @@
 
 namespace flgrip::report {
 
+Flags flags_of(const std::string& stage, const Findings& findings) {
+  Flags flags;
+  flags.reserve(findings.size());
+  for (const Finding& f : findings) flags.push_back({stage, f.check, f.message});
+  return flags;
+}
+
 nlohmann::json flags_json(const Flags& flags) {
   nlohmann::json out = nlohmann::json::array();
   for (const Flag& f : flags) out.push_back({{"stage", f.stage}, {"check", f.check}, {"message", f.message}});

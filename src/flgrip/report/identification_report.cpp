@@ -10,6 +10,7 @@
 #include "flgrip/core/user_file.hpp"
 #include "flgrip/core/version.hpp"
 #include "flgrip/ident/differentiate.hpp"
+#include "flgrip/ident/findings.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
@@ -20,6 +21,10 @@
 namespace flgrip::report {
 namespace {
 
+using ident::identifiable;
+using ident::poorly_identifiable;
+using ident::why_not_identifiable;
+using ident::worst_relative_std;
 using nlohmann::json;
 
 json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -62,97 +67,10 @@ double crb_std_of(const IdentificationRun& run, int i) {
   return std::sqrt((*run.crb)(i, i));
 }
 
-// The largest relative std of the estimates and whose it is.
-std::pair<double, std::string> worst_relative_std(const ident::NlsResult& n) {
-  double worst = 0.0;
-  std::string name;
-  for (const ident::ParameterEstimate& e : n.estimates) {
-    const double rel = e.std / std::abs(e.value);
-    if (!(rel <= worst)) {  // NaN and inf count as worst
-      worst = rel;
-      name = e.name;
-    }
-  }
-  return {worst, name};
-}
-
-constexpr double kPoorCondition = 1e6;     // condition number above which some combination is poorly determined
-constexpr double kPoorRelativeStd = 0.05;  // a relative std above which an estimate is poorly determined
-
-bool poorly_identifiable(const ident::NlsResult& n) {
-  return !identifiable(n) || n.condition_number > kPoorCondition || !(worst_relative_std(n).first <= kPoorRelativeStd);
-}
-
-std::string why_not_identifiable(const ident::NlsResult& n) {
-  std::string why = "rank " + std::to_string(n.rank) + " of " + std::to_string(n.estimates.size()) + " (condition number " +
-                    fmt(n.condition_number, "%.3g") + ")";
-  for (const std::string& u : n.unidentifiable) why += "; " + u;
-  return why;
-}
-
 }  // namespace
 
-bool identifiable(const ident::NlsResult& nls) {
-  return nls.rank == static_cast<int>(nls.estimates.size()) && !nls.estimates.empty();
-}
-
 Flags identification_flags(const IdentificationRun& run) {
-  const ident::IdentificationResult& r = run.result;
-  const ident::NlsResult& n = r.nls;
-  Flags flags;
-  const std::string stage = "identify";
-  if (!r.ok)
-    flags.push_back({stage, "identification_failed",
-                     "The fit did not succeed (" + std::string(ident::to_string(r.status)) + ": " + r.message +
-                         "). Give data that excite every parameter (a longer or richer experiment, identification.design = "
-                         "true) or a better start (identification.start, [controller_model])."});
-  if (!identifiable(n))
-    flags.push_back({stage, "not_identifiable",
-                     "The parameters are not separately identifiable from these data: " + why_not_identifiable(n) +
-                         ". Their covariance is infinite along those directions, so estimates.json says identifiable: false "
-                         "and no later stage (uncertainty.from_identification, flgrip study) uses it. Use an experiment "
-                         "that moves both joints over a range with large accelerations (identification.design = true), "
-                         "or estimate fewer parameters."});
-  else if (poorly_identifiable(n)) {
-    const auto [worst, name] = worst_relative_std(n);
-    std::string why;
-    if (n.condition_number > kPoorCondition)
-      why = "condition number " + fmt(n.condition_number, "%.3g") + " (flagged above " + fmt(kPoorCondition, "%.0e") + ")";
-    if (!(worst <= kPoorRelativeStd))
-      why += (why.empty() ? "" : ", ") + name + " has " + fmt(100.0 * worst, "%.3g") + " % relative std (flagged above " +
-             fmt(100.0 * kPoorRelativeStd, "%.3g") + " %)";
-    flags.push_back({stage, "poorly_identifiable",
-                     "Some parameters are poorly identified: " + why + ". The covariance is honest but wide; an excitation "
-                         "with larger accelerations over a wider range (identification.design = true, more "
-                         "excitation.harmonics or duration) separates inertia from gravity."});
-  }
-  if (run.design != nullptr && !run.design->feasible)
-    flags.push_back({stage, "excitation_infeasible",
-                     "The designed excitation violates its own position, velocity or torque limits by up to " +
-                         fmt(100.0 * run.design->max_violation, "%.3g") +
-                         " % (relative, on a 1 ms grid, with the nominal model): the experiment leaves the limits it was "
-                         "designed for. Raise identification.tau_max1/2 or dq_max1/2 if the rig allows (a heavier gripper "
-                         "needs more torque to hold itself), widen the position range, lower excitation.base_frequency or "
-                         "harmonics, or give more identification.design_evaluations."});
-  if (run.repetitions != nullptr) {
-    const ident::RepetitionSummary& rep = *run.repetitions;
-    std::string why;
-    if (rep.failures > 0)
-      why = std::to_string(rep.failures) + " of " + std::to_string(rep.repetitions) + " repetitions failed (first: " +
-            std::to_string(rep.first_failure) + ")";
-    for (const ident::ParameterStatistics& p : rep.parameters)
-      if (p.coverage_high < 0.95)
-        why += (why.empty() ? "" : "; ") + std::string("the 95 % intervals of ") + p.name + " hold the truth in only " +
-               fmt(100.0 * p.coverage95, "%.3g") + " % of the repetitions (Wilson 95 % upper end " +
-               fmt(100.0 * p.coverage_high, "%.3g") + " %)";
-    if (!why.empty())
-      flags.push_back({stage, "validation_failed",
-                       "Validation by repetition failed: " + why +
-                           ". The reported uncertainty is not trustworthy for this experiment: look for a bias (sampling, "
-                           "filter window identification.filter_half_window, unmodelled payload or friction) before "
-                           "using the estimates."});
-  }
-  return flags;
+  return flags_of("identify", ident::identification_findings(run.result, run.design, run.repetitions));
 }
 
 std::string identification_summary_json(const IdentificationRun& run) {
@@ -647,7 +565,7 @@ robust::CorrelatedParameters read_identification_estimates(const std::string& pa
 IdentificationOutcome identification_outcome(const IdentificationRun& run) {
   IdentificationOutcome o;
   const ident::NlsResult& n = run.result.nls;
-  o.usable = run.result.ok && identifiable(n);  // as identification_usable reads summary.json
+  o.usable = ident::estimate_usable(run.result);  // as identification_usable reads summary.json
   o.flags = identification_flags(run);
   o.document = json::parse(estimates_json(run));  // what estimates.json holds
   if (!o.usable) return o;

@@ -41,12 +41,8 @@ struct IdentificationRun {
   Vec2 angle_noise_std = Vec2::Constant(std::nan(""));  ///< [rad] when known (simulated sensors)
 };
 
-/// False when the estimate's Jacobian is rank deficient (some combination of the parameters does not
-/// change the torques): the covariance is then infinite along it, and no later stage may use it.
-bool identifiable(const ident::NlsResult& nls);
-
-/// The checks an identification fails (stage "identify"): identification_failed, not_identifiable,
-/// poorly_identifiable, excitation_infeasible, validation_failed (docs/architecture.md).
+/// ident::identification_findings of the run (identification_failed, not_identifiable,
+/// poorly_identifiable, excitation_infeasible, validation_failed), as flags of stage "identify".
 Flags identification_flags(const IdentificationRun& run);
 
 /// summary.json of `flgrip identify`: study, status, ok, identifiable, flags (the estimates are in

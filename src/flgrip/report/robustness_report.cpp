@@ -14,6 +14,7 @@
 #include "flgrip/core/version.hpp"
 #include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
+#include "flgrip/robust/findings.hpp"
 #include "flgrip/robust/metrics.hpp"
 #include "flgrip/robust/sampling.hpp"
 #include "flgrip/robust/statistics.hpp"
@@ -29,14 +30,8 @@ json interval(const robust::Interval& i) { return json::array({number(i.low), nu
 
 using robust::MetricColumn;
 using robust::metric_columns;
+using robust::successful_values;
 
-std::vector<double> successful_values(const robust::Campaign& c, const MetricColumn& column) {
-  std::vector<double> v;
-  v.reserve(c.samples.size());
-  for (const robust::SampleResult& s : c.samples)
-    if (s.status == sim::Status::success) v.push_back(column.get(s.metrics));
-  return v;
-}
 
 std::vector<double> worse_joint(const robust::Campaign& c, const std::string& metric) {
   std::vector<double> v;
@@ -80,62 +75,7 @@ std::string describe_uncertainty(const std::vector<robust::UncertainParameter>& 
 }  // namespace
 
 Flags robustness_flags(const RobustnessRun& run) {
-  const robust::Campaign& c = run.campaign;
-  const std::string stage = "robustness";
-  Flags flags;
-  if (!run.nominal.ok())
-    flags.push_back({stage, "nominal_failed",
-                     "The nominal run (no mismatch) fails: " + std::string(sim::to_string(run.nominal.status)) + ": " +
-                         run.nominal.message + ". Fix the study's own move, gains or [sim] first."});
-  std::size_t failed = 0;
-  std::string reasons;
-  for (const auto& [reason, count] : c.failure_reasons) {
-    if (reason == "non_physical") continue;
-    failed += count;
-    reasons += (reasons.empty() ? "" : ", ") + std::to_string(count) + " " + reason + " (first: sample " +
-               std::to_string(c.first_failure_index.at(reason)) + ")";
-  }
-  if (failed > 0)
-    flags.push_back({stage, "failed_samples",
-                     std::to_string(failed) + " of " + std::to_string(c.samples.size()) + " simulations failed (" +
-                         reasons +
-                         "); the statistics cover only the successful ones. Replay one with --replay I; raise "
-                         "sim.max_steps or narrow the [uncertainty] if the failures are not what the study is about."});
-  if (c.non_physical.rejected > 0)
-    flags.push_back({stage, "non_physical_draws",
-                     std::to_string(c.non_physical.rejected) + " of " + std::to_string(c.samples.size()) +
-                         " draws were non-physical (e.g. a negative mass) and rejected (uncertainty.non_physical = "
-                         "reject); the statistics cover only the others. Narrow the distributions, or choose "
-                         "non_physical = resample or truncate."});
-  struct Spec {
-    std::string metric;
-    double limit;
-    const char *what, *unit, *change;
-  };
-  for (int j = 0; j < 2; ++j) {
-    const std::string n = std::to_string(j + 1);
-    const Spec specs[] = {
-        {"final_error" + n, run.final_error_limit[j], "final-error spec", "rad",
-         "integral action ([controller] ki), higher gains or a better model of the gripper and what it holds reduce it"},
-        {"peak_abs_torque" + n, run.torque_limit[j], "torque spec", "N m",
-         "lower gains, a longer Ta or robust tuning (flgrip tune with tuning.robust = true) reduce it"}};
-    for (const Spec& spec : specs) {
-      if (!std::isfinite(spec.limit)) continue;
-      for (const MetricColumn& m : metric_columns()) {
-        if (m.name != spec.metric) continue;
-        const robust::Exceedance e = robust::exceedance(successful_values(c, m), spec.limit);
-        if (!(e.ci95.low > kSpecExceedanceFlag)) continue;
-        flags.push_back({stage, "spec_exceeded",
-                         "Joint " + n + " misses its " + spec.what + " (" + spec.metric + " <= " + fmt(spec.limit, "%.3g") +
-                             " " + spec.unit + ") in " + fmt(100.0 * e.probability, "%.3g") + " % of the " +
-                             std::to_string(e.n) + " grippers (Wilson 95 % [" + fmt(100.0 * e.ci95.low, "%.3g") + ", " +
-                             fmt(100.0 * e.ci95.high, "%.3g") + "] %; flagged above " +
-                             fmt(100.0 * kSpecExceedanceFlag, "%.3g") + " %): " + spec.change +
-                             ", or the spec is tighter than this controller can meet."});
-      }
-    }
-  }
-  return flags;
+  return flags_of("robustness", robust::campaign_findings(run.campaign, run.nominal, run.final_error_limit, run.torque_limit));
 }
 
 std::string samples_csv_header(const RobustnessRun& run) {
@@ -218,22 +158,14 @@ std::string robustness_summary_json(const RobustnessRun& run) {
                        {"cvar95", number(s.cvar95)}};
   }
   json specs = json::array();
-  for (int j = 0; j < 2; ++j) {
-    const std::string n = std::to_string(j + 1);
-    for (const auto& [metric, limit] : {std::pair<std::string, double>{"final_error" + n, run.final_error_limit[j]},
-                                        std::pair<std::string, double>{"peak_abs_torque" + n, run.torque_limit[j]}}) {
-      if (!std::isfinite(limit)) continue;
-      for (const MetricColumn& m : metric_columns())
-        if (m.name == metric) {
-          const robust::Exceedance e = robust::exceedance(successful_values(c, m), limit);
-          specs.push_back({{"metric", metric},
-                           {"limit", limit},
-                           {"count", e.count},
-                           {"n", e.n},
-                           {"probability", number(e.probability)},
-                           {"wilson_ci95", interval(e.ci95)}});
-        }
-    }
+  for (const robust::SpecExceedance& spec : robust::spec_exceedances(c, run.final_error_limit, run.torque_limit)) {
+    const robust::Exceedance& e = spec.exceedance;
+    specs.push_back({{"metric", spec.metric},
+                     {"limit", spec.limit},
+                     {"count", e.count},
+                     {"n", e.n},
+                     {"probability", number(e.probability)},
+                     {"wilson_ci95", interval(e.ci95)}});
   }
   json uncertain = json::array();
   for (const robust::UncertainParameter& p : run.uncertain)

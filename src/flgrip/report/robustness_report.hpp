@@ -41,12 +41,8 @@ struct RobustnessRun {
   const char* interrupted_in = nullptr;  ///< the phase after the campaign that Ctrl-C stopped, if any
 };
 
-/// A spec is flagged when more than this fraction of the ensemble exceeds it, demonstrably (the
-/// Wilson 95 % interval's lower end above it): more than 1 gripper in 20 misses the spec.
-inline constexpr double kSpecExceedanceFlag = 0.05;
-
-/// The checks a campaign fails (stage "robustness"): nominal_failed, failed_samples,
-/// non_physical_draws, spec_exceeded (docs/architecture.md).
+/// robust::campaign_findings of the run (nominal_failed, failed_samples, non_physical_draws,
+/// spec_exceeded), as flags of stage "robustness".
 Flags robustness_flags(const RobustnessRun& run);
 
 /// envelopes.csv: t, then P5, P50, P95 of e1 and of e2 [rad].

@@ -9,6 +9,7 @@
 #include "flgrip/core/version.hpp"
 #include "flgrip/report/format.hpp"
 #include "flgrip/model/dynamics.hpp"
+#include "flgrip/sim/findings.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -33,13 +34,7 @@ void append_row(std::string& out, double t, std::initializer_list<Vec2> cols) {
 
 const char* trajectory_csv_header() { return "t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2"; }
 Flags simulation_flags(const SimulationRun& run, const std::string& stage) {
-  const sim::SimSummary& s = run.summary;
-  if (s.ok()) return {};
-  return {{stage, "simulation_failed",
-           "The simulation stopped at t = " + fmt(s.t_reached) + " s of " + fmt(run.options.t_end) + " s (" +
-               std::string(sim::to_string(s.status)) + ": " + s.message +
-               "); the metrics cover only that part. Change the gains, the move or [sim] (max_steps, rtol) so that it runs "
-               "to the end."}};
+  return flags_of(stage, sim::simulation_findings(run.summary, run.options.t_end));
 }
 
 std::string trajectory_csv(const sim::TrajectoryLog& log) {

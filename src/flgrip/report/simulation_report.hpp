@@ -32,7 +32,7 @@ struct PlotSet {
 
 /// The header line of trajectory_csv (no newline): the one place its columns are named.
 const char* trajectory_csv_header();
-/// The checks a simulation fails (stage "simulate"): "simulation_failed" when it did not reach t_end.
+/// sim::simulation_findings of the run (simulation_failed: it did not reach t_end), as flags of `stage`.
 Flags simulation_flags(const SimulationRun& run, const std::string& stage = "simulate");
 
 /// CSV with header t,q1,q2,dq1,dq2,ddq1,ddq2,qd1,qd2,dqd1,dqd2,ddqd1,ddqd2,tau1,tau2,e1,e2 (SI, rad).

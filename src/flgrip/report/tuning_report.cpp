@@ -11,6 +11,7 @@
 #include "flgrip/core/version.hpp"
 #include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
+#include "flgrip/tune/findings.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -20,53 +21,7 @@ nlohmann::json limit(double v) { return std::isfinite(v) ? nlohmann::json(v) : n
 }  // namespace
 
 Flags tuning_flags(const TuningRun& run) {
-  const tune::TuningResult& r = run.result;
-  const std::string stage = "tune";
-  Flags flags;
-  if (!r.feasible)
-    flags.push_back({stage, "infeasible",
-                     "No evaluated point meets the limits: the returned one (the best found) " +
-                         (r.recheck.ok() ? "exceeds them by up to " + fmt(100.0 * r.max_violation, "%.3g") + " %"
-                                         : "fails to simulate (" + std::string(sim::to_string(r.recheck.status)) + ")") +
-                         " in its re-check. Relax tuning.tau_max1/2 (or dq_max, overshoot_max), widen the variable bounds, "
-                         "or give more tuning.max_evaluations or a global tuning.algorithm."});
-  std::string at_bounds;
-  for (std::size_t i = 0; i < run.options.variables.size() && i < r.x.size(); ++i) {
-    const tune::Variable& v = run.options.variables[i];
-    const double tol = 1e-6 * (v.upper - v.lower);  // as tune() reports active bounds
-    if (r.x[i] <= v.lower + tol) at_bounds += (at_bounds.empty() ? "" : ", ") + v.name + " at its lower bound " + fmt(v.lower);
-    if (r.x[i] >= v.upper - tol) at_bounds += (at_bounds.empty() ? "" : ", ") + v.name + " at its upper bound " + fmt(v.upper);
-  }
-  if (!at_bounds.empty())
-    flags.push_back({stage, "gains_at_bounds",
-                     "The tuned values sit on the search bounds (" + at_bounds +
-                         "): the optimum may lie outside them. Widen those [tuning] bounds (LOWER UPPER) if such values "
-                         "are acceptable, or add the limit that should bind (torque, tuning.dq_max, overshoot_max, "
-                         "sampling and noise in [controller])."});
-  if (run.robust != nullptr && run.verified != nullptr) {
-    std::string not_met;
-    for (int k = 0; k < 2; ++k) {
-      if (!std::isfinite(run.options.tau_max[k])) continue;
-      const robust::Exceedance& e = run.verified->torque_exceedance[k];
-      if (!tune::chance_constraint_holds(*run.verified, run.options.tau_max, k, run.robust->alpha))
-        not_met += (not_met.empty() ? "" : "; ") + std::string("P(peak tau") + std::to_string(k + 1) + " > " +
-                   fmt(1e3 * run.options.tau_max[k]) + " mN m) = " + fmt(100.0 * e.probability, "%.3g") +
-                   " %, Wilson 95 % upper end " + fmt(100.0 * e.ci95.high, "%.3g") + " %";
-    }
-    if (!not_met.empty())
-      flags.push_back({stage, "chance_constraint_not_demonstrated",
-                       "On the fresh ensemble of " + std::to_string(run.verified->samples) +
-                           " grippers the torque chance constraint (alpha = " + fmt(100.0 * run.robust->alpha, "%.3g") +
-                           " %) is not demonstrated: " + not_met +
-                           ". Give more tuning.backoff_rounds or a larger tuning.ensemble_samples, or relax tuning.alpha "
-                           "or the torque limits."});
-    if (run.verified->failures > 0)
-      flags.push_back({stage, "verification_failures",
-                       std::to_string(run.verified->failures) + " of " + std::to_string(run.verified->samples) +
-                           " simulations of the tuned gains on the fresh ensemble failed: those "
-                           "grippers are not controlled. Narrow the [uncertainty] or lower the gains' upper bounds."});
-  }
-  return flags;
+  return flags_of("tune", tune::tuning_findings(run.options, run.result, run.robust, run.verified));
 }
 
 std::string tuned_ini(const TuningRun& run) {

@@ -28,8 +28,8 @@ struct TuningRun {
   const tune::Landscape* landscape = nullptr;     ///< two-variable nominal studies
 };
 
-/// The checks a tuning fails (stage "tune"): infeasible, gains_at_bounds, and for a robust tuning
-/// chance_constraint_not_demonstrated and verification_failures (docs/architecture.md).
+/// tune::tuning_findings of the run (infeasible, gains_at_bounds, and for a robust tuning
+/// chance_constraint_not_demonstrated and verification_failures), as flags of stage "tune".
 Flags tuning_flags(const TuningRun& run);
 
 std::string tuned_ini(const TuningRun& run);

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "flgrip/core/parallel.hpp"
+#include "flgrip/robust/campaign.hpp"
 
 namespace flgrip::robust {
 
@@ -20,6 +21,14 @@ const std::vector<MetricColumn>& metric_columns() {
     return c;
   }();
   return columns;
+}
+
+std::vector<double> successful_values(const Campaign& c, const MetricColumn& column) {
+  std::vector<double> v;
+  v.reserve(c.samples.size());
+  for (const SampleResult& s : c.samples)
+    if (s.status == sim::Status::success) v.push_back(column.get(s.metrics));
+  return v;
 }
 
 int parallel_for(std::size_t n, int threads, const sim::SimOptions& options,

@@ -23,6 +23,11 @@ struct MetricColumn {
 /// max_abs_error, rms_error, final_error, peak_abs_torque, saturated_fraction for joints 1, 2.
 const std::vector<MetricColumn>& metric_columns();
 
+struct Campaign;
+/// The values of `column` over the successful samples of `c`, in sample order (what every
+/// statistic and spec of a campaign is computed on).
+std::vector<double> successful_values(const Campaign& c, const MetricColumn& column);
+
 /// Calls body(i, simulator) for i in [0, n) on `threads` threads (0 = all cores) by
 /// flgrip::parallel_for (core/parallel.hpp: a static partition of the indices, the lowest failed
 /// index's exception rethrown), each worker with its own Simulator built from `options`; `body`

@@ -473,9 +473,8 @@ TuningResult optimize(const sim::Scenario& base, const sim::SimOptions& sim_opti
   r.feasible = r.recheck.ok() && r.max_violation <= 0.0;
   for (std::size_t i = 0; i < n; ++i) {
     const Variable& v = options.variables[i];
-    const double tol = 1e-6 * (v.upper - v.lower);
-    if (r.x[i] <= v.lower + tol) r.active.push_back(v.name + " at its lower bound");
-    if (r.x[i] >= v.upper - tol) r.active.push_back(v.name + " at its upper bound");
+    if (at_lower_bound(v, r.x[i])) r.active.push_back(v.name + " at its lower bound");
+    if (at_upper_bound(v, r.x[i])) r.active.push_back(v.name + " at its upper bound");
   }
   r.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
   return r;

@@ -24,6 +24,11 @@ struct Variable {
   double lower, upper, start;
 };
 
+/// x sits on v's lower (upper) bound: within 1e-6 times the bounds' span of it. The one rule for
+/// TuningResult::active and the finding gains_at_bounds (tune/findings.hpp).
+inline bool at_lower_bound(const Variable& v, double x) { return x <= v.lower + 1e-6 * (v.upper - v.lower); }
+inline bool at_upper_bound(const Variable& v, double x) { return x >= v.upper - 1e-6 * (v.upper - v.lower); }
+
 /// rms_error, max_error, final_error: sums over the joints [rad]; ise: the sum of the integrals of
 /// e_j^2 over [0, t_end] [rad^2 s]. Smooth (usable with gradients): rms_error and ise.
 enum class Objective { rms_error, max_error, final_error, ise };
