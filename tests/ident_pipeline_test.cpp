@@ -15,6 +15,7 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/findings.hpp"
 #include "flgrip/ident/identify.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/ident/repetition.hpp"
@@ -456,6 +457,95 @@ TEST(IdentPipeline, EveryValidationRuleNamesTheField) {
   test::expect_input_error(
       [&] { repeat_identification(experiment().truth, plant(), sensors, good, {}); },
       "sample_rate", "repeat_identification: sensors");
+}
+
+
+// The checks of an identification (ident/findings.hpp), on hand-made results: each threshold
+// flags a value above it and not one below.
+IdentificationResult fitted(double condition_number, double relative_std) {
+  IdentificationResult r;
+  r.ok = true;
+  r.status = IdentificationStatus::ok;
+  r.nls.estimates = {{"m1", 0.1, 0.1 * relative_std, 0.0, 0.0}, {"m2", 0.2, 0.2 * relative_std * 0.5, 0.0, 0.0}};
+  r.nls.rank = 2;
+  r.nls.condition_number = condition_number;
+  return r;
+}
+
+std::vector<std::string> checks(const Findings& findings) {
+  std::vector<std::string> out;
+  for (const Finding& f : findings) out.push_back(f.check);
+  return out;
+}
+
+TEST(IdentFindings, ConditionNumberAboveItsThresholdIsPoorlyIdentifiedBelowIsNot) {
+  const IdentificationResult good = fitted(0.5 * kPoorCondition, 0.5 * kPoorRelativeStd);
+  EXPECT_FALSE(poorly_identifiable(good.nls));
+  EXPECT_TRUE(identification_findings(good, nullptr, nullptr).empty());
+  const IdentificationResult poor = fitted(2.0 * kPoorCondition, 0.5 * kPoorRelativeStd);
+  EXPECT_TRUE(poorly_identifiable(poor.nls));
+  const Findings f = identification_findings(poor, nullptr, nullptr);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"poorly_identifiable"});
+  EXPECT_NE(f[0].message.find("condition number 2e+06 (flagged above 1e+06)"), std::string::npos) << f[0].message;
+  EXPECT_TRUE(estimate_usable(poor));  // poorly identified, yet usable: its finding travels with it
+}
+
+TEST(IdentFindings, RelativeStdAboveItsThresholdIsPoorlyIdentifiedAndNamesTheParameter) {
+  const IdentificationResult poor = fitted(10.0, 2.0 * kPoorRelativeStd);  // m1 10 %, m2 5 %
+  const Findings f = identification_findings(poor, nullptr, nullptr);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"poorly_identifiable"});
+  EXPECT_NE(f[0].message.find("m1 has 10 % relative std (flagged above 5 %)"), std::string::npos) << f[0].message;
+  EXPECT_EQ(f[0].message.find("condition number"), std::string::npos) << f[0].message;
+  EXPECT_DOUBLE_EQ(worst_relative_std(poor.nls).first, 2.0 * kPoorRelativeStd);
+  EXPECT_EQ(worst_relative_std(poor.nls).second, "m1");
+  IdentificationResult infinite = fitted(10.0, 0.01);
+  infinite.nls.estimates[1].std = kInf;  // an infinite std counts as the worst
+  EXPECT_TRUE(poorly_identifiable(infinite.nls));
+  EXPECT_EQ(worst_relative_std(infinite.nls).second, "m2");
+}
+
+TEST(IdentFindings, RankDeficiencyIsNotIdentifiableAndUnusableAndFailureIsFlagged) {
+  IdentificationResult r = fitted(kInf, 0.01);
+  r.nls.rank = 1;
+  r.nls.unidentifiable = {"m1 and m2 move together"};
+  EXPECT_FALSE(identifiable(r.nls));
+  EXPECT_FALSE(estimate_usable(r));
+  EXPECT_EQ(why_not_identifiable(r.nls), "rank 1 of 2 (condition number n/a); m1 and m2 move together");
+  EXPECT_EQ(checks(identification_findings(r, nullptr, nullptr)), std::vector<std::string>{"not_identifiable"});
+  EXPECT_FALSE(identifiable(NlsResult{}));  // no estimate at all
+  r = fitted(10.0, 0.01);
+  r.ok = false;
+  r.status = IdentificationStatus::no_convergence;
+  EXPECT_FALSE(estimate_usable(r));
+  EXPECT_EQ(checks(identification_findings(r, nullptr, nullptr)), std::vector<std::string>{"identification_failed"});
+}
+
+TEST(IdentFindings, InfeasibleDesignAndFailedValidationAreFlagged) {
+  const IdentificationResult r = fitted(10.0, 0.01);
+  ExcitationDesign design;
+  design.feasible = true;
+  EXPECT_TRUE(identification_findings(r, &design, nullptr).empty());
+  design.feasible = false;
+  design.max_violation = 0.25;
+  const Findings f = identification_findings(r, &design, nullptr);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"excitation_infeasible"});
+  EXPECT_NE(f[0].message.find("by up to 25 %"), std::string::npos) << f[0].message;
+
+  RepetitionSummary rep;
+  rep.repetitions = 50;
+  rep.parameters.resize(1);
+  rep.parameters[0].name = "m1";
+  rep.parameters[0].coverage95 = 0.94;
+  rep.parameters[0].coverage_high = 0.99;  // not demonstrably below 95 %
+  EXPECT_TRUE(identification_findings(r, nullptr, &rep).empty());
+  rep.parameters[0].coverage_high = 0.5 * (kValidationCoverage + 0.94);  // demonstrably below
+  EXPECT_EQ(checks(identification_findings(r, nullptr, &rep)), std::vector<std::string>{"validation_failed"});
+  rep.parameters[0].coverage_high = 0.99;
+  rep.failures = 1;
+  rep.first_failure = 7;
+  const Findings g = identification_findings(r, nullptr, &rep);
+  ASSERT_EQ(checks(g), std::vector<std::string>{"validation_failed"});
+  EXPECT_NE(g[0].message.find("1 of 50 repetitions failed (first: 7)"), std::string::npos) << g[0].message;
 }
 
 }  // namespace

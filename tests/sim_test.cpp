@@ -13,6 +13,7 @@
 
 #include "flgrip/control/controller.hpp"
 #include "flgrip/model/dynamics.hpp"
+#include "flgrip/sim/findings.hpp"
 #include "flgrip/sim/linear_error.hpp"
 #include "flgrip/sim/result.hpp"
 #include "flgrip/sim/scenario.hpp"
@@ -882,6 +883,21 @@ TEST(SimOptions, IntegratorAndStatusNamesRoundTrip) {
   test::expect_input_error([] { sim::parse_integrator("rk4", "cli"); }, "integrator", "cli");
   EXPECT_EQ(sim::to_string(Status::success), "success");
   EXPECT_EQ(sim::to_string(Status::max_steps), "max_steps");
+}
+
+
+// The check of a simulation (sim/findings.hpp): a run that stopped early is flagged with where.
+TEST(SimFindings, ARunThatStoppedBeforeItsEndIsFlaggedACompleteOneIsNot) {
+  sim::SimSummary s;
+  s.t_reached = 2.0;
+  EXPECT_TRUE(sim::simulation_findings(s, 2.0).empty());
+  s.status = Status::max_steps;
+  s.message = "step limit";
+  s.t_reached = 0.75;
+  const Findings f = sim::simulation_findings(s, 2.0);
+  ASSERT_EQ(f.size(), 1U);
+  EXPECT_EQ(f[0].check, "simulation_failed");
+  EXPECT_EQ(f[0].message.rfind("The simulation stopped at t = 0.75 s of 2 s (max_steps: step limit);", 0), 0U) << f[0].message;
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "flgrip/core/error.hpp"
 #include "flgrip/sim/simulate.hpp"
 #include "smoke.hpp"
+#include "flgrip/tune/findings.hpp"
 #include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::tune {
@@ -242,6 +243,67 @@ TEST(TuneObjective, IsTheSumOverTheJointsOfTheChosenMetric) {
   EXPECT_EQ(objective_value(Objective::max_error, m), 8.0);
   EXPECT_EQ(objective_value(Objective::final_error, m), 18.0);
   EXPECT_EQ(objective_value(Objective::ise, m), 30.0);
+}
+
+
+// The checks of a tuning (tune/findings.hpp), on hand-made results.
+std::vector<std::string> checks(const Findings& findings) {
+  std::vector<std::string> out;
+  for (const Finding& f : findings) out.push_back(f.check);
+  return out;
+}
+
+TEST(TuningFindings, ValuesWithinTheBoundRuleOfTheirBoundsAreFlaggedInteriorOnesAreNot) {
+  TuningOptions options;
+  options.variables = {{"omega0_1", 10.0, 110.0, 50.0}, {"ta", 0.1, 0.2, 0.15}};
+  TuningResult r;
+  r.feasible = true;
+  r.x = {50.0, 0.15};
+  EXPECT_TRUE(tuning_findings(options, r, nullptr, nullptr).empty());
+  // The rule: within 1e-6 of the span (100 for omega0_1) of a bound.
+  r.x = {110.0 - 0.5e-4, 0.15};
+  EXPECT_TRUE(at_upper_bound(options.variables[0], r.x[0]));
+  Findings f = tuning_findings(options, r, nullptr, nullptr);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"gains_at_bounds"});
+  EXPECT_NE(f[0].message.find("(omega0_1 at its upper bound 110)"), std::string::npos) << f[0].message;
+  r.x = {110.0 - 2e-4, 0.15};
+  EXPECT_FALSE(at_upper_bound(options.variables[0], r.x[0]));
+  EXPECT_TRUE(tuning_findings(options, r, nullptr, nullptr).empty());
+  r.x = {50.0, 0.1};
+  EXPECT_TRUE(at_lower_bound(options.variables[1], r.x[1]));
+  f = tuning_findings(options, r, nullptr, nullptr);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"gains_at_bounds"});
+  EXPECT_NE(f[0].message.find("(ta at its lower bound 0.1)"), std::string::npos) << f[0].message;
+}
+
+TEST(TuningFindings, InfeasibleResultAndAFreshEnsembleThatMissesTheChanceConstraintAreFlagged) {
+  TuningOptions options;
+  options.variables = {{"omega0_1", 10.0, 110.0, 50.0}};
+  options.tau_max = Vec2(0.008, kInf);
+  TuningResult r;
+  r.x = {50.0};
+  r.feasible = false;
+  r.max_violation = 0.125;
+  Findings f = tuning_findings(options, r, nullptr, nullptr);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"infeasible"});
+  EXPECT_NE(f[0].message.find("exceeds them by up to 12.5 %"), std::string::npos) << f[0].message;
+  r.feasible = true;
+  RobustTuning robust;
+  robust.alpha = 0.05;
+  RobustVerification v;
+  v.samples = 1000;
+  v.torque_exceedance[0].probability = 0.03;
+  v.torque_exceedance[0].ci95 = {0.02, 0.045};  // demonstrated at alpha
+  v.torque_exceedance[1].ci95 = {0.5, 0.9};     // joint 2 has no torque limit
+  EXPECT_TRUE(tuning_findings(options, r, &robust, &v).empty());
+  EXPECT_TRUE(tuning_findings(options, r, &robust, nullptr).empty());  // nothing verified, nothing judged
+  v.torque_exceedance[0].ci95.high = 0.06;
+  f = tuning_findings(options, r, &robust, &v);
+  ASSERT_EQ(checks(f), std::vector<std::string>{"chance_constraint_not_demonstrated"});
+  EXPECT_NE(f[0].message.find("P(peak tau1 > 8 mN m) = 3 %, Wilson 95 % upper end 6 %"), std::string::npos) << f[0].message;
+  v.torque_exceedance[0].ci95.high = 0.045;
+  v.failures = 3;
+  EXPECT_EQ(checks(tuning_findings(options, r, &robust, &v)), std::vector<std::string>{"verification_failures"});
 }
 
 }  // namespace flgrip::tune
