@@ -472,12 +472,6 @@ IdentificationResult fitted(double condition_number, double relative_std) {
   return r;
 }
 
-std::vector<std::string> checks(const Findings& findings) {
-  std::vector<std::string> out;
-  for (const Finding& f : findings) out.push_back(f.check);
-  return out;
-}
-
 TEST(IdentFindings, ConditionNumberAboveItsThresholdIsPoorlyIdentifiedBelowIsNot) {
   const IdentificationResult good = fitted(0.5 * kPoorCondition, 0.5 * kPoorRelativeStd);
   EXPECT_FALSE(poorly_identifiable(good.nls));
@@ -485,7 +479,7 @@ TEST(IdentFindings, ConditionNumberAboveItsThresholdIsPoorlyIdentifiedBelowIsNot
   const IdentificationResult poor = fitted(2.0 * kPoorCondition, 0.5 * kPoorRelativeStd);
   EXPECT_TRUE(poorly_identifiable(poor.nls));
   const Findings f = identification_findings(poor, nullptr, nullptr);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"poorly_identifiable"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"poorly_identifiable"});
   EXPECT_NE(f[0].message.find("condition number 2e+06 (flagged above 1e+06)"), std::string::npos) << f[0].message;
   EXPECT_TRUE(estimate_usable(poor));  // poorly identified, yet usable: its finding travels with it
 }
@@ -493,7 +487,7 @@ TEST(IdentFindings, ConditionNumberAboveItsThresholdIsPoorlyIdentifiedBelowIsNot
 TEST(IdentFindings, RelativeStdAboveItsThresholdIsPoorlyIdentifiedAndNamesTheParameter) {
   const IdentificationResult poor = fitted(10.0, 2.0 * kPoorRelativeStd);  // m1 10 %, m2 5 %
   const Findings f = identification_findings(poor, nullptr, nullptr);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"poorly_identifiable"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"poorly_identifiable"});
   EXPECT_NE(f[0].message.find("m1 has 10 % relative std (flagged above 5 %)"), std::string::npos) << f[0].message;
   EXPECT_EQ(f[0].message.find("condition number"), std::string::npos) << f[0].message;
   EXPECT_DOUBLE_EQ(worst_relative_std(poor.nls).first, 2.0 * kPoorRelativeStd);
@@ -511,13 +505,13 @@ TEST(IdentFindings, RankDeficiencyIsNotIdentifiableAndUnusableAndFailureIsFlagge
   EXPECT_FALSE(identifiable(r.nls));
   EXPECT_FALSE(estimate_usable(r));
   EXPECT_EQ(why_not_identifiable(r.nls), "rank 1 of 2 (condition number n/a); m1 and m2 move together");
-  EXPECT_EQ(checks(identification_findings(r, nullptr, nullptr)), std::vector<std::string>{"not_identifiable"});
+  EXPECT_EQ(test::checks(identification_findings(r, nullptr, nullptr)), std::vector<std::string>{"not_identifiable"});
   EXPECT_FALSE(identifiable(NlsResult{}));  // no estimate at all
   r = fitted(10.0, 0.01);
   r.ok = false;
   r.status = IdentificationStatus::no_convergence;
   EXPECT_FALSE(estimate_usable(r));
-  EXPECT_EQ(checks(identification_findings(r, nullptr, nullptr)), std::vector<std::string>{"identification_failed"});
+  EXPECT_EQ(test::checks(identification_findings(r, nullptr, nullptr)), std::vector<std::string>{"identification_failed"});
 }
 
 TEST(IdentFindings, InfeasibleDesignAndFailedValidationAreFlagged) {
@@ -528,7 +522,7 @@ TEST(IdentFindings, InfeasibleDesignAndFailedValidationAreFlagged) {
   design.feasible = false;
   design.max_violation = 0.25;
   const Findings f = identification_findings(r, &design, nullptr);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"excitation_infeasible"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"excitation_infeasible"});
   EXPECT_NE(f[0].message.find("by up to 25 %"), std::string::npos) << f[0].message;
 
   RepetitionSummary rep;
@@ -539,13 +533,24 @@ TEST(IdentFindings, InfeasibleDesignAndFailedValidationAreFlagged) {
   rep.parameters[0].coverage_high = 0.99;  // not demonstrably below 95 %
   EXPECT_TRUE(identification_findings(r, nullptr, &rep).empty());
   rep.parameters[0].coverage_high = 0.5 * (kValidationCoverage + 0.94);  // demonstrably below
-  EXPECT_EQ(checks(identification_findings(r, nullptr, &rep)), std::vector<std::string>{"validation_failed"});
+  EXPECT_EQ(test::checks(identification_findings(r, nullptr, &rep)), std::vector<std::string>{"validation_failed"});
   rep.parameters[0].coverage_high = 0.99;
   rep.failures = 1;
   rep.first_failure = 7;
   const Findings g = identification_findings(r, nullptr, &rep);
-  ASSERT_EQ(checks(g), std::vector<std::string>{"validation_failed"});
+  ASSERT_EQ(test::checks(g), std::vector<std::string>{"validation_failed"});
   EXPECT_NE(g[0].message.find("1 of 50 repetitions failed (first: 7)"), std::string::npos) << g[0].message;
+}
+
+TEST(IdentFindings, AnExperimentThatStoppedEarlyIsFlaggedACompleteOneIsNot) {
+  sim::SimSummary experiment;
+  EXPECT_TRUE(experiment_findings(experiment).empty());
+  experiment.status = sim::Status::diverged;
+  experiment.message = "error above 10 rad";
+  const Findings f = experiment_findings(experiment);
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"experiment_failed"});
+  EXPECT_EQ(f[0].message.rfind("The simulated experiment failed (diverged: error above 10 rad), so nothing was identified.", 0), 0U)
+      << f[0].message;
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include "flgrip/robust/findings.hpp"
 #include "flgrip/robust/statistics.hpp"
 #include "flgrip/sim/simulate.hpp"
+#include "test_support.hpp"
 
 namespace flgrip::robust {
 namespace {
@@ -254,18 +255,12 @@ Campaign campaign_with_final_errors(std::size_t n, std::size_t over) {
   return c;
 }
 
-std::vector<std::string> checks(const Findings& findings) {
-  std::vector<std::string> out;
-  for (const Finding& f : findings) out.push_back(f.check);
-  return out;
-}
-
 TEST(CampaignFindings, SpecIsFlaggedOnlyWhenTheWilsonLowerEndOfItsExceedanceIsAboveTheThreshold) {
   const sim::SimSummary nominal;
   const Vec2 final_limit(1e-3, kInf), no_torque = Vec2::Constant(kInf);
   const Campaign clear = campaign_with_final_errors(100, 20);  // 20 %: lower end about 13 %
   const Findings f = campaign_findings(clear, nominal, final_limit, no_torque);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"spec_exceeded"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"spec_exceeded"});
   EXPECT_NE(f[0].message.find("Joint 1 misses its final-error spec (final_error1 <= 0.001 rad) in 20 % of the 100 grippers"),
             std::string::npos)
       << f[0].message;
@@ -281,7 +276,7 @@ TEST(CampaignFindings, SpecIsFlaggedOnlyWhenTheWilsonLowerEndOfItsExceedanceIsAb
   Campaign torque = campaign_with_final_errors(100, 0);
   for (SampleResult& sample : torque.samples) sample.metrics.peak_abs_torque[1] = 0.5;
   const Findings t = campaign_findings(torque, nominal, Vec2::Constant(kInf), Vec2(kInf, 0.4));
-  ASSERT_EQ(checks(t), std::vector<std::string>{"spec_exceeded"});
+  ASSERT_EQ(test::checks(t), std::vector<std::string>{"spec_exceeded"});
   EXPECT_NE(t[0].message.find("Joint 2 misses its torque spec (peak_abs_torque2 <= 0.4 N m)"), std::string::npos) << t[0].message;
 }
 
@@ -292,17 +287,17 @@ TEST(CampaignFindings, FailedNominalFailedSamplesAndRejectedDrawsAreFlaggedApart
   EXPECT_TRUE(campaign_findings(c, nominal, none, none).empty());
   nominal.status = sim::Status::max_steps;
   nominal.message = "too many steps";
-  EXPECT_EQ(checks(campaign_findings(c, nominal, none, none)), std::vector<std::string>{"nominal_failed"});
+  EXPECT_EQ(test::checks(campaign_findings(c, nominal, none, none)), std::vector<std::string>{"nominal_failed"});
   nominal.status = sim::Status::success;
   // Rejected non-physical draws are failures too, but flagged as such, not as failed simulations.
   c.failure_reasons = {{"non_physical", 2}};
   c.first_failure_index = {{"non_physical", 3}};
   c.non_physical.rejected = 2;
-  EXPECT_EQ(checks(campaign_findings(c, nominal, none, none)), std::vector<std::string>{"non_physical_draws"});
+  EXPECT_EQ(test::checks(campaign_findings(c, nominal, none, none)), std::vector<std::string>{"non_physical_draws"});
   c.failure_reasons["diverged"] = 1;
   c.first_failure_index["diverged"] = 5;
   const Findings f = campaign_findings(c, nominal, none, none);
-  ASSERT_EQ(checks(f), (std::vector<std::string>{"failed_samples", "non_physical_draws"}));
+  ASSERT_EQ(test::checks(f), (std::vector<std::string>{"failed_samples", "non_physical_draws"}));
   EXPECT_EQ(f[0].message.rfind("1 of 10 simulations failed (1 diverged (first: sample 5))", 0), 0U) << f[0].message;
 }
 

@@ -1,14 +1,16 @@
 #pragma once
 // Shared helpers of the flgrip test suite: seeded random draws, the paper's reference case and a
-// check that a validate() rule throws InputError naming its field.
+// check that a validate() rule throws InputError naming its field, the ids of a result's findings.
 #include <gtest/gtest.h>
 
 #include <cstdint>
 #include <limits>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "flgrip/core/error.hpp"
+#include "flgrip/core/finding.hpp"
 #include "flgrip/core/random.hpp"
 #include "flgrip/core/types.hpp"
 #include "flgrip/model/parameters.hpp"
@@ -75,6 +77,13 @@ std::string expect_input_error(F&& fn, std::string_view field, std::string_view 
                   << e.what();
     return {};
   }
+}
+
+/// The check ids of `findings`, in their order.
+inline std::vector<std::string> checks(const Findings& findings) {
+  std::vector<std::string> out;
+  for (const Finding& f : findings) out.push_back(f.check);
+  return out;
 }
 
 }  // namespace flgrip::test

@@ -8,6 +8,7 @@
 #include "flgrip/core/error.hpp"
 #include "flgrip/sim/simulate.hpp"
 #include "smoke.hpp"
+#include "test_support.hpp"
 #include "flgrip/tune/findings.hpp"
 #include "flgrip/tune/tuning.hpp"
 
@@ -247,12 +248,6 @@ TEST(TuneObjective, IsTheSumOverTheJointsOfTheChosenMetric) {
 
 
 // The checks of a tuning (tune/findings.hpp), on hand-made results.
-std::vector<std::string> checks(const Findings& findings) {
-  std::vector<std::string> out;
-  for (const Finding& f : findings) out.push_back(f.check);
-  return out;
-}
-
 TEST(TuningFindings, ValuesWithinTheBoundRuleOfTheirBoundsAreFlaggedInteriorOnesAreNot) {
   TuningOptions options;
   options.variables = {{"omega0_1", 10.0, 110.0, 50.0}, {"ta", 0.1, 0.2, 0.15}};
@@ -264,7 +259,7 @@ TEST(TuningFindings, ValuesWithinTheBoundRuleOfTheirBoundsAreFlaggedInteriorOnes
   r.x = {110.0 - 0.5e-4, 0.15};
   EXPECT_TRUE(at_upper_bound(options.variables[0], r.x[0]));
   Findings f = tuning_findings(options, r, nullptr, nullptr);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"gains_at_bounds"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"gains_at_bounds"});
   EXPECT_NE(f[0].message.find("(omega0_1 at its upper bound 110)"), std::string::npos) << f[0].message;
   r.x = {110.0 - 2e-4, 0.15};
   EXPECT_FALSE(at_upper_bound(options.variables[0], r.x[0]));
@@ -272,7 +267,7 @@ TEST(TuningFindings, ValuesWithinTheBoundRuleOfTheirBoundsAreFlaggedInteriorOnes
   r.x = {50.0, 0.1};
   EXPECT_TRUE(at_lower_bound(options.variables[1], r.x[1]));
   f = tuning_findings(options, r, nullptr, nullptr);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"gains_at_bounds"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"gains_at_bounds"});
   EXPECT_NE(f[0].message.find("(ta at its lower bound 0.1)"), std::string::npos) << f[0].message;
 }
 
@@ -285,7 +280,7 @@ TEST(TuningFindings, InfeasibleResultAndAFreshEnsembleThatMissesTheChanceConstra
   r.feasible = false;
   r.max_violation = 0.125;
   Findings f = tuning_findings(options, r, nullptr, nullptr);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"infeasible"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"infeasible"});
   EXPECT_NE(f[0].message.find("exceeds them by up to 12.5 %"), std::string::npos) << f[0].message;
   r.feasible = true;
   RobustTuning robust;
@@ -299,11 +294,11 @@ TEST(TuningFindings, InfeasibleResultAndAFreshEnsembleThatMissesTheChanceConstra
   EXPECT_TRUE(tuning_findings(options, r, &robust, nullptr).empty());  // nothing verified, nothing judged
   v.torque_exceedance[0].ci95.high = 0.06;
   f = tuning_findings(options, r, &robust, &v);
-  ASSERT_EQ(checks(f), std::vector<std::string>{"chance_constraint_not_demonstrated"});
+  ASSERT_EQ(test::checks(f), std::vector<std::string>{"chance_constraint_not_demonstrated"});
   EXPECT_NE(f[0].message.find("P(peak tau1 > 8 mN m) = 3 %, Wilson 95 % upper end 6 %"), std::string::npos) << f[0].message;
   v.torque_exceedance[0].ci95.high = 0.045;
   v.failures = 3;
-  EXPECT_EQ(checks(tuning_findings(options, r, &robust, &v)), std::vector<std::string>{"verification_failures"});
+  EXPECT_EQ(test::checks(tuning_findings(options, r, &robust, &v)), std::vector<std::string>{"verification_failures"});
 }
 
 }  // namespace flgrip::tune

@@ -11,6 +11,7 @@
 #include "flgrip/core/error.hpp"
 #include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/findings.hpp"
 #include "flgrip/ident/identify.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/ident/repetition.hpp"
@@ -66,11 +67,7 @@ int experiment_failed(report::OutputDir& out, const SimulationStudy& study, cons
                std::string(sim::to_string(summary.status)).c_str(), summary.message.c_str());
   out.write("resolved.ini", resolved_ini(study));
   out.write("experiment_failure.txt", summary.message + "\n");
-  const report::Flags flags = {{"identify", "experiment_failed",
-                                "The simulated experiment failed (" + std::string(sim::to_string(summary.status)) +
-                                    ": " + summary.message +
-                                    "), so nothing was identified. Change the excitation ([trajectory] or [excitation]), "
-                                    "the [controller] or [sim] so that the experiment runs to the end."}};
+  const report::Flags flags = report::flags_of("identify", ident::experiment_findings(summary));
   out.write("summary.json", report::identification_failure_summary_json(study.name, study.file, flags));
   report::write_reports(out, "# Identification report: " + study.name + "\n\n" + report::flags_markdown(flags),
                         "flgrip identification: " + study.name);

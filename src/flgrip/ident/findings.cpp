@@ -36,6 +36,14 @@ bool poorly_identifiable(const NlsResult& n) {
 
 bool estimate_usable(const IdentificationResult& result) { return result.ok && identifiable(result.nls); }
 
+Findings experiment_findings(const sim::SimSummary& experiment) {
+  if (experiment.ok()) return {};
+  return {{"experiment_failed", "The simulated experiment failed (" + std::string(sim::to_string(experiment.status)) + ": " +
+                                    experiment.message +
+                                    "), so nothing was identified. Change the excitation ([trajectory] or [excitation]), "
+                                    "the [controller] or [sim] so that the experiment runs to the end."}};
+}
+
 Findings identification_findings(const IdentificationResult& r, const ExcitationDesign* design,
                                  const RepetitionSummary* repetitions) {
   const NlsResult& n = r.nls;

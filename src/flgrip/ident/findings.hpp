@@ -7,6 +7,7 @@
 
 #include "flgrip/core/finding.hpp"
 #include "flgrip/ident/excitation.hpp"
+#include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/identify.hpp"
 #include "flgrip/ident/repetition.hpp"
 
@@ -36,6 +37,10 @@ bool poorly_identifiable(const NlsResult& nls);
 /// A later stage may use the estimate: the fit succeeded and the parameters are identifiable. A
 /// poorly identified (or otherwise flagged) estimate is usable; its findings travel with it.
 bool estimate_usable(const IdentificationResult& result);
+
+/// experiment_failed when the simulated experiment (Experiment::summary) did not run to its end:
+/// nothing can be identified from it. None otherwise.
+Findings experiment_findings(const sim::SimSummary& experiment);
 
 /// The checks `result` fails, in this order: identification_failed (not ok), not_identifiable, else
 /// poorly_identifiable; excitation_infeasible when `design` (the designed excitation, may be null)
