@@ -32,7 +32,6 @@ using robust::MetricColumn;
 using robust::metric_columns;
 using robust::successful_values;
 
-
 std::vector<double> worse_joint(const robust::Campaign& c, const std::string& metric) {
   std::vector<double> v;
   const MetricColumn *a = nullptr, *b = nullptr;
