@@ -23,8 +23,9 @@ template class flgrip::model::ModelTpl<ceres::Jet<double, 9>>;
 namespace flgrip::ident {
 namespace {
 
-// Physical parameters in a fixed order of 9: m1, l1, m2, l2 | payload | viscous1, viscous2,
-// coulomb1, coulomb2. Ceres sees three blocks (4, 1, 4); blocks not estimated are constant.
+// Physical parameters in a fixed order of 9 (the arguments of model::lumped_parameters), named
+// as in model::parameter_fields(): m1, l1, m2, l2 | payload | viscous1, viscous2, coulomb1,
+// coulomb2. Ceres sees three blocks (4, 1, 4); blocks not estimated are constant.
 constexpr int kAll = 9;
 constexpr std::array<const char*, kAll> kNames = {"m1",       "l1",       "m2",       "l2",
                                                   "payload_mass", "viscous1", "viscous2",
@@ -39,24 +40,28 @@ constexpr double kNullShare = 1e-6;
 // per block); a robust loss needs one block per residual, since Ceres applies rho per block.
 constexpr int kChunk = 256;
 
+// The fields of kNames in model::parameter_fields() (their accessors).
+const std::array<const model::ParameterField*, kAll>& fields() {
+  static const std::array<const model::ParameterField*, kAll> f = [] {
+    std::array<const model::ParameterField*, kAll> a{};
+    for (int i = 0; i < kAll; ++i) {
+      a[i] = model::find_parameter_field(kNames[i]);
+      FLGRIP_DEMAND(a[i] != nullptr && "an estimated parameter that is no field of model::Parameters");
+    }
+    return a;
+  }();
+  return f;
+}
+
 std::array<double, kAll> all_values(const model::Parameters& p) {
-  return {p.m1, p.l1, p.m2, p.l2, p.payload_mass, p.viscous[0], p.viscous[1],
-          p.coulomb[0], p.coulomb[1]};
+  std::array<double, kAll> v{};
+  for (int i = 0; i < kAll; ++i) v[i] = fields()[i]->get(p);
+  return v;
 }
 
 void set_value(model::Parameters& p, int i, double v) {
-  switch (i) {
-    case 0: p.m1 = v; break;
-    case 1: p.l1 = v; break;
-    case 2: p.m2 = v; break;
-    case 3: p.l2 = v; break;
-    case 4: p.payload_mass = v; break;
-    case 5: p.viscous[0] = v; break;
-    case 6: p.viscous[1] = v; break;
-    case 7: p.coulomb[0] = v; break;
-    case 8: p.coulomb[1] = v; break;
-    default: FLGRIP_DEMAND(false);
-  }
+  FLGRIP_DEMAND(i >= 0 && i < kAll);
+  fields()[i]->field(p) = v;
 }
 
 std::vector<int> estimated_indices(const Unknowns& u) {

@@ -1,6 +1,8 @@
 #pragma once
 // Physical parameters of the two-link gripper (paper Table 1 as defaults) plus the plant-only
 // effects the paper ignores: a point payload at the tip and smooth joint friction.
+#include <cstddef>
+#include <span>
 #include <string_view>
 
 #include "flgrip/core/types.hpp"
@@ -20,13 +22,56 @@ struct Parameters {
   Vec2 coulomb = Vec2::Zero();          ///< Coulomb friction level per joint [N*m]
   double coulomb_velocity = 1e-3;       ///< tanh smoothing velocity of Coulomb friction [rad/s]
 
-  /// Throws InputError naming `where` and the field unless masses and lengths are positive and
-  /// finite, g, payload and friction are finite and non-negative, coulomb_velocity is positive.
+  /// Throws InputError "<where>: <name> = <value>: <rule>" for the first field (in
+  /// parameter_fields() order) outside its range: masses, lengths and coulomb_velocity must be
+  /// finite and > 0, g, payload and friction finite and >= 0.
   void validate(std::string_view where) const;
 
   bool has_friction() const { return viscous.any() || coulomb.any(); }
   bool operator==(const Parameters&) const = default;
 };
+
+/// The physical range of a parameter field; NaN and infinities are never in it.
+enum class ParameterRange { positive, non_negative, any };
+
+/// How a field's value [SI] is written in a study file.
+enum class StudyUnit { si, degrees };
+
+/// What a field may be used as beyond its nominal value (bits of ParameterField::uses).
+enum ParameterUse : unsigned {
+  kMayBeUncertain = 1U,   ///< the plant's value may be unknown: an [uncertainty] key may vary it
+  kMayBeIdentified = 2U,  ///< an estimates.json may give it (set in the plant and the controller's model)
+};
+
+/// One scalar field of Parameters, as users name it. A Vec2 field is one entry per joint
+/// ("viscous1", "viscous2").
+struct ParameterField {
+  std::string_view name;  ///< as users write it: "m1", "viscous2" (the study key after "plant.")
+  std::string_view unit;  ///< in study units: "kg", "N m s/rad"
+  std::string_view what;  ///< a few words for reports: "mass of link 1"
+  ParameterRange range;
+  StudyUnit study_unit;
+  unsigned uses;                         ///< ParameterUse bits
+  double& (*field)(Parameters&);         ///< the field itself [SI]
+
+  double get(const Parameters& p) const { return field(const_cast<Parameters&>(p)); }  ///< [SI]
+  /// A value [SI] in study units, and back.
+  double to_study(double si) const { return study_unit == StudyUnit::degrees ? rad_to_deg(si) : si; }
+  double from_study(double v) const { return study_unit == StudyUnit::degrees ? deg_to_rad(v) : v; }
+  /// Whether `si` is finite and inside the range.
+  bool contains(double si) const;
+  /// The rule of the range, as validate() words it: "must be a finite number > 0".
+  std::string_view rule() const;
+};
+
+/// How many entries parameter_fields() has.
+inline constexpr std::size_t kNumParameterFields = 11;
+/// Every scalar field of Parameters, once, in a fixed order (the order of validate(), of the
+/// plant's named quantities and of identified.ini). Declaring a new field of Parameters here is
+/// what makes it validated, nameable ([uncertainty], estimates.json) and written to identified.ini.
+std::span<const ParameterField, kNumParameterFields> parameter_fields();
+/// The field called `name`, or nullptr.
+const ParameterField* find_parameter_field(std::string_view name);
 
 /// Number of lumped (base) parameters in the linear-in-parameters form tau = Y pi.
 inline constexpr int kNumLumped = 9;

@@ -314,13 +314,9 @@ std::string identified_ini(const IdentificationRun& run) {
       << "# identified model; the covariance of the estimates is in estimates.json.\n";
   for (const ident::ParameterEstimate& e : run.result.nls.estimates)
     out << "#   " << e.name << " = " << format_number(e.value) << " +- " << format_number(e.std) << " (1 std)\n";
-  out << "\n[controller_model]\n"
-      << "m1 = " << format_number(p.m1) << "\nl1 = " << format_number(p.l1) << "\nm2 = " << format_number(p.m2)
-      << "\nl2 = " << format_number(p.l2) << "\ng = " << format_number(p.g)
-      << "\npayload_mass = " << format_number(p.payload_mass) << "\nviscous1 = " << format_number(p.viscous[0])
-      << "\nviscous2 = " << format_number(p.viscous[1]) << "\ncoulomb1 = " << format_number(p.coulomb[0])
-      << "\ncoulomb2 = " << format_number(p.coulomb[1]) << "\ncoulomb_velocity = " << format_number(p.coulomb_velocity)
-      << "\n";
+  out << "\n[controller_model]\n";
+  for (const model::ParameterField& f : model::parameter_fields())
+    out << f.name << " = " << format_number(f.to_study(f.get(p))) << "\n";
   return out.str();
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "flgrip/core/error.hpp"
 
@@ -34,17 +35,44 @@ Scenario with_tuning_point(const Scenario& base, const TuningPoint& p) {
 
 namespace {
 
-using P = model::Parameters;
 constexpr QuantityRange kPositive{0.0, true}, kNonNegative{0.0, false}, kAny{-kInf, false};
-constexpr unsigned kMismatch = kUncertain | kIdentified;
 
-// A plant parameter: get/set act on the plant, `parameter` on any model::Parameters.
-template <double& (*Field)(P&)>
-Quantity plant(std::string_view name, std::string_view unit, std::string_view what, std::string_view key,
-               QuantityRange range, unsigned uses) {
-  return {name, unit, what, "plant", key, range, uses,
-          [](const Scenario& sc) { return Field(const_cast<P&>(sc.plant)); },
-          [](Scenario& sc, double v) { Field(sc.plant) = v; }, Field, nullptr};
+// The plant's quantities: one per model::parameter_fields() entry, with its name, unit, words,
+// range and uses, study key plant.<name>; get/set act on the plant, `parameter` on any
+// model::Parameters.
+constexpr QuantityRange range_of(model::ParameterRange r) {
+  switch (r) {
+    case model::ParameterRange::positive: return kPositive;
+    case model::ParameterRange::non_negative: return kNonNegative;
+    case model::ParameterRange::any: return kAny;
+  }
+  return kAny;
+}
+
+constexpr unsigned uses_of(unsigned model_uses) {
+  return ((model_uses & model::kMayBeUncertain) != 0 ? kUncertain : 0U) |
+         ((model_uses & model::kMayBeIdentified) != 0 ? kIdentified : 0U);
+}
+
+template <std::size_t I>
+Quantity plant() {
+  const model::ParameterField& f = model::parameter_fields()[I];
+  static const std::string key = "plant." + std::string(f.name);
+  return {f.name, f.unit, f.what, "plant", key, range_of(f.range), uses_of(f.uses),
+          [](const Scenario& sc) {
+            const model::ParameterField& field = model::parameter_fields()[I];
+            return field.to_study(field.get(sc.plant));
+          },
+          [](Scenario& sc, double v) {
+            const model::ParameterField& field = model::parameter_fields()[I];
+            field.field(sc.plant) = field.from_study(v);
+          },
+          f.field, nullptr};
+}
+
+template <std::size_t... I>
+std::vector<Quantity> plant_quantities(std::index_sequence<I...>) {
+  return {plant<I>()...};
 }
 
 // A tuning variable: set moves one coordinate of the scenario's TuningPoint.
@@ -67,17 +95,6 @@ Quantity plain(std::string_view name, std::string_view unit, std::string_view wh
   return {name, unit, what, part, key, range, uses, get, set, nullptr, nullptr};
 }
 
-double& m1(P& p) { return p.m1; }
-double& l1(P& p) { return p.l1; }
-double& m2(P& p) { return p.m2; }
-double& l2(P& p) { return p.l2; }
-double& g(P& p) { return p.g; }
-double& payload_mass(P& p) { return p.payload_mass; }
-double& viscous1(P& p) { return p.viscous[0]; }
-double& viscous2(P& p) { return p.viscous[1]; }
-double& coulomb1(P& p) { return p.coulomb[0]; }
-double& coulomb2(P& p) { return p.coulomb[1]; }
-double& coulomb_velocity(P& p) { return p.coulomb_velocity; }
 double& omega0_1(TuningPoint& t) { return t.omega0[0]; }
 double& omega0_2(TuningPoint& t) { return t.omega0[1]; }
 double& zeta1(TuningPoint& t) { return t.zeta[0]; }
@@ -95,19 +112,6 @@ void set_tf(Scenario& sc, double tf) {
 std::vector<Quantity> make_table() {
   using S = Scenario;
   std::vector<Quantity> t = {
-      // The plant (the controller's model has the same fields, study keys controller_model.*).
-      plant<m1>("m1", "kg", "mass of link 1", "plant.m1", kPositive, kMismatch),
-      plant<l1>("l1", "m", "length of link 1", "plant.l1", kPositive, kMismatch),
-      plant<m2>("m2", "kg", "mass of link 2", "plant.m2", kPositive, kMismatch),
-      plant<l2>("l2", "m", "length of link 2", "plant.l2", kPositive, kMismatch),
-      plant<g>("g", "m/s^2", "gravity", "plant.g", kNonNegative, kMismatch),
-      plant<payload_mass>("payload_mass", "kg", "payload", "plant.payload_mass", kNonNegative, kMismatch),
-      plant<viscous1>("viscous1", "N m s/rad", "viscous friction of joint 1", "plant.viscous1", kNonNegative, kMismatch),
-      plant<viscous2>("viscous2", "N m s/rad", "viscous friction of joint 2", "plant.viscous2", kNonNegative, kMismatch),
-      plant<coulomb1>("coulomb1", "N m", "Coulomb friction of joint 1", "plant.coulomb1", kNonNegative, kMismatch),
-      plant<coulomb2>("coulomb2", "N m", "Coulomb friction of joint 2", "plant.coulomb2", kNonNegative, kMismatch),
-      plant<coulomb_velocity>("coulomb_velocity", "rad/s", "tanh smoothing velocity of Coulomb friction",
-                              "plant.coulomb_velocity", kPositive, 0),
       // The digital controller.
       plain("sample_period", "s", "sample period of the digital controller", "digital controller", "controller.sample_period",
                     kPositive, kUncertain, [](const S& s) { return s.controller.digital.sample_period; },
@@ -151,6 +155,9 @@ std::vector<Quantity> make_table() {
       plain("tf", "s", "duration of the move Tf", "move", "trajectory.tf", kPositive, 0,
                     [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Tf() : 0.0; }, set_tf),
   };
+  // The plant first (the controller's model has the same fields, study keys controller_model.*).
+  const std::vector<Quantity> plant_entries = plant_quantities(std::make_index_sequence<model::kNumParameterFields>{});
+  t.insert(t.begin(), plant_entries.begin(), plant_entries.end());
   return t;
 }
 

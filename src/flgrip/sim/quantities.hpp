@@ -3,7 +3,7 @@
 // gain and move time that a user can name (in [uncertainty], estimates.json, [tuning], reports)
 // is declared here once, with its unit, physical range, get/set on a Scenario and study-file key.
 // Uncertainty, tuning variables, identification estimates, the CLI and the reports ask this table;
-// adding an uncertain parameter is one entry in quantities.cpp.
+// adding an uncertain parameter is one entry in quantities.cpp (a plant one: model::parameter_fields()).
 #include <span>
 #include <string>
 #include <string_view>
