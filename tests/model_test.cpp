@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
+#include <vector>
 
 #include "flgrip/model/dynamics.hpp"
 #include "flgrip/model/parameters.hpp"
@@ -468,6 +470,61 @@ TEST(Parameters, EveryValidationRuleThrowsNamingTheField) {
       test::expect_input_error([&] { p.validate("plant"); }, c.field, "plant");
     }
   }
+}
+
+// ---- parameter_fields: the one list of the fields of Parameters ---------------------------------
+
+// Every field set away from its default (a hand-written list of today's fields, apart from the
+// table): defaulted operator== then tells whether a copy made through the table is complete.
+Parameters all_fields_set() {
+  Parameters p;
+  p.m1 = 0.011;
+  p.l1 = 0.061;
+  p.m2 = 0.007;
+  p.l2 = 0.045;
+  p.g = 9.7;
+  p.payload_mass = 0.002;
+  p.viscous = Vec2(1e-5, 2e-5);
+  p.coulomb = Vec2(3e-5, 4e-5);
+  p.coulomb_velocity = 2e-3;
+  return p;
+}
+
+TEST(ParameterFields, TheTableCoversEveryFieldOnceUnderItsOwnName) {
+  const Parameters source = all_fields_set();
+  Parameters copy;
+  ASSERT_FALSE(copy == source);
+  std::vector<const double*> addresses;
+  for (const model::ParameterField& f : model::parameter_fields()) {
+    SCOPED_TRACE(std::string(f.name));
+    EXPECT_EQ(model::find_parameter_field(f.name), &f);
+    f.field(copy) = f.get(source);
+    addresses.push_back(&f.field(copy));
+  }
+  EXPECT_TRUE(copy == source) << "a field of Parameters is missing from parameter_fields()";
+  std::sort(addresses.begin(), addresses.end());
+  EXPECT_EQ(std::adjacent_find(addresses.begin(), addresses.end()), addresses.end()) << "two entries, one field";
+  EXPECT_EQ(model::find_parameter_field("mass1"), nullptr);
+}
+
+TEST(ParameterFields, ValidateRejectsAValueOutsideEachEntrysRangeWithItsRule) {
+  int checked = 0;
+  for (const model::ParameterField& f : model::parameter_fields()) {
+    SCOPED_TRACE(std::string(f.name));
+    // The value just outside the range (any range rejects NaN).
+    const double bad = f.range == model::ParameterRange::positive ? 0.0
+                       : f.range == model::ParameterRange::non_negative ? -0.5 : test::kNaN;
+    Parameters p;
+    f.field(p) = bad;
+    EXPECT_FALSE(f.contains(bad));
+    const std::string message = test::expect_input_error([&] { p.validate("plant"); }, f.name, "plant");
+    EXPECT_EQ(message, "plant: " + std::string(f.name) + " = " + format_number(f.to_study(bad)) + ": " +
+                           std::string(f.rule()));
+    f.field(p) = kInf;
+    EXPECT_THROW(p.validate("plant"), InputError);
+    ++checked;
+  }
+  EXPECT_EQ(checked, static_cast<int>(model::kNumParameterFields));
 }
 
 }  // namespace

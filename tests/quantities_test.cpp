@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <set>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@
 #include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/error.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/model/parameters.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/robust/sampling.hpp"
 #include "flgrip/sim/quantities.hpp"
@@ -207,6 +209,59 @@ TEST(EnumNames, MessagesAndChoiceListsAreThoseOfTheHandWrittenParsers) {
   EXPECT_NE(help("controller.velocity").find("{difference|state} (default difference)"), std::string::npos);
   EXPECT_NE(help("tuning.local_algorithm").find("{auto|cobyla|bobyqa|slsqp|mma} (default auto)"), std::string::npos);
   EXPECT_NE(help("uncertainty.non_physical").find("{reject|resample|truncate} (default reject)"), std::string::npos);
+}
+
+// The plant's entries are model::parameter_fields(), in its order, and are those of the table
+// before it was derived from the model (names, units, words, ranges, uses as users see them).
+TEST(Quantities, ThePlantEntriesAreTheModelsParameterFieldsInTheirOrder) {
+  const auto fields = model::parameter_fields();
+  const std::span<const sim::Quantity> table = sim::quantities();
+  ASSERT_GE(table.size(), fields.size());
+  std::vector<std::string> seen;
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    const sim::Quantity& q = table[i];
+    SCOPED_TRACE(std::string(q.name));
+    if (i >= fields.size()) {
+      EXPECT_NE(q.part, "plant");
+      EXPECT_EQ(q.parameter, nullptr);
+      continue;
+    }
+    const model::ParameterField& f = fields[i];
+    EXPECT_EQ(q.name, f.name);
+    EXPECT_EQ(q.unit, f.unit);
+    EXPECT_EQ(q.what, f.what);
+    EXPECT_EQ(q.part, "plant");
+    EXPECT_EQ(q.study_key, "plant." + std::string(f.name));
+    EXPECT_EQ(q.parameter, f.field);
+    EXPECT_EQ(q.coordinate, nullptr);
+    EXPECT_EQ(q.is(sim::kUncertain), (f.uses & model::kMayBeUncertain) != 0);
+    EXPECT_EQ(q.is(sim::kIdentified), (f.uses & model::kMayBeIdentified) != 0);
+    EXPECT_FALSE(q.is(sim::kTunable));
+    // The same range.
+    EXPECT_EQ(q.range.lower, f.range == model::ParameterRange::any ? -kInf : 0.0);
+    EXPECT_EQ(q.range.strict, f.range == model::ParameterRange::positive);
+    // get/set act on the plant, in study units.
+    sim::Scenario sc;
+    q.set(sc, 0.375);
+    EXPECT_EQ(f.get(sc.plant), f.from_study(0.375));
+    EXPECT_EQ(q.get(sc), f.to_study(f.get(sc.plant)));
+    seen.push_back(std::string(q.name) + " [" + std::string(q.unit) + "] " + std::string(q.what) + ", " +
+                   q.range.rule() + ", uses " + std::to_string(q.uses));
+  }
+  const std::vector<std::string> today = {
+      "m1 [kg] mass of link 1, must be > 0, uses 3",
+      "l1 [m] length of link 1, must be > 0, uses 3",
+      "m2 [kg] mass of link 2, must be > 0, uses 3",
+      "l2 [m] length of link 2, must be > 0, uses 3",
+      "g [m/s^2] gravity, must be >= 0, uses 3",
+      "payload_mass [kg] payload, must be >= 0, uses 3",
+      "viscous1 [N m s/rad] viscous friction of joint 1, must be >= 0, uses 3",
+      "viscous2 [N m s/rad] viscous friction of joint 2, must be >= 0, uses 3",
+      "coulomb1 [N m] Coulomb friction of joint 1, must be >= 0, uses 3",
+      "coulomb2 [N m] Coulomb friction of joint 2, must be >= 0, uses 3",
+      "coulomb_velocity [rad/s] tanh smoothing velocity of Coulomb friction, must be > 0, uses 0",
+  };
+  EXPECT_EQ(seen, today);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // OutputDir: which existing folders it replaces (empty, or marked by the same study file or
 // configuration), which it refuses before any work (a user's folder, another study's result, a
-// symbolic link, '', '.', '..'), and that it refuses at commit a target that changed meanwhile.
+// symbolic link, '', '.', '..'), and that it refuses at commit a target that changed meanwhile;
+// identified.ini's [controller_model] section.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -10,9 +11,12 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "test_files.hpp"
 #include "flgrip/core/error.hpp"
+#include "flgrip/model/parameters.hpp"
+#include "flgrip/report/identification_report.hpp"
 #include "flgrip/report/output_dir.hpp"
 
 namespace fs = std::filesystem;
@@ -192,4 +196,43 @@ TEST(OutputDir, RemovesOnlyItsOwnStaleStagingFolders) {
   EXPECT_EQ(read_file(t.path() / user / "data"), "mine");
   EXPECT_TRUE(fs::is_symlink(t.path() / link));
   EXPECT_EQ(read_file(t.path() / "elsewhere" / "data"), "mine");
+}
+
+// identified.ini's [controller_model] section carries every field of the estimate: read back
+// through model::parameter_fields() (format_number round-trips), it is the same Parameters.
+TEST(IdentifiedIni, TheControllerModelSectionReadsBackAsTheEstimatedParameters) {
+  const flgrip::ident::Dataset measured;
+  const flgrip::ident::IdentificationOptions options;
+  flgrip::ident::IdentificationResult result;
+  flgrip::model::Parameters& p = result.nls.parameters;
+  p.m1 = 0.008293207070403147;
+  p.l1 = 0.059975667254740954;
+  p.m2 = 1.0 / 3.0 * 0.01;
+  p.l2 = 0.044315978526821155;
+  p.g = 9.79;
+  p.payload_mass = 1.5e-3;
+  p.viscous = flgrip::Vec2(1e-5, 2.5e-5);
+  p.coulomb = flgrip::Vec2(3e-5, 1.0 / 7.0 * 1e-4);
+  p.coulomb_velocity = 2e-3;
+  const flgrip::report::IdentificationRun run{"s",    "s.ini", "simulated experiment", measured, options, result,
+                                              std::nullopt, std::nullopt, nullptr, {}};
+  std::istringstream ini(flgrip::report::identified_ini(run));
+  std::string line;
+  while (std::getline(ini, line) && line != "[controller_model]") {
+  }
+  ASSERT_EQ(line, "[controller_model]");
+  flgrip::model::Parameters read;
+  std::vector<std::string> names;
+  while (std::getline(ini, line)) {
+    const std::size_t eq = line.find(" = ");
+    ASSERT_NE(eq, std::string::npos) << line;
+    const flgrip::model::ParameterField* f = flgrip::model::find_parameter_field(line.substr(0, eq));
+    ASSERT_NE(f, nullptr) << line;
+    f->field(read) = f->from_study(std::stod(line.substr(eq + 3)));
+    names.push_back(line.substr(0, eq));
+  }
+  EXPECT_TRUE(read == p);
+  std::vector<std::string> expected;
+  for (const flgrip::model::ParameterField& f : flgrip::model::parameter_fields()) expected.emplace_back(f.name);
+  EXPECT_EQ(names, expected);  // each field once, in the table's order
 }
