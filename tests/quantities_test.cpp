@@ -99,10 +99,31 @@ TEST(Quantities, TheNamesUsersGiveKeepTheirSpelling) {
     EXPECT_TRUE(q->is(sim::kIdentified)) << name;
     EXPECT_NE(q->parameter, nullptr) << name;
   }
-  // Each tuning variable is one the smooth evaluation differentiates, under the same name.
-  for (const std::string& name : sim::quantity_names(sim::kTunable))
-    EXPECT_TRUE(find_enum(sim::kParameterNames, name).has_value()) << name;
-  EXPECT_EQ(sim::count_quantities(sim::kTunable), sim::kParameterNames.size());
+  // Each tuning variable is one the smooth evaluation differentiates: its coordinates on double and
+  // on Dual are the same field of a tuning point, and no two variables share one.
+  sim::TuningPoint p;
+  sim::TuningPointTpl<sim::Dual> d;
+  double value = 0.0;
+  for (const std::string& name : sim::quantity_names(sim::kTunable)) {
+    const sim::Quantity& q = sim::quantity(name, sim::kTunable, "", "");
+    ASSERT_NE(q.coordinate, nullptr) << name;
+    ASSERT_NE(q.dual_coordinate, nullptr) << name;
+    value += 1.0;
+    q.coordinate(p) = value;
+    q.dual_coordinate(d) = sim::Dual(value);
+    EXPECT_FALSE(sim::is_law_parameter(q)) << name;  // none today: the gains and Ta
+  }
+  value = 0.0;
+  for (const std::string& name : sim::quantity_names(sim::kTunable)) {
+    const sim::Quantity& q = sim::quantity(name, sim::kTunable, "", "");
+    value += 1.0;
+    EXPECT_EQ(q.coordinate(p), value) << name;
+    EXPECT_EQ(q.dual_coordinate(d).v, value) << name;
+  }
+  EXPECT_EQ(Vec2(d.omega0[0].v, d.omega0[1].v), p.omega0);
+  EXPECT_EQ(Vec2(d.zeta[0].v, d.zeta[1].v), p.zeta);
+  EXPECT_EQ(d.ta.v, p.ta);
+  EXPECT_TRUE(sim::law_parameter_quantities().empty());
 }
 
 TEST(Quantities, AnUnknownOrNonApplicableNameIsAnInputErrorListingTheValidNames) {

@@ -10,6 +10,7 @@
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/sim/linear_error.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/sensitivity.hpp"
 #include "flgrip/sim/simulate.hpp"
 
@@ -20,8 +21,12 @@ constexpr double kTolGradient = 1e-6;   // relative, exact derivative vs central
 constexpr double kTolClosedForm = 1e-8; // relative, ISE vs the closed form
 constexpr double kTolSimulator = 1e-6;  // relative, ISE and torque vs the RK simulator
 
-const std::vector<Parameter> kAll = {Parameter::omega0_1, Parameter::omega0_2, Parameter::zeta1, Parameter::zeta2,
-                                     Parameter::ta};
+const std::vector<std::string> kAll = {"omega0_1", "omega0_2", "zeta1", "zeta2", "ta"};
+
+// The value of the tunable quantity `name` in `scenario` (omega0 = sqrt(Kp), zeta = Kd / (2 omega0), Ta).
+double parameter_value(const Scenario& scenario, const std::string& name) {
+  return quantity(name, kTunable, "", "").get(scenario);
+}
 
 SimOptions tight(double atol = 1e-15) {
   SimOptions o;
@@ -31,18 +36,16 @@ SimOptions tight(double atol = 1e-15) {
 }
 
 // The scenario with parameter p set to v (gains by eq. 29, the trapezoid rebuilt for Ta).
-Scenario with(const Scenario& base, Parameter p, double v) {
+Scenario with(const Scenario& base, const std::string& p, double v) {
   Scenario sc = base;
-  Vec2 omega0(parameter_value(base, Parameter::omega0_1), parameter_value(base, Parameter::omega0_2));
-  Vec2 zeta(parameter_value(base, Parameter::zeta1), parameter_value(base, Parameter::zeta2));
+  Vec2 omega0(parameter_value(base, "omega0_1"), parameter_value(base, "omega0_2"));
+  Vec2 zeta(parameter_value(base, "zeta1"), parameter_value(base, "zeta2"));
   double ta = base.reference.Ta();
-  switch (p) {
-    case Parameter::omega0_1: omega0[0] = v; break;
-    case Parameter::omega0_2: omega0[1] = v; break;
-    case Parameter::zeta1: zeta[0] = v; break;
-    case Parameter::zeta2: zeta[1] = v; break;
-    case Parameter::ta: ta = v; break;
-  }
+  if (p == "omega0_1") omega0[0] = v;
+  if (p == "omega0_2") omega0[1] = v;
+  if (p == "zeta1") zeta[0] = v;
+  if (p == "zeta2") zeta[1] = v;
+  if (p == "ta") ta = v;
   sc.controller.gains = control::Gains::from_damping(zeta, omega0);
   sc.controller.gains.ki = base.controller.gains.ki;
   const trajectory::TrapezoidTrajectory& tr = base.reference.trapezoid();
@@ -139,7 +142,7 @@ void check_gradients(const Scenario& base, const std::string& label, double atol
       const double scale = std::max(std::abs(d[i]), 1e-3 * typical[i] / x);
       const double rel = std::abs(d[i] - fd) / scale;
       worst = std::max(worst, rel);
-      EXPECT_LE(rel, kTolGradient) << label << ": d output " << i << " / d " << to_string(kAll[p]) << ": exact " << d[i]
+      EXPECT_LE(rel, kTolGradient) << label << ": d output " << i << " / d " << kAll[p] << ": exact " << d[i]
                                    << ", central difference " << fd;
     }
   }
@@ -149,9 +152,8 @@ void check_gradients(const Scenario& base, const std::string& label, double atol
 
 Scenario paper_with(double omega0_1, double omega0_2, double zeta1, double zeta2, double ta) {
   Scenario sc;
-  return with(with(with(with(with(sc, Parameter::omega0_1, omega0_1), Parameter::omega0_2, omega0_2), Parameter::zeta1, zeta1),
-                   Parameter::zeta2, zeta2),
-              Parameter::ta, ta);
+  return with(with(with(with(with(sc, "omega0_1", omega0_1), "omega0_2", omega0_2), "zeta1", zeta1), "zeta2", zeta2), "ta",
+              ta);
 }
 
 TEST(Sensitivity, GradientsMatchCentralDifferencesOnThePaperCase) { check_gradients(Scenario{}, "paper"); }
@@ -243,6 +245,27 @@ TEST(Sensitivity, NonSmoothStudiesAreRefusedNamingTheCause) {
   Scenario noisy;
   noisy.controller.digital.noise_std = 1e-4;
   EXPECT_NE(message(noisy).find("tuning.algorithm = slsqp"), std::string::npos);
+}
+
+TEST(Sensitivity, TheParametersAreTunableQuantitiesAtMostKDualDirections) {
+  const auto message = [](const std::vector<std::string>& names) {
+    try {
+      SmoothEvaluator ev(tight(), names, 1);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(message(kAll), "");
+  EXPECT_EQ(message({"kp1"}), "tuning: variable = kp1: must be one of omega0_1, omega0_2, zeta1, zeta2, ta");
+  std::vector<std::string> six = kAll;
+  six.push_back("ta");
+  EXPECT_EQ(message(six), "tuning: variables = 6 names: must be at most 5 with gradients (one dual direction each, "
+                          "sim::kDualDirections)");
+  SmoothEvaluator ev(tight(), {"ta", "zeta2"}, 1);
+  ASSERT_EQ(ev.parameters().size(), 2U);
+  EXPECT_EQ(ev.parameters()[0]->name, "ta");
+  EXPECT_EQ(ev.parameters()[1]->name, "zeta2");
 }
 
 }  // namespace

@@ -307,6 +307,22 @@ TEST(TuningAlgorithms, GradientAlgorithmsRefuseNonSmoothStudiesAndObjectives) {
   EXPECT_EQ(g.local_algorithm(sim::Scenario{}), Algorithm::slsqp);
 }
 
+TEST(TuningAlgorithms, GradientsForMoreVariablesThanDualDirectionsAreAnInputError) {
+  // kDualDirections (sim/dual.hpp) variables are differentiated at once; six (a new law's
+  // parameter would make six tunable quantities; here one listed twice) is refused naming the limit.
+  TuningOptions o = oracle_problem(Algorithm::slsqp);
+  o.variables = {{"omega0_1", 5.0, 20.0, 9.0}, {"omega0_2", 5.0, 20.0, 9.0}, {"zeta1", 0.5, 2.0, 1.0},
+                 {"zeta2", 0.5, 2.0, 1.0},     {"ta", 0.8, 3.0, 2.0},         {"omega0_1", 5.0, 20.0, 9.0}};
+  EXPECT_EQ(message_of(o, sim::Scenario{}),
+            "study.ini: tuning.algorithm = slsqp: differentiates at most 5 variables at once (one dual direction "
+            "each), not 6: tune fewer, or use a derivative-free algorithm (cobyla)");
+  o.variables.pop_back();
+  EXPECT_EQ(message_of(o, sim::Scenario{}), "");
+  o.variables.push_back({"omega0_1", 5.0, 20.0, 9.0});
+  o.algorithm = Algorithm::cobyla;  // no gradients: no such limit
+  EXPECT_EQ(message_of(o, sim::Scenario{}), "");
+}
+
 TEST(TuningAlgorithms, AnEvaluationThatThrowsStopsTheSearchWithItsMessage) {
   // The one NLopt driver's policy (core/nlopt_driver.hpp): the exception is caught inside the
   // callback, the run stops and its stopping reason carries the message; minimize() returns.

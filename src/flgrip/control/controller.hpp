@@ -55,9 +55,23 @@ struct DigitalOptions {
   bool enabled() const { return sample_period > 0.0; }
 };
 
+/// The control laws' own tunable parameters on any scalar S, beside the gains (which every law
+/// shares): empty today. A new law with a parameter of its own adds a field here (`S gamma =
+/// S(1.0);`), validates it in ControllerOptions::validate, uses it in LawTpl::evaluate and gives it
+/// a tunable entry in sim/quantities.cpp (`[](auto& p) -> auto& { return p.law.gamma; }`); the
+/// tuning, its exact gradients (the smooth evaluator seeds the dual point from those entries, so
+/// every field needs one), tuned.ini, summary.json and `flgrip study` follow the table.
+template <class S>
+struct LawParametersTpl {};
+using LawParameters = LawParametersTpl<double>;
+/// The defaults, for a LawTpl made without parameters.
+template <class S>
+inline const LawParametersTpl<S> kDefaultLawParameters{};
+
 struct ControllerOptions {
   ControlLaw law = ControlLaw::fl_pd;
   Gains gains;
+  LawParameters law_parameters;  ///< the law's own parameters (LawParametersTpl)
   Vec2 tau_max = Vec2::Constant(kInf);  ///< per-joint saturation [N m]; inf = none
   model::Parameters model;              ///< the controller's estimate of the plant
   DigitalOptions digital;
@@ -85,6 +99,7 @@ struct LawTpl {
   const Vec2T<S>& kd;               ///< [1/s]
   const Vec2T<S>& ki;               ///< [1/s^3]
   const Vec2T<S>& tau_max;          ///< per-joint saturation [N m]; inf = none
+  const LawParametersTpl<S>& parameters = kDefaultLawParameters<S>;  ///< the law's own parameters
 
   /// tau = M^ z + C^ dq + G^ + F^ with z of the law, then saturated by clamp (a select).
   CommandTpl<S> evaluate(const model::TrigTpl<S>& trig, const Vec2T<S>& dq, const Vec2T<S>& e,
@@ -158,8 +173,8 @@ inline Vec2T<S> integral_rate(const Vec2T<S>& e, const CommandTpl<S>& c) {
 inline Command Controller::evaluate(const model::Trig& trig, const Vec2& dq, const Vec2& e,
                                     const Vec2& de, const Vec2& xi, const Vec2& ddq_d) const {
   const Gains& k = options_.gains;
-  return LawTpl<double>{options_.law, model_, k.kp, k.kd, k.ki, options_.tau_max}.evaluate(trig, dq, e, de, xi,
-                                                                                           ddq_d);
+  return LawTpl<double>{options_.law, model_, k.kp, k.kd, k.ki, options_.tau_max, options_.law_parameters}.evaluate(
+      trig, dq, e, de, xi, ddq_d);
 }
 
 inline Vec2 Controller::integral_rate(const Vec2& e, const Command& c) const {

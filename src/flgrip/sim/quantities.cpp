@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "flgrip/core/error.hpp"
 
@@ -16,6 +17,7 @@ TuningPoint tuning_point(const Scenario& sc) {
   p.omega0 = sc.controller.gains.kp.cwiseSqrt();
   for (int j = 0; j < 2; ++j) p.zeta[j] = p.omega0[j] > 0.0 ? sc.controller.gains.kd[j] / (2.0 * p.omega0[j]) : 0.0;
   p.ta = sc.reference.is_trapezoid() ? sc.reference.Ta() : 0.0;
+  p.law = sc.controller.law_parameters;
   return p;
 }
 
@@ -24,6 +26,7 @@ Scenario with_tuning_point(const Scenario& base, const TuningPoint& p) {
   const Vec2 ki = sc.controller.gains.ki;
   sc.controller.gains = control::Gains::from_damping(p.zeta, p.omega0);
   sc.controller.gains.ki = ki;
+  sc.controller.law_parameters = p.law;
   if (base.reference.is_trapezoid()) {
     const trajectory::TrapezoidTrajectory& tr = base.reference.trapezoid();
     const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
@@ -47,17 +50,25 @@ Quantity plant(std::string_view name, std::string_view unit, std::string_view wh
           [](Scenario& sc, double v) { Field(sc.plant) = v; }, Field, nullptr};
 }
 
-// A tuning variable: set moves one coordinate of the scenario's TuningPoint.
-template <double& (*Coordinate)(TuningPoint&)>
+// A tuning variable: `access` is one generic accessor of its coordinate in a tuning point,
+// `[](auto& p) -> auto& { return p.ta; }`, which gives the coordinate on double and on Dual; set
+// moves that coordinate of the scenario's TuningPoint; get defaults to reading it.
+template <class Access>
 Quantity tunable(std::string_view name, std::string_view unit, std::string_view what, std::string_view part,
-                 std::string_view key, double (*get)(const Scenario&)) {
-  return {name, unit, what, part, key, kNonNegative, kTunable, get,
-          [](Scenario& sc, double v) {
-            TuningPoint p = tuning_point(sc);
-            Coordinate(p) = v;
-            sc = with_tuning_point(sc, p);
-          },
-          nullptr, Coordinate};
+                 std::string_view key, double (*get)(const Scenario&), Access) {
+  Quantity q{name, unit, what, part, key, kNonNegative, kTunable, get,
+             [](Scenario& sc, double v) {
+               TuningPoint p = tuning_point(sc);
+               Access{}(p) = v;
+               sc = with_tuning_point(sc, p);
+             },
+             nullptr, [](TuningPoint& p) -> double& { return Access{}(p); }};
+  q.dual_coordinate = [](TuningPointTpl<Dual>& p) -> Dual& { return Access{}(p); };
+  if (q.get == nullptr) q.get = [](const Scenario& sc) {
+    TuningPoint p = tuning_point(sc);
+    return Access{}(p);
+  };
+  return q;
 }
 
 // A field of the scenario in SI units, the same in the study file.
@@ -78,11 +89,6 @@ double& viscous2(P& p) { return p.viscous[1]; }
 double& coulomb1(P& p) { return p.coulomb[0]; }
 double& coulomb2(P& p) { return p.coulomb[1]; }
 double& coulomb_velocity(P& p) { return p.coulomb_velocity; }
-double& omega0_1(TuningPoint& t) { return t.omega0[0]; }
-double& omega0_2(TuningPoint& t) { return t.omega0[1]; }
-double& zeta1(TuningPoint& t) { return t.zeta[0]; }
-double& zeta2(TuningPoint& t) { return t.zeta[1]; }
-double& ta(TuningPoint& t) { return t.ta; }
 
 // The trapezoid with another Tf (same Ta); a move that is not a trapezoid has no Tf to set.
 void set_tf(Scenario& sc, double tf) {
@@ -123,18 +129,21 @@ std::vector<Quantity> make_table() {
                     kNonNegative, 0, [](const S& s) { return rad_to_deg(s.controller.digital.encoder_resolution); },
                     [](S& s, double v) { s.controller.digital.encoder_resolution = deg_to_rad(v); }),
       // The gains in the damping form (paper eq. 29) and the move's acceleration time: the tuning variables.
-      tunable<omega0_1>("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
-                        [](const S& s) { return std::sqrt(s.controller.gains.kp[0]); }),
-      tunable<omega0_2>("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
-                        [](const S& s) { return std::sqrt(s.controller.gains.kp[1]); }),
-      tunable<zeta1>("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1", [](const S& s) {
-        return s.controller.gains.kd[0] / (2.0 * std::sqrt(s.controller.gains.kp[0]));
-      }),
-      tunable<zeta2>("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2", [](const S& s) {
-        return s.controller.gains.kd[1] / (2.0 * std::sqrt(s.controller.gains.kp[1]));
-      }),
-      tunable<ta>("ta", "s", "acceleration time Ta", "move", "trajectory.ta",
-                  [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Ta() : 0.0; }),
+      tunable("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
+              [](const S& s) { return std::sqrt(s.controller.gains.kp[0]); }, [](auto& p) -> auto& { return p.omega0[0]; }),
+      tunable("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
+              [](const S& s) { return std::sqrt(s.controller.gains.kp[1]); }, [](auto& p) -> auto& { return p.omega0[1]; }),
+      tunable("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1",
+              [](const S& s) { return s.controller.gains.kd[0] / (2.0 * std::sqrt(s.controller.gains.kp[0])); },
+              [](auto& p) -> auto& { return p.zeta[0]; }),
+      tunable("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2",
+              [](const S& s) { return s.controller.gains.kd[1] / (2.0 * std::sqrt(s.controller.gains.kp[1])); },
+              [](auto& p) -> auto& { return p.zeta[1]; }),
+      tunable("ta", "s", "acceleration time Ta", "move", "trajectory.ta",
+              [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Ta() : 0.0; },
+              [](auto& p) -> auto& { return p.ta; }),
+      // The control law's own parameters (control::LawParametersTpl) follow here, none today; get
+      // nullptr reads the coordinate: tunable(..., nullptr, [](auto& p) -> auto& { return p.law.gamma; }).
       // The gains as given directly.
       plain("kp1", "1/s^2", "proportional gain of joint 1", "controller", "controller.kp1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kp[0]; }, [](S& s, double v) { s.controller.gains.kp[0] = v; }),
@@ -155,6 +164,21 @@ std::vector<Quantity> make_table() {
 }
 
 }  // namespace
+
+bool is_law_parameter(const Quantity& q) {
+  if (q.coordinate == nullptr) return false;
+  TuningPoint p;
+  const std::less<const void*> before;  // a total order on addresses, also across objects
+  const void* at = &q.coordinate(p);
+  return !before(at, &p.law) && before(at, &p.law + 1);
+}
+
+std::vector<const Quantity*> law_parameter_quantities() {
+  std::vector<const Quantity*> law;
+  for (const Quantity& q : quantities())
+    if (is_law_parameter(q)) law.push_back(&q);
+  return law;
+}
 
 std::span<const Quantity> quantities() {
   static const std::vector<Quantity> table = make_table();

@@ -11,6 +11,7 @@
 
 #include "flgrip/core/types.hpp"
 #include "flgrip/model/parameters.hpp"
+#include "flgrip/sim/dual.hpp"
 #include "flgrip/sim/scenario.hpp"
 
 namespace flgrip::sim {
@@ -30,17 +31,23 @@ struct QuantityRange {
   std::string rule() const;  ///< "must be > 0" or "must be >= 0"
 };
 
-/// The decision variables of a tuning, in the damping form of paper eq. 29 (Kp = omega0^2,
-/// Kd = 2 zeta omega0) and the trapezoid's acceleration time; set together so that the gains
-/// are computed once from (omega0, zeta).
-struct TuningPoint {
-  Vec2 omega0 = Vec2::Zero(), zeta = Vec2::Zero();
-  double ta = 0.0;
+/// The decision variables of a tuning on any scalar S (double for the tuning itself, the
+/// sensitivities' Dual for its gradients): the gains in the damping form of paper eq. 29
+/// (Kp = omega0^2, Kd = 2 zeta omega0), the trapezoid's acceleration time and the control law's own
+/// parameters; set together so that the gains are computed once from (omega0, zeta). Each field is
+/// the coordinate of one tunable quantity (Quantity::coordinate, dual_coordinate).
+template <class S>
+struct TuningPointTpl {
+  Vec2T<S> omega0 = Vec2T<S>::Zero(), zeta = Vec2T<S>::Zero();
+  S ta = S(0.0);
+  control::LawParametersTpl<S> law;
 };
-/// omega0 = sqrt(Kp), zeta = Kd / (2 omega0) (0 where omega0 = 0), ta = Ta (0 without a trapezoid).
+using TuningPoint = TuningPointTpl<double>;
+/// omega0 = sqrt(Kp), zeta = Kd / (2 omega0) (0 where omega0 = 0), ta = Ta (0 without a trapezoid),
+/// the law's parameters as they are.
 TuningPoint tuning_point(const Scenario& scenario);
-/// `base` with gains from the point's (omega0, zeta) (Ki kept) and, for a trapezoid, the move
-/// rebuilt with Ta = min(ta, Tf / 2).
+/// `base` with gains from the point's (omega0, zeta) (Ki kept), the point's law parameters and, for
+/// a trapezoid, the move rebuilt with Ta = min(ta, Tf / 2).
 Scenario with_tuning_point(const Scenario& base, const TuningPoint& point);
 
 /// One named scalar of a scenario.
@@ -57,11 +64,20 @@ struct Quantity {
   /// Plant parameters: the field in a model::Parameters (the plant or the controller's model);
   /// nullptr for the others.
   double& (*parameter)(model::Parameters&) = nullptr;
-  /// Tuning variables: the coordinate in a TuningPoint; nullptr for the others.
+  /// Tuning variables: the coordinate in a tuning point, on double and on the sensitivities' Dual
+  /// (both from one generic accessor, tunable() in quantities.cpp); nullptr for the others.
   double& (*coordinate)(TuningPoint&) = nullptr;
+  Dual& (*dual_coordinate)(TuningPointTpl<Dual>&) = nullptr;
 
   bool is(unsigned use) const { return (uses & use) == use; }
 };
+
+/// Whether `q` is a tuning variable of the control law's own (its coordinate is a field of
+/// TuningPoint::law): a tuned value that the gains and Ta do not carry, so tuned.ini, summary.json
+/// and `flgrip study` hand it on by name and study key.
+bool is_law_parameter(const Quantity& q);
+/// The tuning variables that are law parameters, in table order (none today).
+std::vector<const Quantity*> law_parameter_quantities();
 
 /// Every quantity, in a fixed order (plant, digital controller, gains, move).
 std::span<const Quantity> quantities();

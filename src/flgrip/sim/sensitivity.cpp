@@ -17,19 +17,18 @@
 
 namespace flgrip::sim {
 
-std::string_view to_string(Parameter p) { return enum_name(kParameterNames, p); }
-
-double parameter_value(const Scenario& sc, Parameter p) {
-  const Quantity* q = find_quantity(to_string(p));  // the tuning variable of the same name
-  FLGRIP_DEMAND(q != nullptr);
-  return q->get(sc);
-}
-
 void require_smooth(const Scenario& sc, std::string_view where) {
   const std::string w(where);
   const control::ControllerOptions& c = sc.controller;
-  if (c.law != control::ControlLaw::fl_pd && c.law != control::ControlLaw::computed_torque)
-    throw InputError(w + ": needs controller.law = fl-pd or computed-torque");
+  if (c.law == control::ControlLaw::none) {
+    std::vector<std::string_view> laws;  // every law but none: each is smooth in its parameters
+    for (const auto& [law, name] : control::kControlLawNames)
+      if (law != control::ControlLaw::none) laws.push_back(name);
+    std::string text;
+    for (std::size_t i = 0; i < laws.size(); ++i)
+      text.append(i == 0 ? "" : i + 1 == laws.size() ? " or " : ", ").append(laws[i]);
+    throw InputError(w + ": needs controller.law = " + text);
+  }
   if (c.digital.enabled() || c.digital.encoder_resolution > 0.0 || c.digital.noise_std > 0.0)
     throw InputError(w + ": needs a continuous-time controller (controller.sample_period = 0, no encoder "
                          "quantization or measurement noise): a digital loop is not differentiable in the gains");
@@ -41,8 +40,6 @@ void require_smooth(const Scenario& sc, std::string_view where) {
 }
 
 namespace {
-
-static_assert(kDualDirections == kMaxParameters, "one dual direction per sensitivity parameter");
 
 // ---- the closed loop on double and Dual, through the shared robot templates -------------------
 
@@ -95,21 +92,16 @@ struct Setup {
 };
 
 template <class T>
-struct Parameters {
-  T omega0[2], zeta[2], ta;
-};
-
-template <class T>
 struct Outputs {
   T tau[2], dq[2];
 };
 
 // dy/dt of the closed loop (sim/closed_loop.hpp with a continuous, unsaturated controller) with
-// the gains and Ta as (possibly dual) parameters, plus the applied torque and the joint velocity.
+// the tuning point (gains, Ta, the law's parameters) as (possibly dual) parameters, plus the applied torque and the joint velocity.
 // The plant's acceleration is M^-1 (tau - bias), the bias being the inverse dynamics at zero
 // acceleration.
 template <class T>
-void loop(const Setup& s, const Parameters<T>& p, double t, trajectory::Phase phase, const T* y, T* dy, Outputs<T>* out) {
+void loop(const Setup& s, const TuningPointTpl<T>& p, double t, trajectory::Phase phase, const T* y, T* dy, Outputs<T>* out) {
   const trajectory::ReferenceTpl<T> ref = s.reference.at<trajectory::PositionForm::time_factor>(t, phase, p.ta);
   const Vec2T<T> e(y[0], y[1]), de(y[2], y[3]), xi(y[4], y[5]);
   const Vec2T<T> q = ref.q - e, dq = ref.dq - de;
@@ -120,8 +112,8 @@ void loop(const Setup& s, const Parameters<T>& p, double t, trajectory::Phase ph
   }
   const model::TrigTpl<T> trig = model::TrigTpl<T>::of(q);
   const control::CommandTpl<T> cmd =
-      control::LawTpl<T>{s.law, s.model_of<T>(), kp, kd, s.ki_of<T>(), s.tau_max_of<T>()}.evaluate(trig, dq, e, de,
-                                                                                                   xi, ref.ddq);
+      control::LawTpl<T>{s.law, s.model_of<T>(), kp, kd, s.ki_of<T>(), s.tau_max_of<T>(), p.law}.evaluate(
+          trig, dq, e, de, xi, ref.ddq);
   const model::ModelTpl<T>& plant = s.plant_of<T>();
   const Vec2T<T> ddq = plant.solve_mass(trig, cmd.tau - plant.bias_torque(trig, dq));
   for (int j = 0; j < 2; ++j) {
@@ -157,30 +149,19 @@ struct SmoothEvaluator::Impl {
   int ns = 0;
   bool initialized = false, sens_initialized = false;
   std::array<double, kMaxParameters> pbar{};
-  std::array<int, kMaxParameters> param_index{};  // parameter k -> slot in Parameters (0..4)
-  // The evaluation being integrated.
+  std::array<const Quantity*, kMaxParameters> parameters{};  // parameter k: a tunable quantity
+  // The evaluation being integrated: its tuning point, and the same as duals seeded with
+  // direction k along parameter k (set together by set_point).
   Setup setup;
-  Parameters<double> values{};
+  TuningPoint values{};
+  TuningPointTpl<Dual> dual_values{};
   trajectory::Phase phase = trajectory::Phase::accelerate;
 
-  Parameters<Dual> dual_parameters() const {
-    Parameters<Dual> p;
-    for (int j = 0; j < 2; ++j) {
-      p.omega0[j] = Dual(values.omega0[j]);
-      p.zeta[j] = Dual(values.zeta[j]);
-    }
-    p.ta = Dual(values.ta);
-    for (int k = 0; k < ns; ++k) {
-      switch (param_index[k]) {
-        case 0: p.omega0[0].d[k] = 1.0; break;
-        case 1: p.omega0[1].d[k] = 1.0; break;
-        case 2: p.zeta[0].d[k] = 1.0; break;
-        case 3: p.zeta[1].d[k] = 1.0; break;
-        case 4: p.ta.d[k] = 1.0; break;
-        default: break;
-      }
-    }
-    return p;
+  void set_point(const TuningPoint& point) {
+    values = point;
+    for (const Quantity& q : quantities())  // every coordinate of the point is a tunable quantity's
+      if (q.is(kTunable)) q.dual_coordinate(dual_values) = Dual(q.coordinate(values));
+    for (int k = 0; k < ns; ++k) parameters[k]->dual_coordinate(dual_values).d[k] = 1.0;
   }
 
   static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
@@ -204,7 +185,7 @@ struct SmoothEvaluator::Impl {
       const Impl& self = *static_cast<const Impl*>(user);
       Dual yd[kNy], dyd[kNy];
       self.dual_state(N_VGetArrayPointer(y), yS, yd);
-      loop<Dual>(self.setup, self.dual_parameters(), t, self.phase, yd, dyd, nullptr);
+      loop<Dual>(self.setup, self.dual_values, t, self.phase, yd, dyd, nullptr);
       for (int k = 0; k < ns; ++k) {
         double* out = N_VGetArrayPointer(ySdot[k]);
         for (int i = 0; i < kNy; ++i) {
@@ -226,12 +207,16 @@ struct SmoothEvaluator::Impl {
   }
 };
 
-SmoothEvaluator::SmoothEvaluator(const SimOptions& options, std::vector<Parameter> parameters, int samples)
-    : options_(options), parameters_(std::move(parameters)), impl_(std::make_unique<Impl>()) {
-  FLGRIP_DEMAND(samples >= 1 && parameters_.size() <= static_cast<std::size_t>(kMaxParameters));
+SmoothEvaluator::SmoothEvaluator(const SimOptions& options, const std::vector<std::string>& parameters, int samples)
+    : options_(options), impl_(std::make_unique<Impl>()) {
+  FLGRIP_DEMAND(samples >= 1);
+  for (const std::string& name : parameters) parameters_.push_back(&quantity(name, kTunable, "tuning", "variable"));
+  if (parameters_.size() > static_cast<std::size_t>(kMaxParameters))
+    throw InputError("tuning: variables = " + std::to_string(parameters_.size()) + " names: must be at most " +
+                     std::to_string(kMaxParameters) + " with gradients (one dual direction each, sim::kDualDirections)");
   Impl& m = *impl_;
   m.ns = static_cast<int>(parameters_.size());
-  for (int k = 0; k < m.ns; ++k) m.param_index[k] = static_cast<int>(parameters_[k]);
+  std::copy(parameters_.begin(), parameters_.end(), m.parameters.begin());
   m.yS = sundials::VectorArray(m.ns, m.y);
   // Absolute tolerances: the errors as given; the quadratures start at 0 and grow, so a tiny
   // floor lets the relative tolerance govern them.
@@ -263,16 +248,13 @@ const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
   Setup& s = m.setup;
   s.set(sc);
   const trajectory::TrapezoidTrajectory& tr = s.reference;
-  for (int j = 0; j < 2; ++j) {
-    m.values.omega0[j] = std::sqrt(sc.controller.gains.kp[j]);
-    m.values.zeta[j] = sc.controller.gains.kd[j] / (2.0 * m.values.omega0[j]);
+  m.set_point(tuning_point(sc));  // omega0 = sqrt(Kp) > 0 (require_smooth), zeta, Ta, the law's
+  int ta_slot = -1;                // the parameter whose breakpoints move (Ta), if any
+  for (int k = 0; k < m.ns; ++k) {
+    double& value = m.parameters[k]->coordinate(m.values);
+    m.pbar[k] = std::max(std::abs(value), 1e-3);
+    if (&value == &m.values.ta) ta_slot = k;
   }
-  m.values.ta = tr.Ta();
-  const double* pv[5] = {&m.values.omega0[0], &m.values.omega0[1], &m.values.zeta[0], &m.values.zeta[1], &m.values.ta};
-  for (int k = 0; k < m.ns; ++k) m.pbar[k] = std::max(std::abs(*pv[m.param_index[k]]), 1e-3);
-  int ta_slot = -1;
-  for (int k = 0; k < m.ns; ++k)
-    if (m.param_index[k] == 4) ta_slot = k;
 
   // Initial state (the start at rest on the reference plus the offset) and zero sensitivities.
   double* y = N_VGetArrayPointer(m.y);
@@ -300,7 +282,7 @@ const SmoothResult& SmoothEvaluator::run(const Scenario& sc, bool gradient) {
       Dual yd[kNy], dyd[kNy];
       m.dual_state(y, m.yS, yd);
       Outputs<Dual> o;
-      loop<Dual>(s, m.dual_parameters(), t, m.phase, yd, dyd, &o);
+      loop<Dual>(s, m.dual_values, t, m.phase, yd, dyd, &o);
       for (int j = 0; j < 2; ++j) {
         r.tau[2 * k + j] = o.tau[j].v;
         r.dq[2 * k + j] = o.dq[j].v;

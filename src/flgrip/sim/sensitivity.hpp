@@ -1,7 +1,7 @@
 #pragma once
 // Smooth tracking objectives and constraint samples of the continuous-time FL-PD / computed-torque
-// loop, with their exact derivatives with respect to the tuning parameters (omega0_j, zeta_j, Ta)
-// from CVODES forward sensitivities (docs/tuning.md, "Gradients"). The sensitivity right-hand side
+// loop, with their exact derivatives with respect to the tuning variables (the tunable quantities
+// of sim/quantities.hpp: omega0_j, zeta_j, Ta and any law parameter) from CVODES forward sensitivities (docs/tuning.md, "Gradients"). The sensitivity right-hand side
 // is analytic: the closed loop is evaluated once on forward-mode dual numbers, which gives
 // J s_k + df/dp_k for every parameter k exactly (no difference quotients). The trapezoid's
 // breakpoints Ta and Tf - Ta move with Ta; the integration restarts there and the sensitivities
@@ -13,29 +13,23 @@
 #include <string_view>
 #include <vector>
 
-#include "flgrip/core/enum_names.hpp"
+#include "flgrip/sim/dual.hpp"
 #include "flgrip/sim/result.hpp"
 #include "flgrip/sim/scenario.hpp"
 
 namespace flgrip::sim {
 
-/// A parameter the smooth evaluation differentiates with respect to (Kp = omega0^2,
-/// Kd = 2 zeta omega0, paper eq. 29; Ta the trapezoid's acceleration time with Tf fixed).
-enum class Parameter { omega0_1, omega0_2, zeta1, zeta2, ta };
-inline constexpr EnumNames<Parameter, 5> kParameterNames{{{Parameter::omega0_1, "omega0_1"},
-                                                          {Parameter::omega0_2, "omega0_2"},
-                                                          {Parameter::zeta1, "zeta1"},
-                                                          {Parameter::zeta2, "zeta2"},
-                                                          {Parameter::ta, "ta"}}};
-inline constexpr int kMaxParameters = 5;
-std::string_view to_string(Parameter p);
+struct Quantity;
 
-/// The value of `p` in `scenario` (omega0 = sqrt(Kp), zeta = Kd / (2 omega0), Ta).
-double parameter_value(const Scenario& scenario, Parameter p);
+/// The smooth evaluation differentiates with respect to tunable quantities (sim/quantities.hpp,
+/// kTunable: omega0_j and zeta_j with Kp = omega0^2, Kd = 2 zeta omega0, paper eq. 29; Ta the
+/// trapezoid's acceleration time with Tf fixed; a control law's own parameters), at most
+/// kDualDirections (sim/dual.hpp) of them at once: one dual direction each.
+inline constexpr int kMaxParameters = kDualDirections;
 
 /// Throws InputError naming `where` unless the scenario is smooth in the parameters: a
-/// continuous-time fl-pd or computed-torque controller (no digital implementation, measurement
-/// noise or quantization), no torque saturation, a trapezoidal reference.
+/// continuous-time controller with a control law (any but none; no digital implementation,
+/// measurement noise or quantization), no torque saturation, a trapezoidal reference.
 void require_smooth(const Scenario& scenario, std::string_view where);
 
 /// What one smooth evaluation returns; d_* hold the derivatives with respect to the parameters
@@ -58,13 +52,17 @@ struct SmoothResult {
 class SmoothEvaluator {
  public:
   /// options: t_end, rtol, atol, max_steps (the integrator choice is ignored: always CVODES).
+  /// parameters: the names of the tunable quantities to differentiate with respect to; an
+  /// InputError "tuning: variable = x: must be one of ..." for a name that is not one, and
+  /// "tuning: variables: ..." for more than kMaxParameters.
   /// samples: constraint samples per joint minus one (>= 1).
-  SmoothEvaluator(const SimOptions& options, std::vector<Parameter> parameters, int samples);
+  SmoothEvaluator(const SimOptions& options, const std::vector<std::string>& parameters, int samples);
   ~SmoothEvaluator();
   SmoothEvaluator(const SmoothEvaluator&) = delete;
   SmoothEvaluator& operator=(const SmoothEvaluator&) = delete;
 
-  const std::vector<Parameter>& parameters() const { return parameters_; }
+  /// The tunable quantities differentiated, in the order given.
+  const std::vector<const Quantity*>& parameters() const { return parameters_; }
 
   /// Integrates `scenario` (require_smooth must hold) and, with `gradient`, the sensitivities.
   const SmoothResult& run(const Scenario& scenario, bool gradient);
@@ -72,7 +70,7 @@ class SmoothEvaluator {
  private:
   struct Impl;
   SimOptions options_;
-  std::vector<Parameter> parameters_;
+  std::vector<const Quantity*> parameters_;
   std::unique_ptr<Impl> impl_;
   SmoothResult result_;
 };

@@ -12,11 +12,12 @@ namespace {
 // not declared infeasible by the re-check's integration error (about 1e-12 at rtol 1e-13).
 constexpr double kMargin = 1e-12;
 
-// The smooth evaluation's parameter of each variable; an InputError for one it cannot differentiate.
-std::vector<sim::Parameter> parameters_of(const std::vector<Variable>& variables) {
-  std::vector<sim::Parameter> p;
-  for (const Variable& v : variables) p.push_back(parse_enum(sim::kParameterNames, v.name, "tuning", "variable"));
-  return p;
+// The names of the variables: the tunable quantities the smooth evaluation differentiates (an
+// InputError for a name that is not one).
+std::vector<std::string> parameters_of(const std::vector<Variable>& variables) {
+  std::vector<std::string> names;
+  for (const Variable& v : variables) names.push_back(v.name);
+  return names;
 }
 
 }  // namespace

@@ -60,6 +60,10 @@ void validate_algorithm(const TuningOptions& o, std::string_view where, const si
     throw InputError(what + ": needs a smooth objective (ise or rms_error), not objective = " +
                      std::string(to_string(o.objective)));
   sim::require_smooth(base, what);
+  if (o.variables.size() > static_cast<std::size_t>(sim::kDualDirections))
+    throw InputError(what + ": differentiates at most " + std::to_string(sim::kDualDirections) +
+                     " variables at once (one dual direction each), not " + std::to_string(o.variables.size()) +
+                     ": tune fewer, or use a derivative-free algorithm (cobyla)");
 }
 }  // namespace
 
