@@ -33,6 +33,7 @@
 #include "flgrip/report/study_report.hpp"
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/robust/sampling.hpp"
+#include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/simulate.hpp"
 
 namespace flgrip::cli {
@@ -71,11 +72,14 @@ void use_identified(SimulationStudy& s, const robust::CorrelatedParameters& iden
   }
 }
 
-// The move with direct gains and acceleration time, in the study's keys and its scenario alike.
-void use_gains(SimulationStudy& s, const Vec2& kp, const Vec2& kd, double ta) {
+// A tuning's result: direct gains, the acceleration time and the control law's own parameters, in
+// the study's keys and its scenario alike.
+void use_tuned(SimulationStudy& s, const report::TuningOutcome& tuned) {
+  const double ta = tuned.ta;
   s.gain_form = GainForm::direct;
-  s.scenario.controller.gains.kp = kp;
-  s.scenario.controller.gains.kd = kd;
+  s.scenario.controller.gains.kp = tuned.kp;
+  s.scenario.controller.gains.kd = tuned.kd;
+  s.scenario.controller.law_parameters = tuned.law_parameters;
   const trajectory::TrapezoidTrajectory& tr = s.scenario.reference.trapezoid();
   const Vec2 q0(tr.joint(0).q_start(), tr.joint(1).q_start()), qf(tr.joint(0).q_goal(), tr.joint(1).q_goal());
   s.trajectory.mode = TrajectoryMode::times;
@@ -302,7 +306,7 @@ int robustness_stage(Pipeline& p) {
   SimulationStudy& campaign = p.campaign;
   campaign = stage_study(p.study, StudyKind::robustness);
   use_identified(campaign, p.identification.estimates);
-  use_gains(campaign, chosen.kp, chosen.kd, chosen.ta);
+  use_tuned(campaign, chosen);
   campaign.uncertainty_from_identification = "../identify/estimates.json";
   const int rc = run_stage(
       p, "4/4 robustness", campaign, "robustness",
@@ -367,8 +371,13 @@ report::Flags finish(Pipeline& p) {
   std::printf("\nstudy %s: identified", study.name.c_str());
   for (std::size_t d = 0; d < run.identified.size(); ++d)
     std::printf(" %s %.5g", run.identified[d].c_str(), run.estimate[static_cast<Eigen::Index>(d)]);
-  std::printf("; %s gains chosen (Kp %.4g %.4g, Kd %.4g %.4g, Ta %.4g s); %.3g s\n", run.chosen.c_str(), chosen.kp[0],
-              chosen.kp[1], chosen.kd[0], chosen.kd[1], chosen.ta, run.time_s);
+  std::string law;  // the control law's own tuned parameters, by name
+  sim::TuningPoint point;
+  point.law = chosen.law_parameters;
+  for (const sim::Quantity* q : sim::law_parameter_quantities())
+    law += ", " + std::string(q->name) + " " + format_number(q->coordinate(point));
+  std::printf("; %s gains chosen (Kp %.4g %.4g, Kd %.4g %.4g, Ta %.4g s%s); %.3g s\n", run.chosen.c_str(), chosen.kp[0],
+              chosen.kp[1], chosen.kd[0], chosen.kd[1], chosen.ta, law.c_str(), run.time_s);
   if (flags.empty()) std::printf("  no flags: every stage's checks passed\n");
   else std::printf("  %zu flag(s):\n%s", flags.size(), report::flags_text(flags).c_str());
   std::printf("report: %s\n", (p.final_root / "report.md").string().c_str());

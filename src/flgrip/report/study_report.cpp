@@ -10,6 +10,7 @@
 #include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
 #include "flgrip/robust/campaign.hpp"
+#include "flgrip/sim/quantities.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -37,6 +38,9 @@ std::string gains_text(const TuningOutcome& t) {
       << " (Kp " << fmt(t.kp[j]) << ", Kd " << fmt(t.kd[j]) << ")";
   }
   s << "; Ta " << fmt(t.ta) << " s";
+  sim::TuningPoint point;  // the control law's own parameters, by name
+  point.law = t.law_parameters;
+  for (const sim::Quantity* q : sim::law_parameter_quantities()) s << "; " << q->name << " " << fmt(q->coordinate(point));
   return s.str();
 }
 
@@ -53,9 +57,13 @@ nlohmann::json check_json(const tune::RobustVerification& v) {
 }
 
 nlohmann::json tuning_json(const TuningOutcome& t) {
-  return {{"variables", t.names}, {"x", t.x}, {"kp", {t.kp[0], t.kp[1]}}, {"kd", {t.kd[0], t.kd[1]}}, {"ta", t.ta},
-          {"feasible", t.feasible}, {"active", t.active}, {"algorithm", t.algorithm},
-          {"stopping_reason", t.stopping_reason}, {"evaluations", t.evaluations}, {"time_s", t.time_s}};
+  nlohmann::json j = {{"variables", t.names}, {"x", t.x}, {"kp", {t.kp[0], t.kp[1]}}, {"kd", {t.kd[0], t.kd[1]}},
+                      {"ta", t.ta}, {"feasible", t.feasible}, {"active", t.active}, {"algorithm", t.algorithm},
+                      {"stopping_reason", t.stopping_reason}, {"evaluations", t.evaluations}, {"time_s", t.time_s}};
+  sim::TuningPoint point;  // the control law's own parameters, by name
+  point.law = t.law_parameters;
+  for (const sim::Quantity* q : sim::law_parameter_quantities()) j[std::string(q->name)] = q->coordinate(point);
+  return j;
 }
 
 nlohmann::json metrics_json(const sim::SimSummary& s) {

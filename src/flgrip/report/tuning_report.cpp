@@ -11,6 +11,7 @@
 #include "flgrip/core/version.hpp"
 #include "flgrip/report/format.hpp"
 #include "flgrip/report/plots.hpp"
+#include "flgrip/sim/quantities.hpp"
 
 namespace flgrip::report {
 namespace {
@@ -75,10 +76,20 @@ std::string tuned_ini(const TuningRun& run) {
   ini << "# Tuned by flgrip " << version() << " (study '" << run.study_name << "', " << tune::to_string(run.options.objective)
       << " " << fmt(r.objective, "%.6g") << " rad, " << (r.feasible ? "feasible" : "INFEASIBLE") << ").\n"
       << "# Include it in a later study ([study] include = <this file>).\n\n[controller]\ngains = direct\n";
+  // The control law's own parameters by their study keys (section.key), in their sections.
+  std::map<std::string, std::string> law;
+  for (const sim::Quantity* q : sim::law_parameter_quantities()) {
+    const std::string key(q->study_key);
+    const std::size_t dot = key.find('.');
+    law[key.substr(0, dot)] += key.substr(dot + 1) + " = " + format_number(q->get(run.tuned)) + "\n";
+  }
   for (int j = 0; j < 2; ++j)
     ini << "kp" << j + 1 << " = " << format_number(run.tuned.controller.gains.kp[j]) << "\nkd" << j + 1 << " = "
         << format_number(run.tuned.controller.gains.kd[j]) << "\n";
-  ini << "\n[trajectory]\nta = " << format_number(run.tuned.reference.Ta()) << "\n";
+  ini << law["controller"] << "\n[trajectory]\nta = " << format_number(run.tuned.reference.Ta()) << "\n"
+      << law["trajectory"];
+  for (const auto& [section, lines] : law)
+    if (section != "controller" && section != "trajectory") ini << "\n[" << section << "]\n" << lines;
   return ini.str();
 }
 
@@ -156,6 +167,9 @@ std::string tuning_summary_json(const TuningRun& run) {
                            limit(run.options.tau_max[1] - before.peak_abs_torque[1])}}}},
   };
   nlohmann::json out = j;
+  sim::TuningPoint point = sim::tuning_point(run.tuned);
+  for (const sim::Quantity* q : sim::law_parameter_quantities())  // the law's own, by name
+    out["tuned"][std::string(q->name)] = q->coordinate(point);
   if (run.robust != nullptr && run.verified != nullptr && run.verified_study != nullptr) {
     const auto check = [&](const tune::RobustVerification& v) {
       nlohmann::json e = nlohmann::json::array();
@@ -355,6 +369,7 @@ TuningOutcome tuning_outcome(const TuningRun& run) {
   t.kp = run.tuned.controller.gains.kp;
   t.kd = run.tuned.controller.gains.kd;
   t.ta = run.tuned.reference.Ta();
+  t.law_parameters = run.tuned.controller.law_parameters;
   t.feasible = r.feasible;
   t.active = r.active;
   t.algorithm = r.algorithm;
@@ -423,6 +438,10 @@ TuningOutcome read_tuning_outcome(const std::filesystem::path& file) {
       t.kd[k] = tuned.at("kd").at(k).get<double>();
     }
     t.ta = tuned.at("ta").get<double>();
+    sim::TuningPoint point;
+    for (const sim::Quantity* q : sim::law_parameter_quantities())
+      q->coordinate(point) = tuned.at(std::string(q->name)).get<double>();
+    t.law_parameters = point.law;
     t.feasible = j.at("feasible").get<bool>();
     t.active = j.at("active").get<std::vector<std::string>>();
     t.algorithm = j.at("algorithm").get<std::string>();

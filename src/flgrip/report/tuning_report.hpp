@@ -51,6 +51,9 @@ struct TuningOutcome {
   std::vector<double> x;           ///< their tuned values, in the order of `names`
   Vec2 kp = Vec2::Zero(), kd = Vec2::Zero();
   double ta = 0.0;
+  /// The tuned point's control-law parameters (summary.json `tuned`, by quantity name: the
+  /// tunable quantities sim::law_parameter_quantities(), none today).
+  control::LawParameters law_parameters;
   bool feasible = false;
   std::vector<std::string> active;
   std::string algorithm, stopping_reason;
