@@ -111,7 +111,8 @@ TEST(Quantities, TheNamesUsersGiveKeepTheirSpelling) {
     value += 1.0;
     q.coordinate(p) = value;
     q.dual_coordinate(d) = sim::Dual(value);
-    EXPECT_FALSE(sim::is_law_parameter(q)) << name;  // none today: the gains and Ta
+    const bool gain_or_ta = name == "omega0_1" || name == "omega0_2" || name == "zeta1" || name == "zeta2" || name == "ta";
+    EXPECT_EQ(sim::is_law_parameter(q), !gain_or_ta) << name;  // the others are the law's own
   }
   value = 0.0;
   for (const std::string& name : sim::quantity_names(sim::kTunable)) {
@@ -123,7 +124,7 @@ TEST(Quantities, TheNamesUsersGiveKeepTheirSpelling) {
   EXPECT_EQ(Vec2(d.omega0[0].v, d.omega0[1].v), p.omega0);
   EXPECT_EQ(Vec2(d.zeta[0].v, d.zeta[1].v), p.zeta);
   EXPECT_EQ(d.ta.v, p.ta);
-  EXPECT_TRUE(sim::law_parameter_quantities().empty());
+  EXPECT_EQ(sim::law_parameter_quantities().size(), sim::count_quantities(sim::kTunable) - 5);  // none today
 }
 
 TEST(Quantities, AnUnknownOrNonApplicableNameIsAnInputErrorListingTheValidNames) {
