@@ -97,8 +97,8 @@ struct Outputs {
 };
 
 // dy/dt of the closed loop (sim/closed_loop.hpp with a continuous, unsaturated controller) with
-// the tuning point (gains, Ta, the law's parameters) as (possibly dual) parameters, plus the applied torque and the joint velocity.
-// The plant's acceleration is M^-1 (tau - bias), the bias being the inverse dynamics at zero
+// the tuning point (gains, Ta, the law's parameters) as (possibly dual) parameters, plus the
+// applied torque and the joint velocity. The plant's acceleration is M^-1 (tau - bias), the bias being the inverse dynamics at zero
 // acceleration.
 template <class T>
 void loop(const Setup& s, const TuningPointTpl<T>& p, double t, trajectory::Phase phase, const T* y, T* dy, Outputs<T>* out) {
