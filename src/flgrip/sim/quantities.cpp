@@ -67,6 +67,23 @@ Quantity plain(std::string_view name, std::string_view unit, std::string_view wh
   return {name, unit, what, part, key, range, uses, get, set, nullptr, nullptr};
 }
 
+// The study key of `q` (cli/study_file.cpp): its place among its section's table keys, its help
+// where it is not `what`, the Scenario field it is bound to, and what it accepts.
+Quantity key(Quantity q, int order, std::string_view help = {}, double& (*field)(Scenario&) = nullptr,
+             std::string_view when = {}, KeyRule rule = KeyRule::range,
+             double default_value = std::numeric_limits<double>::quiet_NaN()) {
+  q.key_order = order;
+  q.key_help = help;
+  q.field = field;
+  q.key_when = when;
+  q.key_rule = rule;
+  q.key_default = default_value;
+  return q;
+}
+constexpr std::string_view kDamping = "controller.gains = damping", kDirect = "controller.gains = direct";
+// The damping form's defaults: control::Gains' default Kp = omega0^2, Kd = 2 zeta omega0.
+constexpr double kDefaultZeta = 0.9815, kDefaultOmega0 = 9.3731;
+
 double& m1(P& p) { return p.m1; }
 double& l1(P& p) { return p.l1; }
 double& m2(P& p) { return p.m2; }
@@ -100,54 +117,72 @@ std::vector<Quantity> make_table() {
       plant<l1>("l1", "m", "length of link 1", "plant.l1", kPositive, kMismatch),
       plant<m2>("m2", "kg", "mass of link 2", "plant.m2", kPositive, kMismatch),
       plant<l2>("l2", "m", "length of link 2", "plant.l2", kPositive, kMismatch),
-      plant<g>("g", "m/s^2", "gravity", "plant.g", kNonNegative, kMismatch),
-      plant<payload_mass>("payload_mass", "kg", "payload", "plant.payload_mass", kNonNegative, kMismatch),
-      plant<viscous1>("viscous1", "N m s/rad", "viscous friction of joint 1", "plant.viscous1", kNonNegative, kMismatch),
-      plant<viscous2>("viscous2", "N m s/rad", "viscous friction of joint 2", "plant.viscous2", kNonNegative, kMismatch),
-      plant<coulomb1>("coulomb1", "N m", "Coulomb friction of joint 1", "plant.coulomb1", kNonNegative, kMismatch),
-      plant<coulomb2>("coulomb2", "N m", "Coulomb friction of joint 2", "plant.coulomb2", kNonNegative, kMismatch),
+      key(plant<g>("g", "m/s^2", "gravity", "plant.g", kNonNegative, kMismatch), 0, "gravity along -y (0 = none)"),
+      key(plant<payload_mass>("payload_mass", "kg", "payload", "plant.payload_mass", kNonNegative, kMismatch), 0,
+          "point mass at the tip"),
+      key(plant<viscous1>("viscous1", "N m s/rad", "viscous friction of joint 1", "plant.viscous1", kNonNegative,
+                           kMismatch), 0, "viscous friction, joint 1"),
+      key(plant<viscous2>("viscous2", "N m s/rad", "viscous friction of joint 2", "plant.viscous2", kNonNegative,
+                           kMismatch), 0, "viscous friction, joint 2"),
+      key(plant<coulomb1>("coulomb1", "N m", "Coulomb friction of joint 1", "plant.coulomb1", kNonNegative, kMismatch), 0,
+          "Coulomb friction, joint 1"),
+      key(plant<coulomb2>("coulomb2", "N m", "Coulomb friction of joint 2", "plant.coulomb2", kNonNegative, kMismatch), 0,
+          "Coulomb friction, joint 2"),
       plant<coulomb_velocity>("coulomb_velocity", "rad/s", "tanh smoothing velocity of Coulomb friction",
                               "plant.coulomb_velocity", kPositive, 0),
       // The digital controller.
-      plain("sample_period", "s", "sample period of the digital controller", "digital controller", "controller.sample_period",
+      key(plain("sample_period", "s", "sample period of the digital controller", "digital controller", "controller.sample_period",
                     kPositive, kUncertain, [](const S& s) { return s.controller.digital.sample_period; },
                     [](S& s, double v) { s.controller.digital.sample_period = v; }),
-      plain("noise_std_deg", "deg", "noise on the measured angles", "digital controller", "controller.noise_std_deg", kNonNegative,
+          13, "digital controller period Ts (0 = continuous)",
+          [](S& s) -> double& { return s.controller.digital.sample_period; }, {}, KeyRule::non_negative),
+      key(plain("noise_std_deg", "deg", "noise on the measured angles", "digital controller", "controller.noise_std_deg", kNonNegative,
                     kUncertain, [](const S& s) { return rad_to_deg(s.controller.digital.noise_std); },
                     [](S& s, double v) { s.controller.digital.noise_std = deg_to_rad(v); }),
+          15, "Gaussian noise on measured angles", [](S& s) -> double& { return s.controller.digital.noise_std; }),
       // A value >= 0.5 is a one-sample delay, so that "uniform 0 1" is a fair coin.
       plain("delay_samples", "-", "computation delay in samples", "digital controller", "controller.delay_samples", kAny, kUncertain,
                     [](const S& s) { return static_cast<double>(s.controller.digital.delay_samples); },
                     [](S& s, double v) { s.controller.digital.delay_samples = v >= 0.5 ? 1 : 0; }),
-      plain("encoder_resolution_deg", "deg", "encoder quantum", "digital controller", "controller.encoder_resolution_deg",
+      key(plain("encoder_resolution_deg", "deg", "encoder quantum", "digital controller", "controller.encoder_resolution_deg",
                     kNonNegative, 0, [](const S& s) { return rad_to_deg(s.controller.digital.encoder_resolution); },
                     [](S& s, double v) { s.controller.digital.encoder_resolution = deg_to_rad(v); }),
+          14, "encoder quantum (0 = exact angles)",
+          [](S& s) -> double& { return s.controller.digital.encoder_resolution; }),
       // The gains in the damping form (paper eq. 29) and the move's acceleration time: the tuning variables.
-      tunable<omega0_1>("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
+      key(tunable<omega0_1>("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
                         [](const S& s) { return std::sqrt(s.controller.gains.kp[0]); }),
-      tunable<omega0_2>("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
+          2, "natural frequency of joint 1 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultOmega0),
+      key(tunable<omega0_2>("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
                         [](const S& s) { return std::sqrt(s.controller.gains.kp[1]); }),
-      tunable<zeta1>("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1", [](const S& s) {
+          6, "natural frequency of joint 2 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultOmega0),
+      key(tunable<zeta1>("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1", [](const S& s) {
         return s.controller.gains.kd[0] / (2.0 * std::sqrt(s.controller.gains.kp[0]));
-      }),
-      tunable<zeta2>("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2", [](const S& s) {
+      }), 1, "damping ratio of joint 1 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultZeta),
+      key(tunable<zeta2>("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2", [](const S& s) {
         return s.controller.gains.kd[1] / (2.0 * std::sqrt(s.controller.gains.kp[1]));
-      }),
+      }), 5, "damping ratio of joint 2 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultZeta),
       tunable<ta>("ta", "s", "acceleration time Ta", "move", "trajectory.ta",
                   [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Ta() : 0.0; }),
       // The gains as given directly.
-      plain("kp1", "1/s^2", "proportional gain of joint 1", "controller", "controller.kp1", kNonNegative, 0,
+      key(plain("kp1", "1/s^2", "proportional gain of joint 1", "controller", "controller.kp1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kp[0]; }, [](S& s, double v) { s.controller.gains.kp[0] = v; }),
-      plain("kp2", "1/s^2", "proportional gain of joint 2", "controller", "controller.kp2", kNonNegative, 0,
+          3, {}, [](S& s) -> double& { return s.controller.gains.kp[0]; }, kDirect),
+      key(plain("kp2", "1/s^2", "proportional gain of joint 2", "controller", "controller.kp2", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kp[1]; }, [](S& s, double v) { s.controller.gains.kp[1] = v; }),
-      plain("kd1", "1/s", "derivative gain of joint 1", "controller", "controller.kd1", kNonNegative, 0,
+          7, {}, [](S& s) -> double& { return s.controller.gains.kp[1]; }, kDirect),
+      key(plain("kd1", "1/s", "derivative gain of joint 1", "controller", "controller.kd1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kd[0]; }, [](S& s, double v) { s.controller.gains.kd[0] = v; }),
-      plain("kd2", "1/s", "derivative gain of joint 2", "controller", "controller.kd2", kNonNegative, 0,
+          4, {}, [](S& s) -> double& { return s.controller.gains.kd[0]; }, kDirect),
+      key(plain("kd2", "1/s", "derivative gain of joint 2", "controller", "controller.kd2", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kd[1]; }, [](S& s, double v) { s.controller.gains.kd[1] = v; }),
-      plain("ki1", "1/s^3", "integral gain of joint 1", "controller", "controller.ki1", kNonNegative, 0,
+          8, {}, [](S& s) -> double& { return s.controller.gains.kd[1]; }, kDirect),
+      key(plain("ki1", "1/s^3", "integral gain of joint 1", "controller", "controller.ki1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.ki[0]; }, [](S& s, double v) { s.controller.gains.ki[0] = v; }),
-      plain("ki2", "1/s^3", "integral gain of joint 2", "controller", "controller.ki2", kNonNegative, 0,
+          9, "integral gain of joint 1 (0 = none)", [](S& s) -> double& { return s.controller.gains.ki[0]; }),
+      key(plain("ki2", "1/s^3", "integral gain of joint 2", "controller", "controller.ki2", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.ki[1]; }, [](S& s, double v) { s.controller.gains.ki[1] = v; }),
+          11, "integral gain of joint 2 (0 = none)", [](S& s) -> double& { return s.controller.gains.ki[1]; }),
       plain("tf", "s", "duration of the move Tf", "move", "trajectory.tf", kPositive, 0,
                     [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Tf() : 0.0; }, set_tf),
   };

@@ -4,6 +4,7 @@
 // is declared here once, with its unit, physical range, get/set on a Scenario and study-file key.
 // Uncertainty, tuning variables, identification estimates, the CLI and the reports ask this table;
 // adding an uncertain parameter is one entry in quantities.cpp.
+#include <limits>
 #include <span>
 #include <string>
 #include <string_view>
@@ -43,6 +44,10 @@ TuningPoint tuning_point(const Scenario& scenario);
 /// rebuilt with Ta = min(ta, Tf / 2).
 Scenario with_tuning_point(const Scenario& base, const TuningPoint& point);
 
+/// What a quantity's study key accepts: its physical range as a finite number (> 0, >= 0 or any), or
+/// a finite number >= 0 (sample_period: 0 = continuous).
+enum class KeyRule { range, non_negative };
+
 /// One named scalar of a scenario.
 struct Quantity {
   std::string_view name;       ///< as users write it: "m1", "noise_std_deg", "omega0_1", "ta"
@@ -59,6 +64,16 @@ struct Quantity {
   double& (*parameter)(model::Parameters&) = nullptr;
   /// Tuning variables: the coordinate in a TuningPoint; nullptr for the others.
   double& (*coordinate)(TuningPoint&) = nullptr;
+  // The study key (cli/study_file.cpp declares it from these fields; a key the loader declares
+  // itself, such as an integer key or a time of the move, is not declared twice).
+  /// The Scenario field the key is bound to, in SI units (a key in "deg" converts at the key);
+  /// nullptr for plant parameters (`parameter`), the damping form (`coordinate`) and others.
+  double& (*field)(Scenario&) = nullptr;
+  std::string_view key_help{};       ///< the key's --help text; empty = `what`
+  std::string_view key_when{};       ///< the setting it applies with ("controller.gains = direct"); empty = always
+  KeyRule key_rule = KeyRule::range;  ///< what the key accepts
+  double key_default = std::numeric_limits<double>::quiet_NaN();       ///< the default of a key bound through `coordinate`; NaN = the field's
+  int key_order = 0;                 ///< its place among its section's keys in --help and resolved.ini
 
   bool is(unsigned use) const { return (uses & use) == use; }
 };
