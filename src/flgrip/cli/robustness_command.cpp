@@ -103,7 +103,7 @@ int replay_sample(SimulationStudy& study, const CampaignSetup& c, long long inde
                                                    nullptr, c.joint(), &guard);
   if (guard.rejected) {  // as in the campaign: not simulated, nothing to write
     std::printf("sample %lld: non_physical: non-physical parameter: %s (uncertainty.non_physical = %s)\n", index,
-                guard.message.c_str(), study.non_physical.c_str());
+                guard.message.c_str(), std::string(robust::to_string(study.non_physical)).c_str());
     return kExitNumerical;
   }
   if (!out_given) study.output_dir /= "replay-" + std::to_string(index);

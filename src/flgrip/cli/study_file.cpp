@@ -9,6 +9,7 @@
 #include <functional>
 #include <map>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <type_traits>
 #include <utility>
@@ -111,6 +112,10 @@ const std::vector<std::string>& sections_of(StudyKind kind) {
 
 const char* command_name(StudyKind kind) { return enum_name(kStudyKindCommands, kind).data(); }
 
+std::string bounds_text(const std::optional<std::pair<double, double>>& bounds) {
+  return bounds ? format_number(bounds->first) + " " + format_number(bounds->second) : std::string();
+}
+
 namespace {
 
 bool in_kind(const std::string& key, StudyKind kind) {
@@ -120,43 +125,114 @@ bool in_kind(const std::string& key, StudyKind kind) {
   return false;
 }
 
-// ---- the key tables ------------------------------------------------------------------------------
+// ---- the keys ------------------------------------------------------------------------------------
 
-// A number key bound to a field of the library's own structs (model::Parameters,
-// control::ControllerOptions, sim::SimOptions, ident::ExperimentOptions, ...) or of the study.
-struct NumberKey {
+// One study key, bound to a field of the library's own structs (model::Parameters,
+// control::ControllerOptions, sim::SimOptions, ident::..., robust::..., tune::...) or of the study,
+// as COLMAP's OptionManager binds an option to a member: its name (section.key), type, help and
+// unit, what it accepts, the binding, and how it is read and printed. The helpers below make one
+// key a line; the named quantities' keys come from sim::quantities().
+enum class KeyType { text, flag, integer, number };
+
+struct Key {
+  KeyType type = KeyType::number;
   std::string key, unit, help;
-  Rule rule;
-  Group group;
-  std::function<double&(S&)> ref;  // the bound field, in the library's units
-  bool defaults_to_plant = false;  // controller_model keys: default is the plant's value
+  // number: the bound field in the library's units; its rule and the mode it applies in
+  std::function<double&(S&)> ref;
+  Rule rule = Rule::finite;
+  Group group = Group::always;
   bool degrees = false;            // the key is in degrees, the field in radians: converted at the key
+  bool defaults_to_plant = false;  // controller_model keys: default is the plant's value
   std::string field{};             // the field's name in the library's validate() messages; empty = the key's
+  int order = 0;                   // its place among its section's keys, where the table has keys there
+  // integer: the accepted range and the setter (the getter is `print`)
+  long long min = 0, max = 0;
+  std::function<void(S&, long long)> set_integer;
+  // text and flag: the choices (empty = free text; else the first is the default), parse and print
+  std::vector<std::string> choices;
+  std::function<void(S&, const std::string&)> parse;
+  std::function<std::string(const S&)> print;  // text, flag, integer: the value as resolved.ini writes it
 };
 
-// A text key: a string of the study, or an enum of the library's structs (read through its parse
-// function, written through its to_string), or output.dir (a path; get and set are empty).
-struct TextKey {
-  std::string key, help;
-  std::vector<std::string> choices;  // empty = free text; else the first is the default
-  std::function<std::string&(S&)> ref;  // a string field; empty for an enum (get, set) or output.dir
-  std::function<std::string(const S&)> get = nullptr;
-  std::function<void(S&, const std::string&)> set = nullptr;
-};
+Key number(std::string key, std::string unit, std::string help, Rule rule, Group group, std::function<double&(S&)> ref,
+           bool degrees = false, std::string field = {}) {
+  Key k;
+  k.key = std::move(key);
+  k.unit = std::move(unit);
+  k.help = std::move(help);
+  k.ref = std::move(ref);
+  k.rule = rule;
+  k.group = group;
+  k.degrees = degrees;
+  k.field = std::move(field);
+  return k;
+}
+// An angle in degrees at the key, bound to a field in radians.
+Key degrees(std::string key, std::string help, Rule rule, std::function<double&(S&)> ref, std::string field = {}) {
+  return number(std::move(key), "deg", std::move(help), rule, Group::always, std::move(ref), true, std::move(field));
+}
+
+// An integer key bound to a field of any integer type through `ref` (S& -> field&).
+template <class Ref>
+Key integer(std::string key, std::string help, long long min, long long max, Ref ref) {
+  using Field = std::remove_reference_t<decltype(ref(std::declval<S&>()))>;
+  Key k;
+  k.type = KeyType::integer;
+  k.key = std::move(key);
+  k.help = std::move(help);
+  k.min = min;
+  k.max = max;
+  k.set_integer = [ref](S& s, long long v) { ref(s) = static_cast<Field>(v); };
+  k.print = [ref](const S& s) { return std::to_string(static_cast<long long>(ref(const_cast<S&>(s)))); };  // read only
+  return k;
+}
+
+// A text key with `choices` (empty = free text), read by `parse` and printed by `print`.
+Key text(std::string key, std::string help, std::vector<std::string> choices, std::function<std::string(const S&)> print,
+         std::function<void(S&, const std::string&)> parse) {
+  Key k;
+  k.type = KeyType::text;
+  k.key = std::move(key);
+  k.help = std::move(help);
+  k.choices = std::move(choices);
+  k.print = std::move(print);
+  k.parse = std::move(parse);
+  return k;
+}
+// A free text bound to a string.
+Key text(std::string key, std::string help, std::string& (*ref)(S&)) {
+  return text(std::move(key), std::move(help), {}, [ref](const S& s) { return ref(const_cast<S&>(s)); },
+              [ref](S& s, const std::string& v) { ref(s) = v; });
+}
+// An enum of the library's structs, read and printed through its names array (the default first in --help).
+template <class E, std::size_t N, class Ref>
+Key choice(std::string key, std::string help, const EnumNames<E, N>& names, E default_value, Ref ref) {
+  return text(std::move(key), std::move(help), enum_choices(names, default_value),
+              [&names, ref](const S& s) { return std::string(enum_name(names, ref(const_cast<S&>(s)))); },
+              [&names, ref](S& s, const std::string& v) { ref(s) = *find_enum(names, v); });
+}
+// A boolean: true or false.
+Key flag(std::string key, std::string help, bool& (*ref)(S&)) {
+  Key k = text(std::move(key), std::move(help), {"true", "false"},
+               [ref](const S& s) { return std::string(ref(const_cast<S&>(s)) ? "true" : "false"); },
+               [ref](S& s, const std::string& v) { ref(s) = v == "true"; });
+  k.type = KeyType::flag;
+  return k;
+}
 
 // The field's value in the key's units; a converted key repeats its value as given while the field
-// still holds what was read from it (resolved.ini must repeat the run bit for bit).
-double key_units(const NumberKey& k, const S& s, double field) {
+// still holds what was read from it (resolved.ini must repeat the run bit for bit: a printing
+// concern, the field alone is the configuration).
+double key_units(const Key& k, const S& s, double field) {
   if (!k.degrees) return field;
   const auto given = s.given.find(k.key);
   if (given != s.given.end() && deg_to_rad(given->second) == field) return given->second;
   return rad_to_deg(field);
 }
-// Not on a const study: a damping key's field is made at its default when first read.
-double key_value(const NumberKey& k, S& s) { return key_units(k, s, k.ref(s)); }
+double key_value(const Key& k, const S& s) { return key_units(k, s, k.ref(const_cast<S&>(s))); }
 
 // Reads `value` (key units) into the bound field.
-void set_key(const NumberKey& k, S& s, double value) {
+void set_key(const Key& k, S& s, double value) {
   if (!k.degrees) {
     k.ref(s) = value;
     return;
@@ -165,213 +241,194 @@ void set_key(const NumberKey& k, S& s, double value) {
   s.given[k.key] = value;
 }
 
-// The damping form's zeta or omega0 `key`: kept as given in the study's `given`, `fallback` until
-// read (control::Gains holds the Kp, Kd they make).
-double& damping_value(S& s, const std::string& key, double fallback) { return s.given.try_emplace(key, fallback).first->second; }
+// ---- the keys of the table of named quantities (sim::quantities()) ------------------------------
 
-std::string text_value(const TextKey& k, const S& s) { return k.get ? k.get(s) : k.ref(const_cast<S&>(s)); }
-
-// The damping form's defaults: control::Gains' default Kp = omega0^2, Kd = 2 zeta omega0.
-constexpr double kDefaultZeta = 0.9815, kDefaultOmega0 = 9.3731;
-
-struct IntegerKey {
-  std::string key, help;
-  long long min, max;
-  std::function<long long(const S&)> get;
-  std::function<void(S&, long long)> set;
-};
-
-void add_parameter_keys(std::vector<NumberKey>& keys, const std::string& section,
-                        std::function<model::Parameters&(S&)> sel, bool model) {
-  const auto add = [&](const char* name, const char* unit, const char* help, Rule rule,
-                       std::function<double&(model::Parameters&)> field) {
-    keys.push_back({section + "." + name, unit, help, rule, Group::always,
-                    [sel, field](S& s) -> double& { return field(sel(s)); }, model});
-  };
-  using P = model::Parameters;
-  add("m1", "kg", "mass of link 1", Rule::positive, [](P& p) -> double& { return p.m1; });
-  add("l1", "m", "length of link 1", Rule::positive, [](P& p) -> double& { return p.l1; });
-  add("m2", "kg", "mass of link 2", Rule::positive, [](P& p) -> double& { return p.m2; });
-  add("l2", "m", "length of link 2", Rule::positive, [](P& p) -> double& { return p.l2; });
-  add("g", "m/s^2", "gravity along -y (0 = none)", Rule::non_negative, [](P& p) -> double& { return p.g; });
-  add("payload_mass", "kg", "point mass at the tip", Rule::non_negative,
-      [](P& p) -> double& { return p.payload_mass; });
-  add("viscous1", "N m s/rad", "viscous friction, joint 1", Rule::non_negative,
-      [](P& p) -> double& { return p.viscous[0]; });
-  add("viscous2", "N m s/rad", "viscous friction, joint 2", Rule::non_negative,
-      [](P& p) -> double& { return p.viscous[1]; });
-  add("coulomb1", "N m", "Coulomb friction, joint 1", Rule::non_negative,
-      [](P& p) -> double& { return p.coulomb[0]; });
-  add("coulomb2", "N m", "Coulomb friction, joint 2", Rule::non_negative,
-      [](P& p) -> double& { return p.coulomb[1]; });
-  add("coulomb_velocity", "rad/s", "tanh smoothing velocity of Coulomb friction", Rule::positive,
-      [](P& p) -> double& { return p.coulomb_velocity; });
+Rule quantity_rule(const sim::Quantity& q) {
+  switch (q.key_rule) {
+    case sim::KeyRule::non_negative: return Rule::non_negative;
+    case sim::KeyRule::range: break;
+  }
+  if (q.range.strict) return Rule::positive;
+  return q.range.lower == 0.0 ? Rule::non_negative : Rule::finite;
 }
 
-const std::vector<NumberKey>& number_keys() {
-  static const std::vector<NumberKey> keys = [] {
-    std::vector<NumberKey> k;
-    add_parameter_keys(k, "plant", [](S& s) -> model::Parameters& { return s.scenario.plant; }, false);
-    add_parameter_keys(k, "controller_model", [](S& s) -> model::Parameters& { return s.scenario.controller.model; },
-                       true);
-    const auto add = [&](std::string key, const char* unit, std::string help, Rule rule, Group group,
-                         std::function<double&(S&)> ref) {
-      k.push_back({std::move(key), unit, std::move(help), rule, group, std::move(ref)});
-    };
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add("controller.zeta" + n, "-", "damping ratio of joint " + n + " (paper eq. 29)", Rule::non_negative,
-          Group::damping, [key = "controller.zeta" + n](S& s) -> double& { return damping_value(s, key, kDefaultZeta); });
-      add("controller.omega0_" + n, "rad/s", "natural frequency of joint " + n + " (paper eq. 29)",
-          Rule::non_negative, Group::damping,
-          [key = "controller.omega0_" + n](S& s) -> double& { return damping_value(s, key, kDefaultOmega0); });
-      add("controller.kp" + n, "1/s^2", "proportional gain of joint " + n, Rule::non_negative, Group::direct,
-          [i](S& s) -> double& { return s.scenario.controller.gains.kp[i]; });
-      add("controller.kd" + n, "1/s", "derivative gain of joint " + n, Rule::non_negative, Group::direct,
-          [i](S& s) -> double& { return s.scenario.controller.gains.kd[i]; });
+Group quantity_group(const sim::Quantity& q) {
+  for (Group g : {Group::damping, Group::direct, Group::times, Group::limits, Group::move, Group::fourier})
+    if (q.key_when == group_text(g)) return g;
+  FLGRIP_DEMAND(q.key_when.empty());
+  return Group::always;
+}
+
+// The key `section`.<name> of `q`: plant parameters bound to the plant's or the controller's
+// model::Parameters field, the damping form to the study's sim::TuningPoint, the others to their
+// Scenario field.
+Key quantity_key(const sim::Quantity& q, const std::string& section) {
+  std::function<double&(S&)> ref;
+  if (q.parameter != nullptr && section == "controller_model")
+    ref = [p = q.parameter](S& s) -> double& { return p(s.scenario.controller.model); };
+  else if (q.parameter != nullptr)
+    ref = [p = q.parameter](S& s) -> double& { return p(s.scenario.plant); };
+  else if (q.field != nullptr)
+    ref = [f = q.field](S& s) -> double& { return f(s.scenario); };
+  else if (q.coordinate != nullptr)
+    ref = [c = q.coordinate](S& s) -> double& { return c(s.damping); };
+  FLGRIP_DEMAND(ref != nullptr);  // a table key needs a binding (or a key of the loader's own)
+  const std::string name(q.name);
+  const bool in_degrees = q.unit == "deg";
+  Key k = number(section + "." + name, std::string(q.unit), std::string(q.key_help.empty() ? q.what : q.key_help),
+                 quantity_rule(q), quantity_group(q), std::move(ref), in_degrees,
+                 in_degrees && name.size() > 4 && name.substr(name.size() - 4) == "_deg" ? name.substr(0, name.size() - 4)
+                                                                                         : std::string());
+  k.defaults_to_plant = q.parameter != nullptr && section == "controller_model";
+  k.order = q.key_order;
+  return k;
+}
+
+// The table's keys, section by section (controller_model.<name> for every plant parameter), in each
+// section by key_order, then table order; skipping those the loader declares itself (`declared`).
+std::vector<Key> quantity_keys(const std::vector<Key>& declared) {
+  std::vector<const sim::Quantity*> table;
+  for (const sim::Quantity& q : sim::quantities())
+    if (std::none_of(declared.begin(), declared.end(), [&](const Key& k) { return k.key == q.study_key; }))
+      table.push_back(&q);
+  std::stable_sort(table.begin(), table.end(),
+                   [](const sim::Quantity* a, const sim::Quantity* b) { return a->key_order < b->key_order; });
+  std::vector<Key> keys;
+  for (const std::string& section : sections_of(StudyKind::study))
+    for (const sim::Quantity* q : table) {
+      const std::string own = std::string(q->study_key).substr(0, q->study_key.find('.'));
+      if (own == section || (section == "controller_model" && q->parameter != nullptr))
+        keys.push_back(quantity_key(*q, section));
     }
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add("controller.ki" + n, "1/s^3", "integral gain of joint " + n + " (0 = none)", Rule::non_negative,
-          Group::always, [i](S& s) -> double& { return s.scenario.controller.gains.ki[i]; });
-      add("controller.tau_max" + n, "N m", "torque limit of joint " + n + " (inf = none)", Rule::positive_or_inf,
-          Group::always, [i](S& s) -> double& { return s.scenario.controller.tau_max[i]; });
-    }
-    add("controller.sample_period", "s", "digital controller period Ts (0 = continuous)", Rule::non_negative,
-        Group::always, [](S& s) -> double& { return s.scenario.controller.digital.sample_period; });
-    k.push_back({"controller.encoder_resolution_deg", "deg", "encoder quantum (0 = exact angles)", Rule::non_negative,
-                 Group::always, [](S& s) -> double& { return s.scenario.controller.digital.encoder_resolution; },
-                 false, true, "encoder_resolution"});
-    k.push_back({"controller.noise_std_deg", "deg", "Gaussian noise on measured angles", Rule::non_negative,
-                 Group::always, [](S& s) -> double& { return s.scenario.controller.digital.noise_std; }, false, true,
-                 "noise_std"});
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n + " (Fourier: the centre q0)",
-          Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
-      add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::move,
-          [i](S& s) -> double& { return s.trajectory.q_goal_deg[i]; });
-    }
-    add("trajectory.tf", "s", "duration of the move Tf", Rule::positive, Group::times,
-        [](S& s) -> double& { return s.trajectory.tf; });
-    add("trajectory.ta", "s", "acceleration time Ta (<= tf/2)", Rule::positive, Group::times,
-        [](S& s) -> double& { return s.trajectory.ta; });
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive, Group::limits,
-          [i](S& s) -> double& { return s.trajectory.v_max_deg_s[i]; });
-      add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive,
-          Group::limits, [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
-    }
-    add("trajectory.base_frequency", "Hz", "base frequency of the Fourier excitation", Rule::positive,
-        Group::fourier, [](S& s) -> double& { return s.trajectory.base_frequency; });
-    for (int l = 0; l < trajectory::kMaxHarmonics; ++l)
-      for (int i = 0; i < 2; ++i) {
-        const std::string n = std::to_string(i + 1), h = std::to_string(l + 1);
-        add("trajectory.a" + n + "_" + h, "rad/s", "Fourier sine coefficient of joint " + n + ", harmonic " + h,
-            Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.a[l][i]; });
-        add("trajectory.b" + n + "_" + h, "rad/s", "Fourier cosine coefficient of joint " + n + ", harmonic " + h,
-            Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.b[l][i]; });
-      }
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      k.push_back({"trajectory.q" + n + "_offset_deg", "deg", "initial error of joint " + n + ": q(0) = q_start + offset",
-                   Rule::finite, Group::always, [i](S& s) -> double& { return s.scenario.initial_offset[i]; }, false,
-                   true});
-    }
-    add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
-    add("sim.rtol", "-", "relative tolerance", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.rtol; });
-    add("sim.atol", "rad", "absolute tolerance (on the errors e, de)", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.sim.atol; });
-    add("sim.output_dt", "s", "spacing of trajectory.csv rows", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.sim.output_dt; });
-    // [excitation]
-    add("excitation.base_frequency", "Hz", "base frequency of the designed Fourier excitation of the identification",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.excitation.base_frequency; });
-    add("excitation.duration", "s", "length of the identification experiment", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.excitation.duration; });
-    add("excitation.sample_period", "s",
-        "controller period during the experiment (0 = continuous, exact angles; -1 = the [controller]'s)",
-        Rule::finite, Group::always, [](S& s) -> double& { return s.excitation.sample_period; });
-    // [experiment]: ident::ExperimentOptions, angles in degrees at the key
-    const auto add_field = [&](std::string key, const char* unit, std::string help, Rule rule, bool degrees,
-                               std::string field, std::function<double&(S&)> ref) {
-      k.push_back({std::move(key), unit, std::move(help), rule, Group::always, std::move(ref), false, degrees,
-                   std::move(field)});
-    };
-    add("experiment.sample_rate", "Hz", "sampling rate of the measurements", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.experiment.sample_rate; });
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add_field("experiment.q" + n + "_noise_std_deg", "deg", "Gaussian noise on measured angle " + n,
-                Rule::non_negative, true, "q" + n + "_noise_std",
-                [i](S& s) -> double& { return s.experiment.q_noise_std[i]; });
-      add("experiment.tau" + n + "_noise_std", "N m", "Gaussian noise on measured torque " + n, Rule::non_negative,
-          Group::always, [i](S& s) -> double& { return s.experiment.tau_noise_std[i]; });
-    }
-    add_field("experiment.encoder_resolution_deg", "deg", "angle quantum of the measurements (0 = none)",
-              Rule::non_negative, true, "encoder_resolution",
-              [](S& s) -> double& { return s.experiment.encoder_resolution; });
-    add("experiment.outlier_fraction", "-", "fraction of torque samples that are outliers", Rule::non_negative,
-        Group::always, [](S& s) -> double& { return s.experiment.outlier_fraction; });
-    add("experiment.outlier_scale", "torque stds", "size of the outliers", Rule::non_negative, Group::always,
-        [](S& s) -> double& { return s.experiment.outlier_scale; });
-    // [identification]
-    add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
-        [](S& s) -> double& { return s.identification.options.nls.loss_scale; });
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add("identification.tau" + n + "_std", "N m",
-          "torque noise std used as weight, joint " + n + " (0 = the experiment's, else 1e-5)", Rule::non_negative,
-          Group::always, [i](S& s) -> double& { return s.identification.tau_std[i]; });
-    }
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      // ident::ExcitationLimits, angles in degrees at the key
-      k.push_back({"identification.q" + n + "_min_deg", "deg",
-                   "lower position limit of joint " + n + " for the designed excitation", Rule::finite, Group::always,
-                   [i](S& s) -> double& { return s.identification.limits.q_min[i]; }, false, true});
-      k.push_back({"identification.q" + n + "_max_deg", "deg",
-                   "upper position limit of joint " + n + " for the designed excitation", Rule::finite, Group::always,
-                   [i](S& s) -> double& { return s.identification.limits.q_max[i]; }, false, true});
-      add("identification.dq" + n + "_max", "rad/s", "velocity limit of joint " + n + " for the designed excitation",
-          Rule::positive, Group::always, [i](S& s) -> double& { return s.identification.limits.dq_max[i]; });
-      add("identification.tau" + n + "_max", "N m", "torque limit of joint " + n + " for the designed excitation",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.limits.tau_max[i]; });
-    }
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      add("robustness.final_error_limit" + n, "rad", "spec on |e(t_end)| of joint " + n + " whose exceedance is estimated",
-          Rule::positive, Group::always, [i](S& s) -> double& { return s.robustness.final_error_limit[i]; });
-      add("robustness.torque_limit" + n, "N m", "spec on the peak |tau| of joint " + n + " (inf = none)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
-      add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.tau_max[i]; });
-      add(std::string("tuning.dq_max") + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.dq_max[i]; });
-      add(std::string("tuning.overshoot_max") + n, "rad",
-          "limit on max |e| of joint " + n + " after Tf, the overshoot past the goal (inf = none; derivative-free)",
-          Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.overshoot_max[i]; });
-    }
-    add("tuning.effort_weight", "objective / (N^2 m^2 s)",
-        "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
-        Group::always, [](S& s) -> double& { return s.tuning.options.effort_weight; });
-    add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.quantile; });
-    add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
-        Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.alpha; });
-    return k;
-  }();
   return keys;
 }
 
-std::vector<TextKey> base_text_keys();
+// ---- the loader's own keys ----------------------------------------------------------------------
 
-const NumberKey& number_key(const std::string& key) {
-  const auto it = std::find_if(number_keys().begin(), number_keys().end(),
-                               [&](const NumberKey& k) { return k.key == key; });
-  FLGRIP_DEMAND(it != number_keys().end());
-  return *it;
+std::vector<Key> own_number_keys() {
+  std::vector<Key> k;
+  const auto add = [&](std::string key, const char* unit, std::string help, Rule rule, Group group,
+                       std::function<double&(S&)> ref) {
+    k.push_back(number(std::move(key), unit, std::move(help), rule, group, std::move(ref)));
+  };
+  // control::ControllerOptions::tau_max (no named quantity: its default, inf, is no value to vary),
+  // placed among the table's controller keys.
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    add("controller.tau_max" + n, "N m", "torque limit of joint " + n + " (inf = none)", Rule::positive_or_inf,
+        Group::always, [i](S& s) -> double& { return s.scenario.controller.tau_max[i]; });
+    k.back().order = 10 + 2 * i;
+  }
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n + " (Fourier: the centre q0)",
+        Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
+    add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::move,
+        [i](S& s) -> double& { return s.trajectory.q_goal_deg[i]; });
+  }
+  add("trajectory.tf", "s", "duration of the move Tf", Rule::positive, Group::times,
+      [](S& s) -> double& { return s.trajectory.tf; });
+  add("trajectory.ta", "s", "acceleration time Ta (<= tf/2)", Rule::positive, Group::times,
+      [](S& s) -> double& { return s.trajectory.ta; });
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive, Group::limits,
+        [i](S& s) -> double& { return s.trajectory.v_max_deg_s[i]; });
+    add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive,
+        Group::limits, [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
+  }
+  add("trajectory.base_frequency", "Hz", "base frequency of the Fourier excitation", Rule::positive,
+      Group::fourier, [](S& s) -> double& { return s.trajectory.base_frequency; });
+  for (int l = 0; l < trajectory::kMaxHarmonics; ++l)
+    for (int i = 0; i < 2; ++i) {
+      const std::string n = std::to_string(i + 1), h = std::to_string(l + 1);
+      add("trajectory.a" + n + "_" + h, "rad/s", "Fourier sine coefficient of joint " + n + ", harmonic " + h,
+          Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.a[l][i]; });
+      add("trajectory.b" + n + "_" + h, "rad/s", "Fourier cosine coefficient of joint " + n + ", harmonic " + h,
+          Rule::finite, Group::fourier, [i, l](S& s) -> double& { return s.trajectory.b[l][i]; });
+    }
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    k.push_back(degrees("trajectory.q" + n + "_offset_deg", "initial error of joint " + n + ": q(0) = q_start + offset",
+                        Rule::finite, [i](S& s) -> double& { return s.scenario.initial_offset[i]; }));
+  }
+  add("sim.t_end", "s", "simulated time", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.t_end; });
+  add("sim.rtol", "-", "relative tolerance", Rule::positive, Group::always, [](S& s) -> double& { return s.sim.rtol; });
+  add("sim.atol", "rad", "absolute tolerance (on the errors e, de)", Rule::positive, Group::always,
+      [](S& s) -> double& { return s.sim.atol; });
+  add("sim.output_dt", "s", "spacing of trajectory.csv rows", Rule::positive, Group::always,
+      [](S& s) -> double& { return s.sim.output_dt; });
+  // [excitation]
+  add("excitation.base_frequency", "Hz", "base frequency of the designed Fourier excitation of the identification",
+      Rule::positive, Group::always, [](S& s) -> double& { return s.excitation.base_frequency; });
+  add("excitation.duration", "s", "length of the identification experiment", Rule::positive, Group::always,
+      [](S& s) -> double& { return s.excitation.duration; });
+  add("excitation.sample_period", "s",
+      "controller period during the experiment (0 = continuous, exact angles; -1 = the [controller]'s)",
+      Rule::finite, Group::always, [](S& s) -> double& { return s.excitation.sample_period; });
+  // [experiment]: ident::ExperimentOptions, angles in degrees at the key
+  add("experiment.sample_rate", "Hz", "sampling rate of the measurements", Rule::positive, Group::always,
+      [](S& s) -> double& { return s.experiment.sample_rate; });
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    k.push_back(degrees("experiment.q" + n + "_noise_std_deg", "Gaussian noise on measured angle " + n,
+                        Rule::non_negative, [i](S& s) -> double& { return s.experiment.q_noise_std[i]; },
+                        "q" + n + "_noise_std"));
+    add("experiment.tau" + n + "_noise_std", "N m", "Gaussian noise on measured torque " + n, Rule::non_negative,
+        Group::always, [i](S& s) -> double& { return s.experiment.tau_noise_std[i]; });
+  }
+  k.push_back(degrees("experiment.encoder_resolution_deg", "angle quantum of the measurements (0 = none)",
+                      Rule::non_negative, [](S& s) -> double& { return s.experiment.encoder_resolution; },
+                      "encoder_resolution"));
+  add("experiment.outlier_fraction", "-", "fraction of torque samples that are outliers", Rule::non_negative,
+      Group::always, [](S& s) -> double& { return s.experiment.outlier_fraction; });
+  add("experiment.outlier_scale", "torque stds", "size of the outliers", Rule::non_negative, Group::always,
+      [](S& s) -> double& { return s.experiment.outlier_scale; });
+  // [identification]
+  add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
+      [](S& s) -> double& { return s.identification.options.nls.loss_scale; });
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    add("identification.tau" + n + "_std", "N m",
+        "torque noise std used as weight, joint " + n + " (0 = the experiment's, else 1e-5)", Rule::non_negative,
+        Group::always, [i](S& s) -> double& { return s.identification.tau_std[i]; });
+  }
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    // ident::ExcitationLimits, angles in degrees at the key
+    k.push_back(degrees("identification.q" + n + "_min_deg",
+                        "lower position limit of joint " + n + " for the designed excitation", Rule::finite,
+                        [i](S& s) -> double& { return s.identification.limits.q_min[i]; }));
+    k.push_back(degrees("identification.q" + n + "_max_deg",
+                        "upper position limit of joint " + n + " for the designed excitation", Rule::finite,
+                        [i](S& s) -> double& { return s.identification.limits.q_max[i]; }));
+    add("identification.dq" + n + "_max", "rad/s", "velocity limit of joint " + n + " for the designed excitation",
+        Rule::positive, Group::always, [i](S& s) -> double& { return s.identification.limits.dq_max[i]; });
+    add("identification.tau" + n + "_max", "N m", "torque limit of joint " + n + " for the designed excitation",
+        Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.identification.limits.tau_max[i]; });
+  }
+  for (int i = 0; i < 2; ++i) {
+    const std::string n = std::to_string(i + 1);
+    add("robustness.final_error_limit" + n, "rad", "spec on |e(t_end)| of joint " + n + " whose exceedance is estimated",
+        Rule::positive, Group::always, [i](S& s) -> double& { return s.robustness.final_error_limit[i]; });
+    add("robustness.torque_limit" + n, "N m", "spec on the peak |tau| of joint " + n + " (inf = none)",
+        Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.robustness.torque_limit[i]; });
+    add("tuning.tau_max" + n, "N m", "limit on the peak |tau| of joint " + n + " (inf = none)",
+        Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.tau_max[i]; });
+    add(std::string("tuning.dq_max") + n, "rad/s", "limit on the peak |dq| of joint " + n + " (inf = none)",
+        Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.dq_max[i]; });
+    add(std::string("tuning.overshoot_max") + n, "rad",
+        "limit on max |e| of joint " + n + " after Tf, the overshoot past the goal (inf = none; derivative-free)",
+        Rule::positive_or_inf, Group::always, [i](S& s) -> double& { return s.tuning.options.overshoot_max[i]; });
+  }
+  add("tuning.effort_weight", "objective / (N^2 m^2 s)",
+      "adds effort_weight * sum_j integral tau_j^2 dt to the objective (continuous-time study)", Rule::non_negative,
+      Group::always, [](S& s) -> double& { return s.tuning.options.effort_weight; });
+  add("tuning.quantile", "-", "robust: the quantile of the objective over the ensemble that is minimized",
+      Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.quantile; });
+  add("tuning.alpha", "-", "robust: allowed probability of exceeding a torque limit (chance constraint)",
+      Rule::positive, Group::always, [](S& s) -> double& { return s.tuning.robust_options.alpha; });
+  return k;
 }
 
 // auto, then the local algorithms (those a global search can be refined by).
@@ -382,221 +439,240 @@ std::vector<std::string> local_algorithm_choices() {
   return choices;
 }
 
-std::vector<TextKey> tuning_keys() {
-  std::vector<TextKey> keys = {
-      {"tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
-       enum_choices(tune::kObjectiveNames, tune::Objective::rms_error), nullptr,
-       [](const S& s) { return std::string(tune::to_string(s.tuning.options.objective)); },
-       [](S& s, const std::string& v) { s.tuning.options.objective = tune::parse_objective(v, "tuning"); }},
-      {"tuning.algorithm",
-       "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
-       "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
-       enum_choices(tune::kAlgorithmNames, tune::Algorithm::cobyla), nullptr,
-       [](const S& s) { return std::string(tune::to_string(s.tuning.options.algorithm)); },
-       [](S& s, const std::string& v) { s.tuning.options.algorithm = tune::parse_algorithm(v, "tuning"); }},
-      {"tuning.local_algorithm", "refinement after a global search; auto = slsqp where gradients exist, else cobyla",
-       local_algorithm_choices(), nullptr,
-       [](const S& s) {
-         const std::optional<tune::Algorithm>& local = s.tuning.options.local;
-         return local ? std::string(tune::to_string(*local)) : std::string("auto");
-       },
-       [](S& s, const std::string& v) {
-         s.tuning.options.local = v == "auto" ? std::nullopt : std::optional(tune::parse_algorithm(v, "tuning"));
-       }}};
+// tuning.<name> = LOWER UPPER, or empty (not tuned); `file` names the study in the message.
+std::optional<std::pair<double, double>> parse_bounds(const std::string& name, const std::string& text,
+                                                      const std::string& file) {
+  if (text.empty()) return std::nullopt;
+  std::istringstream in(text);
+  double lower = 0, upper = 0;
+  std::string rest;
+  if (!(in >> lower >> upper) || (in >> rest))
+    throw InputError(file + ": tuning." + name + " = " + text + ": must be two numbers, LOWER UPPER");
+  if (!(std::isfinite(lower) && std::isfinite(upper) && 0.0 < lower && lower < upper))
+    throw InputError(file + ": tuning." + name + " = " + text + ": must be finite bounds with 0 < LOWER < UPPER");
+  return std::pair(lower, upper);
+}
+
+std::vector<Key> tuning_keys() {
+  std::vector<Key> keys = {
+      choice("tuning.objective", "what the tuning minimizes (sum over the joints; ise = integral of e^2 [rad^2 s])",
+             tune::kObjectiveNames, tune::Objective::rms_error,
+             [](S& s) -> tune::Objective& { return s.tuning.options.objective; }),
+      choice("tuning.algorithm",
+             "NLopt algorithm: cobyla, bobyqa (no torque limits), slsqp or mma (exact gradients; continuous-time study, "
+             "objective ise or rms_error), global mlsl, isres or direct (each refined by local_algorithm)",
+             tune::kAlgorithmNames, tune::Algorithm::cobyla,
+             [](S& s) -> tune::Algorithm& { return s.tuning.options.algorithm; }),
+      text("tuning.local_algorithm", "refinement after a global search; auto = slsqp where gradients exist, else cobyla",
+           local_algorithm_choices(),
+           [](const S& s) {
+             const std::optional<tune::Algorithm>& local = s.tuning.options.local;
+             return local ? std::string(tune::to_string(*local)) : std::string("auto");
+           },
+           [](S& s, const std::string& v) {
+             s.tuning.options.local = v == "auto" ? std::nullopt : std::optional(tune::parse_algorithm(v, "tuning"));
+           })};
   std::size_t i = 0;
   for (const sim::Quantity& q : sim::quantities()) {
     if (!q.is(sim::kTunable)) continue;
-    keys.push_back({"tuning." + std::string(q.name),
-                    "tune " + std::string(q.name) + " within LOWER UPPER (" + std::string(q.unit) +
-                        "); empty = keep the study's value",
-                    {}, [i](S& s) -> std::string& { return s.tuning.bounds[i]; }});
+    keys.push_back(text("tuning." + std::string(q.name),
+                        "tune " + std::string(q.name) + " within LOWER UPPER (" + std::string(q.unit) +
+                            "); empty = keep the study's value",
+                        {}, [i](const S& s) { return bounds_text(s.tuning.bounds[i]); },
+                        [i, name = std::string(q.name)](S& s, const std::string& v) {
+                          s.tuning.bounds[i] = parse_bounds(name, v, s.file);
+                        }));
     ++i;
   }
   return keys;
 }
 
-std::vector<TextKey> uncertainty_keys() {
-  std::vector<TextKey> keys;
+std::vector<Key> uncertainty_keys() {
+  std::vector<Key> keys;
   std::size_t i = 0;
   for (const sim::Quantity& q : sim::quantities()) {
     if (!q.is(sim::kUncertain)) continue;
-    keys.push_back({"uncertainty." + std::string(q.name),
-                    "distribution of the " + std::string(q.part) + "'s " + std::string(q.name) +
-                        ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
-                        "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
-                    {}, [i](S& s) -> std::string& { return s.uncertainty[i]; }});
+    keys.push_back(text("uncertainty." + std::string(q.name),
+                        "distribution of the " + std::string(q.part) + "'s " + std::string(q.name) +
+                            ": fixed | uniform P% | uniform LOW HIGH | normal P% | normal MEAN STD | lognormal P% | "
+                            "lognormal MEDIAN LOGSTD [truncate LOW HIGH] (default fixed)",
+                        {}, [i](const S& s) { return s.uncertainty[i]; },
+                        [i](S& s, const std::string& v) { s.uncertainty[i] = v; }));
     ++i;
   }
-  keys.push_back({"uncertainty.from_identification",
-                  "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
-                  "with its covariance",
-                  {}, [](S& s) -> std::string& { return s.uncertainty_from_identification; }});
-  keys.push_back({"uncertainty.non_physical",
-                  "a draw outside a parameter's physical range (mass, length, sample_period <= 0; g, payload, "
-                  "friction, noise std < 0): reject (a failed sample, not simulated), resample (redrawn, "
-                  "counter-based) or truncate (clipped to the bound); each counted in summary.json",
-                  enum_choices(robust::kNonPhysicalNames, robust::NonPhysical::reject),
-                  [](S& s) -> std::string& { return s.non_physical; }});
+  keys.push_back(text("uncertainty.from_identification",
+                      "estimates.json of an identify run (relative to this file): its parameters vary jointly normal "
+                      "with its covariance",
+                      [](S& s) -> std::string& { return s.uncertainty_from_identification; }));
+  keys.push_back(choice("uncertainty.non_physical",
+                        "a draw outside a parameter's physical range (mass, length, sample_period <= 0; g, payload, "
+                        "friction, noise std < 0): reject (a failed sample, not simulated), resample (redrawn, "
+                        "counter-based) or truncate (clipped to the bound); each counted in summary.json",
+                        robust::kNonPhysicalNames, robust::NonPhysical::reject,
+                        [](S& s) -> robust::NonPhysical& { return s.non_physical; }));
   return keys;
 }
 
-const std::vector<TextKey>& text_keys() {
-  static const std::vector<TextKey> keys = [] {
-    std::vector<TextKey> k = base_text_keys();
-    for (TextKey& u : uncertainty_keys()) k.push_back(std::move(u));
-    for (TextKey& t : tuning_keys()) k.push_back(std::move(t));
+std::vector<Key> base_text_keys() {
+  return {
+      text("study.name", "study name; default: the file name without .ini", [](S& s) -> std::string& { return s.name; }),
+      text("study.description", "one line shown in the report", [](S& s) -> std::string& { return s.description; }),
+      text("study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
+           "one inherits; this file and the command line take precedence", [](S& s) -> std::string& { return s.include; }),
+      choice("controller.law", "control law", control::kControlLawNames, control::ControlLaw::fl_pd,
+             [](S& s) -> control::ControlLaw& { return s.scenario.controller.law; }),
+      choice("controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)", kGainFormNames,
+             GainForm::damping, [](S& s) -> GainForm& { return s.gain_form; }),
+      choice("controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
+             control::kVelocityEstimateNames, control::VelocityEstimate::difference,
+             [](S& s) -> control::VelocityEstimate& { return s.scenario.controller.digital.velocity; }),
+      choice("trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
+             "(excitation series)", kTrajectoryModeNames, TrajectoryMode::times,
+             [](S& s) -> TrajectoryMode& { return s.trajectory.mode; }),
+      choice("sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
+             sim::kIntegratorNames, sim::Integrator::dopri5, [](S& s) -> sim::Integrator& { return s.sim.integrator; }),
+      text("identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate",
+           [](S& s) -> std::string& { return s.identification.data; }),
+      choice("identification.loss", "robust loss against outliers", ident::kLossNames, ident::NlsOptions::Loss::none,
+             [](S& s) -> ident::NlsOptions::Loss& { return s.identification.options.nls.loss; }),
+      text("identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
+           enum_choices(kFitStartNames, FitStart::linear),
+           [](const S& s) {
+             return std::string(enum_name(kFitStartNames, s.identification.options.start_from_linear ? FitStart::linear
+                                                                                                      : FitStart::model));
+           },
+           [](S& s, const std::string& v) {
+             s.identification.options.start_from_linear = *find_enum(kFitStartNames, v) == FitStart::linear;
+           }),
+      choice("identification.design_criterion", "criterion of the excitation design", ident::kDesignCriterionNames,
+             ident::DesignCriterion::max_relative_std,
+             [](S& s) -> ident::DesignCriterion& { return s.identification.design_options.criterion; }),
+      choice("robustness.design", "sampling design", robust::kDesignKindNames, robust::DesignKind::monte_carlo,
+             [](S& s) -> robust::DesignKind& { return s.robustness.design; }),
+      // A path: load_study sets it once the study's name is known.
+      text("output.dir", "output directory; default results/<study name>", {},
+           [](const S& s) { return s.output_dir.string(); }, [](S&, const std::string&) {}),
+  };
+}
+
+std::vector<Key> flag_keys() {
+  return {
+      flag("identification.payload", "estimate the payload mass",
+           [](S& s) -> bool& { return s.identification.options.unknowns.payload; }),
+      flag("identification.friction", "estimate viscous and Coulomb friction",
+           [](S& s) -> bool& { return s.identification.options.unknowns.friction; }),
+      flag("identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
+           "harmonics) with NLopt instead of using the given coefficients",
+           [](S& s) -> bool& { return s.identification.design; }),
+      flag("robustness.sensitivity", "first-order and total Sobol indices of every metric (N (k + 2) more simulations)",
+           [](S& s) -> bool& { return s.robustness.sensitivity; }),
+      flag("tuning.robust", "tune over the [uncertainty] ensemble (common random numbers) instead of the nominal plant",
+           [](S& s) -> bool& { return s.tuning.robust; }),
+      flag("robustness.sweeps", "one-at-a-time sweeps and the worst-case corner search (2^k corners, k <= 12)",
+           [](S& s) -> bool& { return s.robustness.sweeps; }),
+      flag("output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }),
+  };
+}
+
+std::vector<Key> integer_keys() {
+  return {
+      integer("controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1,
+              [](S& s) -> int& { return s.scenario.controller.digital.delay_samples; }),
+      integer("controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62),
+              [](S& s) -> std::uint64_t& { return s.scenario.controller.digital.noise_seed; }),
+      integer("trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
+              trajectory::kMaxHarmonics, [](S& s) -> int& { return s.trajectory.harmonics; }),
+      integer("excitation.harmonics", "harmonics of the designed Fourier excitation of the identification", 1,
+              trajectory::kMaxHarmonics, [](S& s) -> int& { return s.excitation.harmonics; }),
+      integer("sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
+              [](S& s) -> std::int64_t& { return s.sim.max_steps; }),
+      integer("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
+              [](S& s) -> std::uint64_t& { return s.experiment.seed; }),
+      integer("identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
+              [](S& s) -> int& { return s.identification.options.filter.half_window; }),
+      integer("identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
+              [](S& s) -> int& { return s.identification.options.filter.order; }),
+      integer("identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0,
+              1000000, [](S& s) -> int& { return s.identification.repetition.repetitions; }),
+      integer("identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
+              [](S& s) -> int& { return s.identification.design_options.max_evaluations; }),
+      integer("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
+              [](S& s) -> int& { return s.identification.repetition.threads; }),
+      integer("robustness.samples", "Monte-Carlo samples", 1, 100000000,
+              [](S& s) -> std::size_t& { return s.robustness.samples; }),
+      integer("robustness.seed", "seed of the sampling design", 0, (1LL << 62),
+              [](S& s) -> std::uint64_t& { return s.robustness.seed; }),
+      integer("robustness.threads", "threads (0 = all cores)", 0, 1024,
+              [](S& s) -> int& { return s.robustness.threads; }),
+      integer("robustness.sensitivity_samples", "base samples N of the Sobol indices", 10, 10000000,
+              [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
+      integer("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
+              [](S& s) -> int& { return s.robustness.sweep_points; }),
+      integer("tuning.max_evaluations", "candidates the optimizer may evaluate", 1, 1000000,
+              [](S& s) -> int& { return s.tuning.options.max_evaluations; }),
+      integer("tuning.global_evaluations", "evaluations of the global search (mlsl, isres, direct)", 1, 100000000,
+              [](S& s) -> int& { return s.tuning.options.global_evaluations; }),
+      integer("tuning.seed", "seed of the stochastic algorithms (nlopt::srand)", 0, (1LL << 62),
+              [](S& s) -> std::uint64_t& { return s.tuning.options.seed; }),
+      integer("tuning.constraint_samples",
+              "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
+              [](S& s) -> int& { return s.tuning.options.constraint_samples; }),
+      integer("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
+              [](S& s) -> std::size_t& { return s.tuning.robust_options.samples; }),
+      integer("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
+              10000000, [](S& s) -> std::size_t& { return s.tuning.robust_options.verification_samples; }),
+      integer("tuning.backoff_rounds",
+              "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
+              "chance constraint with its Wilson interval (0 = none)",
+              0, 10, [](S& s) -> int& { return s.tuning.robust_options.backoff_rounds; }),
+      integer("tuning.landscape_points",
+              "two-variable nominal tuning: points per axis of the objective landscape (0 = none)", 0, 201,
+              [](S& s) -> int& { return s.tuning.landscape_points; }),
+      integer("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
+              100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
+  };
+}
+
+// Every key: text, flag, integer and number keys, each kind in --help order.
+const std::vector<Key>& keys() {
+  static const std::vector<Key> all = [] {
+    std::vector<Key> own = base_text_keys();
+    for (std::vector<Key> part : {uncertainty_keys(), tuning_keys(), flag_keys(), integer_keys(), own_number_keys()})
+      for (Key& k : part) own.push_back(std::move(k));
+    const auto section = [](const Key& key) { return key.key.substr(0, key.key.find('.')); };
+    std::vector<Key> k, numbers = quantity_keys(own);
+    std::set<std::string> table_sections, listed;
+    for (const Key& key : numbers) table_sections.insert(section(key));
+    for (Key& key : own) (key.type == KeyType::number ? numbers : k).push_back(std::move(key));
+    // The number keys: the table's first; a section the table has keys in is listed together where
+    // it first appears, by `order` (then the table's before the loader's).
+    for (const Key& key : numbers) {
+      const std::string sec = section(key);
+      if (!table_sections.count(sec)) {
+        k.push_back(key);
+        continue;
+      }
+      if (!listed.insert(sec).second) continue;
+      std::vector<Key> run;
+      for (const Key& other : numbers)
+        if (section(other) == sec) run.push_back(other);
+      std::stable_sort(run.begin(), run.end(), [](const Key& x, const Key& y) { return x.order < y.order; });
+      for (Key& r : run) k.push_back(std::move(r));
+    }
     return k;
   }();
-  return keys;
+  return all;
 }
 
-std::vector<TextKey> base_text_keys() {
-  return {
-      {"study.name", "study name; default: the file name without .ini", {}, [](S& s) -> std::string& { return s.name; }},
-      {"study.description", "one line shown in the report", {}, [](S& s) -> std::string& { return s.description; }},
-      {"study.include", "a study file (e.g. an identify run's identified.ini; relative to this file) whose keys this "
-       "one inherits; this file and the command line take precedence", {},
-       [](S& s) -> std::string& { return s.include; }},
-      {"controller.law", "control law", enum_choices(control::kControlLawNames, control::ControlLaw::fl_pd), nullptr,
-       [](const S& s) { return std::string(control::to_string(s.scenario.controller.law)); },
-       [](S& s, const std::string& v) { s.scenario.controller.law = control::parse_control_law(v, "controller"); }},
-      {"controller.gains", "gain form: damping (zeta, omega0) or direct (kp, kd)",
-       enum_choices(kGainFormNames, GainForm::damping), nullptr,
-       [](const S& s) { return std::string(enum_name(kGainFormNames, s.gain_form)); },
-       [](S& s, const std::string& v) { s.gain_form = parse_enum(kGainFormNames, v, "controller", "gains"); }},
-      {"controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
-       enum_choices(control::kVelocityEstimateNames, control::VelocityEstimate::difference), nullptr,
-       [](const S& s) { return std::string(control::to_string(s.scenario.controller.digital.velocity)); },
-       [](S& s, const std::string& v) {
-         s.scenario.controller.digital.velocity = control::parse_velocity_estimate(v, "controller");
-       }},
-      {"trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
-       "(excitation series)", enum_choices(kTrajectoryModeNames, TrajectoryMode::times), nullptr,
-       [](const S& s) { return std::string(enum_name(kTrajectoryModeNames, s.trajectory.mode)); },
-       [](S& s, const std::string& v) { s.trajectory.mode = parse_enum(kTrajectoryModeNames, v, "trajectory", "mode"); }},
-      {"sim.integrator", "dopri5 (fast, dense output), rkf78 (fewest RHS calls, coarser peaks) or cvodes (reference)",
-       enum_choices(sim::kIntegratorNames, sim::Integrator::dopri5), nullptr, [](const S& s) { return std::string(sim::to_string(s.sim.integrator)); },
-       [](S& s, const std::string& v) { s.sim.integrator = sim::parse_integrator(v, "sim"); }},
-      {"identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate", {},
-       [](S& s) -> std::string& { return s.identification.data; }},
-      {"identification.loss", "robust loss against outliers", enum_choices(ident::kLossNames, ident::NlsOptions::Loss::none), nullptr,
-       [](const S& s) { return std::string(ident::to_string(s.identification.options.nls.loss)); },
-       [](S& s, const std::string& v) { s.identification.options.nls.loss = ident::parse_loss(v, "identification"); }},
-      {"identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
-       {"linear", "model"}, nullptr,
-       [](const S& s) { return std::string(s.identification.options.start_from_linear ? "linear" : "model"); },
-       [](S& s, const std::string& v) { s.identification.options.start_from_linear = v == "linear"; }},
-      {"identification.design_criterion", "criterion of the excitation design", enum_choices(ident::kDesignCriterionNames, ident::DesignCriterion::max_relative_std), nullptr,
-       [](const S& s) { return std::string(ident::to_string(s.identification.design_options.criterion)); },
-       [](S& s, const std::string& v) {
-         s.identification.design_options.criterion = ident::parse_design_criterion(v, "identification");
-       }},
-      {"robustness.design", "sampling design", enum_choices(robust::kDesignKindNames, robust::DesignKind::monte_carlo), nullptr,
-       [](const S& s) { return std::string(robust::to_string(s.robustness.design)); },
-       [](S& s, const std::string& v) { s.robustness.design = robust::parse_design(v, "robustness"); }},
-      // A path, not a string member: load_study and resolved_ini handle it (ref is empty).
-      {"output.dir", "output directory; default results/<study name>", {}, nullptr},
-  };
-}
-
-// Boolean keys are text keys with choices {false, true} or {true, false}; kept apart for their type.
-struct BoolKey {
-  std::string key, help;
-  std::function<bool&(S&)> ref;
-};
-
-const std::vector<BoolKey>& bool_keys() {
-  static const std::vector<BoolKey> keys = {
-      {"identification.payload", "estimate the payload mass", [](S& s) -> bool& { return s.identification.options.unknowns.payload; }},
-      {"identification.friction", "estimate viscous and Coulomb friction",
-       [](S& s) -> bool& { return s.identification.options.unknowns.friction; }},
-      {"identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
-       "harmonics) with NLopt instead of using the given coefficients",
-       [](S& s) -> bool& { return s.identification.design; }},
-      {"robustness.sensitivity", "first-order and total Sobol indices of every metric (N (k + 2) more simulations)",
-       [](S& s) -> bool& { return s.robustness.sensitivity; }},
-      {"tuning.robust", "tune over the [uncertainty] ensemble (common random numbers) instead of the nominal plant",
-       [](S& s) -> bool& { return s.tuning.robust; }},
-      {"robustness.sweeps", "one-at-a-time sweeps and the worst-case corner search (2^k corners, k <= 12)",
-       [](S& s) -> bool& { return s.robustness.sweeps; }},
-      {"output.plots", "make PNG/SVG figures with gnuplot", [](S& s) -> bool& { return s.plots; }},
-  };
-  return keys;
-}
-
-// An integer key bound to a field of any integer type through `ref` (S& -> field&).
-template <class Ref>
-IntegerKey integer_key(std::string key, std::string help, long long min, long long max, Ref ref) {
-  using Field = std::remove_reference_t<decltype(ref(std::declval<S&>()))>;
-  return {std::move(key), std::move(help), min, max,
-          [ref](const S& s) { return static_cast<long long>(ref(const_cast<S&>(s))); },  // read only
-          [ref](S& s, long long v) { ref(s) = static_cast<Field>(v); }};
-}
-
-const std::vector<IntegerKey>& integer_keys() {
-  static const std::vector<IntegerKey> keys = {
-      integer_key("controller.delay_samples", "computation delay in samples (0 or 1; needs sample_period > 0)", 0, 1,
-                  [](S& s) -> int& { return s.scenario.controller.digital.delay_samples; }),
-      integer_key("controller.noise_seed", "seed of the measurement noise", 0, (1LL << 62),
-                  [](S& s) -> std::uint64_t& { return s.scenario.controller.digital.noise_seed; }),
-      integer_key("trajectory.harmonics", "number of Fourier harmonics; only with trajectory.mode = fourier", 1,
-                  trajectory::kMaxHarmonics, [](S& s) -> int& { return s.trajectory.harmonics; }),
-      integer_key("excitation.harmonics", "harmonics of the designed Fourier excitation of the identification", 1,
-                  trajectory::kMaxHarmonics, [](S& s) -> int& { return s.excitation.harmonics; }),
-      integer_key("sim.max_steps", "integrator step limit per simulation", 1, (1LL << 62),
-                  [](S& s) -> std::int64_t& { return s.sim.max_steps; }),
-      integer_key("experiment.seed", "seed of the measurement noise", 0, (1LL << 62),
-                  [](S& s) -> std::uint64_t& { return s.experiment.seed; }),
-      integer_key("identification.filter_half_window", "Savitzky-Golay half window [samples]", 1, 1000,
-                  [](S& s) -> int& { return s.identification.options.filter.half_window; }),
-      integer_key("identification.filter_order", "Savitzky-Golay polynomial order", 2, 10,
-                  [](S& s) -> int& { return s.identification.options.filter.order; }),
-      integer_key("identification.repetitions", "repetitions with independent noise for validation (0 = none)", 0,
-                  1000000, [](S& s) -> int& { return s.identification.repetition.repetitions; }),
-      integer_key("identification.design_evaluations", "criterion evaluations of the excitation design", 10, 1000000,
-                  [](S& s) -> int& { return s.identification.design_options.max_evaluations; }),
-      integer_key("identification.threads", "threads for the repetitions (0 = all cores)", 0, 1024,
-                  [](S& s) -> int& { return s.identification.repetition.threads; }),
-      integer_key("robustness.samples", "Monte-Carlo samples", 1, 100000000,
-                  [](S& s) -> std::size_t& { return s.robustness.samples; }),
-      integer_key("robustness.seed", "seed of the sampling design", 0, (1LL << 62),
-                  [](S& s) -> std::uint64_t& { return s.robustness.seed; }),
-      integer_key("robustness.threads", "threads (0 = all cores)", 0, 1024,
-                  [](S& s) -> int& { return s.robustness.threads; }),
-      integer_key("robustness.sensitivity_samples", "base samples N of the Sobol indices", 10, 10000000,
-                  [](S& s) -> long long& { return s.robustness.sensitivity_samples; }),
-      integer_key("robustness.sweep_points", "points of each one-at-a-time sweep", 2, 1001,
-                  [](S& s) -> int& { return s.robustness.sweep_points; }),
-      integer_key("tuning.max_evaluations", "candidates the optimizer may evaluate", 1, 1000000,
-                  [](S& s) -> int& { return s.tuning.options.max_evaluations; }),
-      integer_key("tuning.global_evaluations", "evaluations of the global search (mlsl, isres, direct)", 1, 100000000,
-                  [](S& s) -> int& { return s.tuning.options.global_evaluations; }),
-      integer_key("tuning.seed", "seed of the stochastic algorithms (nlopt::srand)", 0, (1LL << 62),
-                  [](S& s) -> std::uint64_t& { return s.tuning.options.seed; }),
-      integer_key("tuning.constraint_samples",
-                  "gradient-based: torque limits are imposed at constraint_samples + 1 instants of [0, t_end]", 1, 100000,
-                  [](S& s) -> int& { return s.tuning.options.constraint_samples; }),
-      integer_key("tuning.ensemble_samples", "robust: draws every candidate is simulated on", 8, 1000000,
-                  [](S& s) -> std::size_t& { return s.tuning.robust_options.samples; }),
-      integer_key("tuning.verification_samples", "robust: draws of the fresh ensemble that verifies the result", 10,
-                  10000000, [](S& s) -> std::size_t& { return s.tuning.robust_options.verification_samples; }),
-      integer_key("tuning.backoff_rounds",
-                  "robust: rounds that tighten the design torque limits until a calibration ensemble meets the "
-                  "chance constraint with its Wilson interval (0 = none)",
-                  0, 10, [](S& s) -> int& { return s.tuning.robust_options.backoff_rounds; }),
-      integer_key("tuning.landscape_points",
-                  "two-variable nominal tuning: points per axis of the objective landscape (0 = none)", 0, 201,
-                  [](S& s) -> int& { return s.tuning.landscape_points; }),
-      integer_key("robustness.envelope_samples", "first samples whose e(t) give the percentile bands (0 = none)", 0,
-                  100000, [](S& s) -> long long& { return s.robustness.envelope_samples; }),
-  };
-  return keys;
+const Key& find_key(const std::string& key) {
+  const auto it = std::find_if(keys().begin(), keys().end(), [&](const Key& k) { return k.key == key; });
+  FLGRIP_DEMAND(it != keys().end());
+  return *it;
 }
 
 bool is_integer_key(const std::string& key) {
-  for (const IntegerKey& k : integer_keys())
-    if (k.key == key) return true;
-  return false;
+  return std::any_of(keys().begin(), keys().end(),
+                     [&](const Key& k) { return k.key == key && k.type == KeyType::integer; });
 }
 
 // The keys of the Fourier coefficients of harmonics first + 1 .. kMaxHarmonics.
@@ -612,13 +688,14 @@ S defaults() {
   S d;
   d.sim.output_dt = 1e-3;
   d.identification.repetition.repetitions = 0;  // the study's default: no validation by repetition
+  for (const sim::Quantity& q : sim::quantities())  // the damping form's defaults
+    if (q.coordinate != nullptr && !std::isnan(q.key_default)) q.coordinate(d.damping) = q.key_default;
   return d;
 }
 
-std::string default_text(const NumberKey& k) {
+std::string default_text(const Key& k) {
   if (k.defaults_to_plant) return "the plant's value";
-  S d = defaults();
-  return format_number(key_value(k, d));
+  return format_number(key_value(k, defaults()));
 }
 
 // Where each key of the study file stands, and a syntax pre-check of sections.
@@ -714,7 +791,8 @@ class Source {
   std::string section = f->where();
   if (const auto p = section.find(" ("); p != std::string::npos) section = section.substr(0, p);
   const std::string field = section + "." + f->field();
-  for (const NumberKey& k : number_keys()) {
+  for (const Key& k : keys()) {
+    if (k.type != KeyType::number) continue;
     const std::string bound = k.field.empty() ? k.key : k.key.substr(0, k.key.find('.') + 1) + k.field;
     if (bound == field) fail(src, k.key, format_number(key_units(k, s, f->value())), f->rule());
   }
@@ -747,13 +825,7 @@ void build_scenario(S& s) {
         trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
   }
   if (s.gain_form == GainForm::damping) {  // direct: the kp, kd keys are bound to the gains
-    Vec2 zeta, omega0;
-    for (int i = 0; i < 2; ++i) {
-      const std::string n = std::to_string(i + 1);
-      zeta[i] = number_key("controller.zeta" + n).ref(s);
-      omega0[i] = number_key("controller.omega0_" + n).ref(s);
-    }
-    const control::Gains g = control::Gains::from_damping(zeta, omega0);
+    const control::Gains g = control::Gains::from_damping(s.damping.zeta, s.damping.omega0);
     s.scenario.controller.gains.kp = g.kp;
     s.scenario.controller.gains.kd = g.kd;
   }
@@ -769,25 +841,24 @@ std::string choices_text(const std::vector<std::string>& choices, const char* se
 
 po::options_description study_options(StudyKind kind) {
   po::options_description desc("Study keys ([section] key = value in the study file, or --section.key value)", 110, 60);
-  for (const TextKey& k : text_keys()) {
+  for (const Key& k : keys()) {
     if (!in_kind(k.key, kind)) continue;
-    std::string help = k.help;
-    if (!k.choices.empty()) help += " {" + choices_text(k.choices, "|") + "} (default " + k.choices[0] + ")";
-    desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("TEXT"), help.c_str());
-  }
-  for (const BoolKey& k : bool_keys()) {
-    if (!in_kind(k.key, kind)) continue;
-    S d = defaults();
-    const std::string help = k.help + " {true|false} (default " + (k.ref(d) ? "true" : "false") + ")";
-    desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("BOOL"), help.c_str());
-  }
-  for (const IntegerKey& k : integer_keys()) {
-    if (!in_kind(k.key, kind)) continue;
-    const std::string help = k.help + " (default " + std::to_string(k.get(defaults())) + ")";
-    desc.add_options()(k.key.c_str(), po::value<long long>()->value_name("N"), help.c_str());
-  }
-  for (const NumberKey& k : number_keys()) {
-    if (!in_kind(k.key, kind)) continue;
+    if (k.type == KeyType::text) {
+      std::string help = k.help;
+      if (!k.choices.empty()) help += " {" + choices_text(k.choices, "|") + "} (default " + k.choices[0] + ")";
+      desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("TEXT"), help.c_str());
+      continue;
+    }
+    if (k.type == KeyType::flag) {
+      const std::string help = k.help + " {true|false} (default " + k.print(defaults()) + ")";
+      desc.add_options()(k.key.c_str(), po::value<std::string>()->value_name("BOOL"), help.c_str());
+      continue;
+    }
+    if (k.type == KeyType::integer) {
+      const std::string help = k.help + " (default " + k.print(defaults()) + ")";
+      desc.add_options()(k.key.c_str(), po::value<long long>()->value_name("N"), help.c_str());
+      continue;
+    }
     // Whether a key takes inf comes from its rule, so its help cannot leave it out.
     const bool says_inf = k.help.find("(inf = none)") != std::string::npos;
     std::string help = k.help + (k.rule == Rule::positive_or_inf && !says_inf ? " (inf = none)" : "") + " [" + k.unit +
@@ -872,8 +943,8 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
   s.file = file;
   // Text keys first: they select which number keys apply.
   std::string output_dir;
-  for (const TextKey& k : text_keys()) {
-    if (!in_kind(k.key, kind)) continue;
+  for (const Key& k : keys()) {
+    if (!in_kind(k.key, kind) || k.type != KeyType::text) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) continue;
     // A study file drops what follows '#' and trims the value; hold command-line values to the
@@ -888,16 +959,15 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
       if (!ok) fail(src, k.key, value, "must be one of " + choices_text(k.choices, ", "));
     }
     if (k.key == "output.dir") output_dir = value;
-    else if (k.set) k.set(s, value);
-    else k.ref(s) = value;
+    else k.parse(s, value);
   }
-  for (const BoolKey& k : bool_keys()) {
-    if (!in_kind(k.key, kind)) continue;
+  for (const Key& k : keys()) {
+    if (!in_kind(k.key, kind) || k.type != KeyType::flag) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) continue;
     const std::string value = v->as<std::string>();
     if (value != "true" && value != "false") fail(src, k.key, value, "must be one of true, false");
-    k.ref(s) = value == "true";
+    k.parse(s, value);
   }
   const auto name_char = [](char c) {
     return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' || c == '_' || c == '.';
@@ -916,8 +986,8 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     fail(src, "study.name", s.name.empty() ? "''" : s.name, "must be a folder name: not empty, '.' or '..'");
   s.output_dir = output_dir.empty() ? std::filesystem::path("results") / s.name : std::filesystem::path(output_dir);
 
-  for (const IntegerKey& k : integer_keys()) {
-    if (!in_kind(k.key, kind)) continue;
+  for (const Key& k : keys()) {
+    if (!in_kind(k.key, kind) || k.type != KeyType::integer) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) continue;
     const long long value = v->as<long long>();
@@ -926,12 +996,12 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
                                                   std::to_string(k.max) + "]");
     if (k.key == "trajectory.harmonics" && s.trajectory.mode != TrajectoryMode::fourier)
       fail(src, k.key, std::to_string(value), "applies only with trajectory.mode = fourier");
-    k.set(s, value);
+    k.set_integer(s, value);
   }
 
-  std::vector<const NumberKey*> model_defaults;
-  for (const NumberKey& k : number_keys()) {
-    if (!in_kind(k.key, kind)) continue;
+  std::vector<const Key*> model_defaults;
+  for (const Key& k : keys()) {
+    if (!in_kind(k.key, kind) || k.type != KeyType::number) continue;
     const po::variable_value* v = src.find(k.key);
     if (v == nullptr) {
       if (k.defaults_to_plant) model_defaults.push_back(&k);
@@ -944,17 +1014,13 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     set_key(k, s, value);
   }
   // Unset controller_model keys take the plant's value: by default the controller knows the plant.
-  for (const NumberKey* k : model_defaults) {
-    const std::string plant_key = "plant." + k->key.substr(k->key.find('.') + 1);
-    for (const NumberKey& p : number_keys())
-      if (p.key == plant_key) k->ref(s) = p.ref(s);
-  }
+  for (const Key* k : model_defaults) k->ref(s) = find_key("plant." + k->key.substr(k->key.find('.') + 1)).ref(s);
   // The excitation's position limits must leave room to move.
   if (kind == StudyKind::identification)
     for (int j = 0; j < 2; ++j) {
       const std::string n = std::to_string(j + 1);
       const std::string lo = "identification.q" + n + "_min_deg", hi = "identification.q" + n + "_max_deg";
-      const double q_min = key_value(number_key(lo), s), q_max = key_value(number_key(hi), s);  // degrees
+      const double q_min = key_value(find_key(lo), s), q_max = key_value(find_key(hi), s);  // degrees
       if (q_max > q_min) continue;
       if (src.find(hi) != nullptr)
         fail(src, hi, format_number(q_max), "must be > " + lo + " = " + format_number(q_min));
@@ -1026,7 +1092,7 @@ std::vector<robust::UncertainParameter> uncertain_parameters(const SimulationStu
     out.push_back({names[i],
                    robust::parse_distribution(text, robust::scenario_parameter(study.scenario, names[i]),
                                               "uncertainty." + names[i]),
-                   text, robust::parse_non_physical(study.non_physical, "uncertainty.non_physical")});
+                   text, study.non_physical});
   }
   return out;
 }
@@ -1039,7 +1105,7 @@ std::optional<robust::CorrelatedParameters> identified_uncertainty(SimulationStu
 }
 
 robust::CorrelatedParameters use_identified_uncertainty(SimulationStudy& study, robust::CorrelatedParameters correlated) {
-  correlated.non_physical = robust::parse_non_physical(study.non_physical, "uncertainty.non_physical");
+  correlated.non_physical = study.non_physical;
   // The nominal plant is the identification's estimate, around which the samples vary.
   for (std::size_t d = 0; d < correlated.names.size(); ++d)
     robust::plant_parameter(study.scenario.plant, correlated.names[d]) = correlated.mean[static_cast<Eigen::Index>(d)];
@@ -1092,40 +1158,35 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
   return s;
 }
 
-std::string resolved_ini(const SimulationStudy& s_in) {
-  S s = s_in;
+std::string resolved_ini(const SimulationStudy& s) {
   const char* command = command_name(s.kind);
   std::ostringstream out;
   out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
       << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";
   for (const std::string& section : sections_of(s.kind)) {
     out << "\n[" << section << "]\n";
-    const auto in_section = [&](const std::string& key) { return key.rfind(section + ".", 0) == 0; };
-    const auto name = [&](const std::string& key) { return key.substr(section.size() + 1); };
-    for (const TextKey& k : text_keys()) {
-      if (!in_section(k.key)) continue;
+    for (const Key& k : keys()) {
+      if (k.key.rfind(section + ".", 0) != 0) continue;
+      const std::string name = k.key.substr(section.size() + 1);
       if (k.key == "study.include") {  // resolved.ini is self-contained: the included values are written out
         if (!s.include.empty()) out << "# include = " << s.include << " (its values are resolved below)\n";
         continue;
       }
-      const std::string value = k.key == "output.dir" ? s.output_dir.string() : text_value(k, s);
-      if (value.empty() && k.choices.empty() && k.key != "output.dir") continue;  // free text left empty
-      out << name(k.key) << " = " << value << "\n";
-    }
-    for (const BoolKey& k : bool_keys())
-      if (in_section(k.key) && !(s.kind == StudyKind::study && k.key == "identification.design"))  // implied there
-        out << name(k.key) << " = " << (k.ref(s) ? "true" : "false") << "\n";
-    for (const IntegerKey& k : integer_keys())
-      if (in_section(k.key) && (k.key != "trajectory.harmonics" || s.trajectory.mode == TrajectoryMode::fourier))
-        out << name(k.key) << " = " << k.get(s) << "\n";
-    for (const NumberKey& k : number_keys()) {
-      if (!in_section(k.key) || !group_active(k.group, s)) continue;
-      // Only the harmonics in use of a Fourier excitation.
-      if (k.group == Group::fourier && k.key != "trajectory.base_frequency") {
-        const int harmonic = std::stoi(k.key.substr(k.key.rfind('_') + 1));
-        if (harmonic > s.trajectory.harmonics || s.identification.design) continue;
+      if (k.type == KeyType::number) {
+        if (!group_active(k.group, s)) continue;
+        // Only the harmonics in use of a Fourier excitation.
+        if (k.group == Group::fourier && k.key != "trajectory.base_frequency") {
+          const int harmonic = std::stoi(k.key.substr(k.key.rfind('_') + 1));
+          if (harmonic > s.trajectory.harmonics || s.identification.design) continue;
+        }
+        out << name << " = " << format_number(key_value(k, s)) << "\n";
+        continue;
       }
-      out << name(k.key) << " = " << format_number(key_value(k, s)) << "\n";
+      if (k.type == KeyType::flag && s.kind == StudyKind::study && k.key == "identification.design") continue;  // implied
+      if (k.key == "trajectory.harmonics" && s.trajectory.mode != TrajectoryMode::fourier) continue;
+      const std::string value = k.print(s);
+      if (k.type == KeyType::text && value.empty() && k.choices.empty() && k.key != "output.dir") continue;  // left empty
+      out << name << " = " << value << "\n";
     }
   }
   return out.str();

@@ -10,6 +10,8 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "flgrip/core/enum_names.hpp"
 #include "flgrip/ident/excitation.hpp"
@@ -61,6 +63,10 @@ struct TrajectorySpec {
 enum class GainForm { damping, direct };
 inline constexpr EnumNames<GainForm, 2> kGainFormNames{{{GainForm::damping, "damping"}, {GainForm::direct, "direct"}}};
 
+/// identification.start: the start of the nonlinear fit (ident::IdentificationOptions::start_from_linear).
+enum class FitStart { linear, model };
+inline constexpr EnumNames<FitStart, 2> kFitStartNames{{{FitStart::linear, "linear"}, {FitStart::model, "model"}}};
+
 /// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
 /// (the pipeline's [trajectory] is the move that is tuned).
 struct ExcitationSpec {
@@ -96,10 +102,11 @@ struct RobustnessSpec : robust::CampaignOptions {
   long long envelope_samples = 1000;              ///< samples behind the e(t) bands; 0 = none
 };
 
-/// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
+/// [tuning]: decision variables (bounds read from "LOWER UPPER"), objective and limits.
 struct TuningSpec {
-  /// per sim::quantity_names(sim::kTunable)
-  std::vector<std::string> bounds = std::vector<std::string>(sim::count_quantities(sim::kTunable));
+  /// LOWER, UPPER per sim::quantity_names(sim::kTunable), finite with 0 < LOWER < UPPER; nullopt = not tuned
+  std::vector<std::optional<std::pair<double, double>>> bounds =
+      std::vector<std::optional<std::pair<double, double>>>(sim::count_quantities(sim::kTunable));
   /// The objective, the limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
   /// constraint_samples); the variables come from the field above.
   tune::TuningOptions options;
@@ -121,6 +128,9 @@ struct SimulationStudy {
   std::string include;  ///< [study] include, as given
   TrajectorySpec trajectory;
   GainForm gain_form = GainForm::damping;  ///< the gains themselves: scenario.controller.gains
+  /// The damping form's omega0 and zeta (controller.gains = damping; ta unused): the keys are bound
+  /// here through sim::Quantity::coordinate, and the controller's Kp, Kd are made from them once.
+  sim::TuningPoint damping;
   sim::Scenario scenario;               ///< [plant], [controller_model], [controller] (law, limits, digital)
   sim::SimOptions sim;                  ///< [sim]
   ident::ExperimentOptions experiment;  ///< [experiment]
@@ -131,12 +141,12 @@ struct SimulationStudy {
   /// distribution texts per sim::quantity_names(sim::kUncertain); empty = fixed
   std::vector<std::string> uncertainty = std::vector<std::string>(sim::count_quantities(sim::kUncertain));
   std::string uncertainty_from_identification;         ///< estimates.json of an identify run
-  std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
+  robust::NonPhysical non_physical = robust::NonPhysical::reject;  ///< [uncertainty] non_physical
   std::filesystem::path output_dir;
   bool plots = true;
   /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
-  /// resolved.ini repeats them as given while the field still holds their conversion. Also the
-  /// damping form's zeta and omega0 (key -> value, the default where not read), which make Kp, Kd.
+  /// resolved.ini repeats them as given while the field still holds their conversion (a printing
+  /// concern: the field is the configuration).
   std::map<std::string, double> given;
 };
 
@@ -169,6 +179,9 @@ robust::CorrelatedParameters use_identified_uncertainty(SimulationStudy& study, 
 /// identification, [trajectory] becomes the [excitation] experiment (a Fourier
 /// series the identify stage designs, unless identification.data is given).
 SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind);
+
+/// "LOWER UPPER" of tuning bounds (as resolved.ini and messages write them); empty for nullopt.
+std::string bounds_text(const std::optional<std::pair<double, double>>& bounds);
 
 /// The INI text that repeats the study: every key of its kind with its effective value.
 std::string resolved_ini(const SimulationStudy& study);

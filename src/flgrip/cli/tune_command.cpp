@@ -29,18 +29,6 @@
 namespace flgrip::cli {
 namespace {
 
-// "LOWER UPPER" of a [tuning] variable; the start is the study's own value, clamped into the bounds.
-tune::Variable parse_variable(const std::string& name, const std::string& text, double current, const std::string& where) {
-  std::istringstream in(text);
-  double lower = 0, upper = 0;
-  std::string rest;
-  if (!(in >> lower >> upper) || (in >> rest))
-    throw InputError(where + ": tuning." + name + " = " + text + ": must be two numbers, LOWER UPPER");
-  if (!(std::isfinite(lower) && std::isfinite(upper) && 0.0 < lower && lower < upper))
-    throw InputError(where + ": tuning." + name + " = " + text + ": must be finite bounds with 0 < LOWER < UPPER");
-  return {name, lower, upper, std::clamp(current, lower, upper)};
-}
-
 // Progress on stderr for a terminal: evaluations of the running optimization and elapsed time.
 std::chrono::steady_clock::time_point g_start;
 void print_progress(std::size_t evaluations, int max_evaluations) {
@@ -72,15 +60,17 @@ class AbortingJournal final : public tune::EvaluationJournal {
 
 tune::TuningOptions tuning_options(const SimulationStudy& study) {
   tune::TuningOptions options = study.tuning.options;  // objective, limits and optimizer, bound to the [tuning] keys
-  // The decision variables in table order, each starting from the study's own value.
+  // The decision variables in table order (bounds read at the tuning.<name> keys), each starting
+  // from the study's own value, clamped into its bounds.
   std::size_t i = 0;
   std::string ta_bounds;
   for (const sim::Quantity& q : sim::quantities()) {
     if (!q.is(sim::kTunable)) continue;
-    const std::string& bounds = study.tuning.bounds[i++];
-    if (bounds.empty()) continue;
-    options.variables.push_back(parse_variable(std::string(q.name), bounds, q.get(study.scenario), study.file));
-    if (q.name == "ta") ta_bounds = bounds;
+    const std::optional<std::pair<double, double>>& bounds = study.tuning.bounds[i++];
+    if (!bounds) continue;
+    const auto [lower, upper] = *bounds;
+    options.variables.push_back({std::string(q.name), lower, upper, std::clamp(q.get(study.scenario), lower, upper)});
+    if (q.name == "ta") ta_bounds = bounds_text(bounds);
   }
   if (!study.scenario.reference.is_trapezoid())
     throw InputError(study.file + ": trajectory.mode = " + std::string(enum_name(kTrajectoryModeNames, study.trajectory.mode)) + ": tuning needs a trapezoidal move");
