@@ -142,6 +142,27 @@ TEST(Quantities, TheTableNamesAreTheKeysTheStudyLoaderAccepts) {
   }
 }
 
+// The loader declares the keys of the table's quantities from the table: the help text, the unit
+// and, for plant parameters, the controller_model twin come from the entry (issue 11, step 4).
+TEST(Quantities, TheLoaderTakesEachTableKeysHelpAndUnitFromTheTable) {
+  const cli::po::options_description desc = cli::study_options(cli::StudyKind::study);
+  int checked = 0;
+  for (const sim::Quantity& q : sim::quantities()) {
+    if (q.parameter == nullptr && q.field == nullptr && q.coordinate == nullptr) continue;
+    if (std::string(q.study_key) == "trajectory.ta") continue;  // a time of the move: the loader's own key
+    const std::string help = std::string(q.key_help.empty() ? q.what : q.key_help) + " [" + std::string(q.unit) + "]";
+    std::vector<std::string> keys = {std::string(q.study_key)};
+    if (q.parameter != nullptr) keys.push_back("controller_model." + std::string(q.name));
+    for (const std::string& key : keys) {
+      const auto* option = desc.find_nothrow(key, false);
+      ASSERT_NE(option, nullptr) << key;
+      EXPECT_EQ(option->description().rfind(help, 0), 0U) << key << ": " << option->description();
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 2 * 11 + 13);  // plant and controller_model; the controller's gains and digital values
+}
+
 TEST(Quantities, ATuningPointSetsTheGainsOnceFromOmegaAndZeta) {
   sim::Scenario sc;
   sim::TuningPoint p = sim::tuning_point(sc);

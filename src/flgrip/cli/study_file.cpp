@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -220,26 +221,27 @@ Key flag(std::string key, std::string help, bool& (*ref)(S&)) {
   return k;
 }
 
-// The field's value in the key's units; a converted key repeats its value as given while the field
-// still holds what was read from it (resolved.ini must repeat the run bit for bit: a printing
-// concern, the field alone is the configuration).
-double key_units(const Key& k, const S& s, double field) {
-  if (!k.degrees) return field;
-  const auto given = s.given.find(k.key);
-  if (given != s.given.end() && deg_to_rad(given->second) == field) return given->second;
-  return rad_to_deg(field);
-}
-double key_value(const Key& k, const S& s) { return key_units(k, s, k.ref(const_cast<S&>(s))); }
-
-// Reads `value` (key units) into the bound field.
-void set_key(const Key& k, S& s, double value) {
-  if (!k.degrees) {
-    k.ref(s) = value;
-    return;
+// The shortest decimal degrees that convert to `radians`: a value given in degrees is repeated as
+// given (the radians of "-30" are not those of rad_to_deg(deg_to_rad(-30)) = -29.999999999999996),
+// so resolved.ini repeats the run bit for bit without keeping the given text beside the field.
+double shortest_degrees(double radians) {
+  const double degrees = rad_to_deg(radians);
+  if (!std::isfinite(degrees)) return degrees;
+  for (int digits = 1; digits <= 17; ++digits) {
+    char text[40];
+    std::snprintf(text, sizeof text, "%.*g", digits, degrees);
+    const double candidate = std::strtod(text, nullptr);
+    if (deg_to_rad(candidate) == radians) return candidate;
   }
-  k.ref(s) = deg_to_rad(value);
-  s.given[k.key] = value;
+  return degrees;
 }
+
+// The field's value in the key's units.
+double key_units(const Key& k, double field) { return k.degrees ? shortest_degrees(field) : field; }
+double key_value(const Key& k, const S& s) { return key_units(k, k.ref(const_cast<S&>(s))); }
+
+// Reads `value` (key units) into the bound field, converted at the key.
+void set_key(const Key& k, S& s, double value) { k.ref(s) = k.degrees ? deg_to_rad(value) : value; }
 
 // ---- the keys of the table of named quantities (sim::quantities()) ------------------------------
 
@@ -275,7 +277,7 @@ Key quantity_key(const sim::Quantity& q, const std::string& section) {
   FLGRIP_DEMAND(ref != nullptr);  // a table key needs a binding (or a key of the loader's own)
   const std::string name(q.name);
   const bool in_degrees = q.unit == "deg";
-  Key k = number(section + "." + name, std::string(q.unit), std::string(q.key_help.empty() ? q.what : q.key_help),
+  Key k = number(section == "controller_model" ? section + "." + name : std::string(q.study_key), std::string(q.unit), std::string(q.key_help.empty() ? q.what : q.key_help),
                  quantity_rule(q), quantity_group(q), std::move(ref), in_degrees,
                  in_degrees && name.size() > 4 && name.substr(name.size() - 4) == "_deg" ? name.substr(0, name.size() - 4)
                                                                                          : std::string());
@@ -321,10 +323,10 @@ std::vector<Key> own_number_keys() {
   }
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
-    add("trajectory.q" + n + "_start_deg", "deg", "start angle of joint " + n + " (Fourier: the centre q0)",
-        Rule::finite, Group::always, [i](S& s) -> double& { return s.trajectory.q_start_deg[i]; });
-    add("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::move,
-        [i](S& s) -> double& { return s.trajectory.q_goal_deg[i]; });
+    k.push_back(degrees("trajectory.q" + n + "_start_deg", "start angle of joint " + n + " (Fourier: the centre q0)",
+                        Rule::finite, [i](S& s) -> double& { return s.trajectory.q_start[i]; }));
+    k.push_back(number("trajectory.q" + n + "_goal_deg", "deg", "goal angle of joint " + n, Rule::finite, Group::move,
+                       [i](S& s) -> double& { return s.trajectory.q_goal[i]; }, true));
   }
   add("trajectory.tf", "s", "duration of the move Tf", Rule::positive, Group::times,
       [](S& s) -> double& { return s.trajectory.tf; });
@@ -332,10 +334,10 @@ std::vector<Key> own_number_keys() {
       [](S& s) -> double& { return s.trajectory.ta; });
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
-    add("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive, Group::limits,
-        [i](S& s) -> double& { return s.trajectory.v_max_deg_s[i]; });
-    add("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive,
-        Group::limits, [i](S& s) -> double& { return s.trajectory.a_max_deg_s2[i]; });
+    k.push_back(number("trajectory.v" + n + "_max_deg_s", "deg/s", "velocity limit of joint " + n, Rule::positive,
+                       Group::limits, [i](S& s) -> double& { return s.trajectory.v_max[i]; }, true));
+    k.push_back(number("trajectory.a" + n + "_max_deg_s2", "deg/s^2", "acceleration limit of joint " + n, Rule::positive,
+                       Group::limits, [i](S& s) -> double& { return s.trajectory.a_max[i]; }, true));
   }
   add("trajectory.base_frequency", "Hz", "base frequency of the Fourier excitation", Rule::positive,
       Group::fourier, [](S& s) -> double& { return s.trajectory.base_frequency; });
@@ -785,7 +787,7 @@ class Source {
 
 // A library validate() found `e`: names the key bound to the field, with the value in the key's
 // units (as given), or, for a field no key binds, "section.field" at the study file.
-[[noreturn]] void fail_bound(const Source& src, const InputError& e, const S& s) {
+[[noreturn]] void fail_bound(const Source& src, const InputError& e) {
   const auto* f = dynamic_cast<const FieldError*>(&e);
   if (f == nullptr) throw InputError(src.index().file + ": " + e.what());
   std::string section = f->where();
@@ -794,7 +796,7 @@ class Source {
   for (const Key& k : keys()) {
     if (k.type != KeyType::number) continue;
     const std::string bound = k.field.empty() ? k.key : k.key.substr(0, k.key.find('.') + 1) + k.field;
-    if (bound == field) fail(src, k.key, format_number(key_units(k, s, f->value())), f->rule());
+    if (bound == field) fail(src, k.key, format_number(key_units(k, f->value())), f->rule());
   }
   fail(src, field, format_number(f->value()), f->rule());  // integer keys bind their field's name
 }
@@ -804,26 +806,15 @@ void check_limits_given(const Source& src, const S& s) {
   if (s.trajectory.mode != TrajectoryMode::limits) return;
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
-    if (!std::isfinite(s.trajectory.v_max_deg_s[i]))
+    if (!std::isfinite(s.trajectory.v_max[i]))
       fail(src, "trajectory.v" + n + "_max_deg_s", "inf", "must be given when mode = limits");
-    if (!std::isfinite(s.trajectory.a_max_deg_s2[i]))
+    if (!std::isfinite(s.trajectory.a_max[i]))
       fail(src, "trajectory.a" + n + "_max_deg_s2", "inf", "must be given when mode = limits");
   }
 }
 
 void build_scenario(S& s) {
-  const TrajectorySpec& t = s.trajectory;
-  const Vec2 q0(deg_to_rad(t.q_start_deg[0]), deg_to_rad(t.q_start_deg[1]));
-  const Vec2 qf(deg_to_rad(t.q_goal_deg[0]), deg_to_rad(t.q_goal_deg[1]));
-  if (t.mode == TrajectoryMode::times) {
-    s.scenario.reference = trajectory::TrapezoidTrajectory::from_times(q0, qf, t.tf, t.ta, "trajectory");
-  } else if (t.mode == TrajectoryMode::limits) {
-    s.scenario.reference = trajectory::TrapezoidTrajectory::from_limits(
-        q0, qf, t.v_max_deg_s * (kPi / 180.0), t.a_max_deg_s2 * (kPi / 180.0), 1e-3, "trajectory");
-  } else {
-    s.scenario.reference =
-        trajectory::FourierTrajectory::make(q0, t.base_frequency, t.harmonics, t.a, t.b, "trajectory");
-  }
+  s.scenario.reference = s.trajectory.make("trajectory");
   if (s.gain_form == GainForm::damping) {  // direct: the kp, kd keys are bound to the gains
     const control::Gains g = control::Gains::from_damping(s.damping.zeta, s.damping.omega0);
     s.scenario.controller.gains.kp = g.kp;
@@ -1052,7 +1043,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     s.sim.validate("sim");
     if (kind == StudyKind::identification || kind == StudyKind::study) s.experiment.validate("experiment");
   } catch (const InputError& e) {
-    fail_bound(src, e, s);
+    fail_bound(src, e);
   }
   // [uncertainty]: each distribution must parse, relative to its nominal value (after the
   // scenario is built, so that angles are in the units scenario_parameter expects).
@@ -1127,12 +1118,9 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
     s.trajectory.base_frequency = pipeline.excitation.base_frequency;
     s.trajectory.harmonics = pipeline.excitation.harmonics;
     s.trajectory.a = s.trajectory.b = trajectory::FourierTrajectory::zero_coefficients();
-    for (const char* key : {"trajectory.q1_offset_deg", "trajectory.q2_offset_deg"}) s.given.erase(key);
     s.identification.design = s.identification.data.empty();
     s.sim.t_end = pipeline.excitation.duration;
-    s.scenario.reference = trajectory::FourierTrajectory::make(s.trajectory.q_start_deg * (kPi / 180.0),
-                                                               s.trajectory.base_frequency, s.trajectory.harmonics,
-                                                               s.trajectory.a, s.trajectory.b, "excitation");
+    s.scenario.reference = s.trajectory.make("excitation");
     s.scenario.initial_offset = Vec2::Zero();
     if (pipeline.excitation.sample_period >= 0.0 &&
         pipeline.excitation.sample_period != pipeline.scenario.controller.digital.sample_period) {

@@ -7,7 +7,6 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
-#include <map>
 #include <optional>
 #include <string>
 #include <utility>
@@ -21,6 +20,7 @@
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/scenario.hpp"
+#include "flgrip/trajectory/trajectory.hpp"
 #include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::cli {
@@ -40,23 +40,9 @@ inline constexpr EnumNames<StudyKind, 5> kStudyKindCommands{{{StudyKind::simulat
 /// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
 const char* command_name(StudyKind kind);
 
-/// trajectory.mode: times (tf, ta), limits (v_max, a_max) or fourier.
-enum class TrajectoryMode { times, limits, fourier };
-inline constexpr EnumNames<TrajectoryMode, 3> kTrajectoryModeNames{
-    {{TrajectoryMode::times, "times"}, {TrajectoryMode::limits, "limits"}, {TrajectoryMode::fourier, "fourier"}}};
-
-/// Trajectory keys as the user gives them (degrees), before the reference is built (the offset keys
-/// are bound to scenario.initial_offset).
-struct TrajectorySpec {
-  TrajectoryMode mode = TrajectoryMode::times;
-  Vec2 q_start_deg{80.0, -30.0}, q_goal_deg{45.0, -45.0};
-  double tf = 6.0, ta = 2.0;
-  Vec2 v_max_deg_s = Vec2::Constant(kInf), a_max_deg_s2 = Vec2::Constant(kInf);
-  double base_frequency = 0.1;  ///< Fourier [Hz]
-  int harmonics = 5;            ///< Fourier
-  trajectory::FourierTrajectory::Coefficients a = trajectory::FourierTrajectory::zero_coefficients(),
-                                              b = trajectory::FourierTrajectory::zero_coefficients();
-};
+/// trajectory.mode: times (tf, ta), limits (v_max, a_max) or fourier (trajectory::TrajectoryOptions).
+using TrajectoryMode = trajectory::Mode;
+inline constexpr const EnumNames<TrajectoryMode, 3>& kTrajectoryModeNames = trajectory::kModeNames;
 
 /// controller.gains: the form the gains are given in. damping: controller.zeta*, omega0_* (paper
 /// eq. 29) make the controller's Kp, Kd; direct: controller.kp*, kd* are its Kp, Kd.
@@ -126,7 +112,7 @@ struct SimulationStudy {
   std::string name, description;
   std::string file;  ///< the study file as given on the command line
   std::string include;  ///< [study] include, as given
-  TrajectorySpec trajectory;
+  trajectory::TrajectoryOptions trajectory;  ///< [trajectory], the keys in degrees converted at the key
   GainForm gain_form = GainForm::damping;  ///< the gains themselves: scenario.controller.gains
   /// The damping form's omega0 and zeta (controller.gains = damping; ta unused): the keys are bound
   /// here through sim::Quantity::coordinate, and the controller's Kp, Kd are made from them once.
@@ -144,10 +130,6 @@ struct SimulationStudy {
   robust::NonPhysical non_physical = robust::NonPhysical::reject;  ///< [uncertainty] non_physical
   std::filesystem::path output_dir;
   bool plots = true;
-  /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
-  /// resolved.ini repeats them as given while the field still holds their conversion (a printing
-  /// concern: the field is the configuration).
-  std::map<std::string, double> given;
 };
 
 /// The study keys (section.key) of `kind` with defaults, units and help.

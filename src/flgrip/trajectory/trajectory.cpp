@@ -25,4 +25,13 @@ Trajectory::Breakpoints Trajectory::breakpoints() const {
   return b;
 }
 
+Trajectory TrajectoryOptions::make(std::string_view where) const {
+  switch (mode) {
+    case Mode::times: return TrapezoidTrajectory::from_times(q_start, q_goal, tf, ta, where);
+    case Mode::limits: return TrapezoidTrajectory::from_limits(q_start, q_goal, v_max, a_max, 1e-3, where);
+    case Mode::fourier: break;
+  }
+  return FourierTrajectory::make(q_start, base_frequency, harmonics, a, b, where);
+}
+
 }  // namespace flgrip::trajectory

@@ -2,7 +2,11 @@
 // The reference a simulation tracks: the paper's trapezoid or a Fourier excitation. A closed set
 // of kinds held by value (no allocation, no virtual call on the simulator's hot path).
 #include <array>
+#include <string_view>
 #include <variant>
+
+#include "flgrip/core/enum_names.hpp"
+#include "flgrip/core/types.hpp"
 
 #include "flgrip/trajectory/fourier.hpp"
 #include "flgrip/trajectory/trapezoid.hpp"
@@ -46,6 +50,29 @@ class Trajectory {
 
  private:
   std::variant<TrapezoidTrajectory, FourierTrajectory> kind_;
+};
+
+/// Which reference a TrajectoryOptions describes: the trapezoid from times (Tf, Ta) or from
+/// limits (v_max, a_max), or a Fourier series.
+enum class Mode { times, limits, fourier };
+inline constexpr EnumNames<Mode, 3> kModeNames{{{Mode::times, "times"}, {Mode::limits, "limits"}, {Mode::fourier, "fourier"}}};
+
+/// A reference as a study describes it, angles in radians: the trapezoid's end points with its
+/// times or its limits, or the Fourier series' centre q_start, base frequency, harmonics and
+/// coefficients.
+struct TrajectoryOptions {
+  Mode mode = Mode::times;
+  Vec2 q_start = Vec2(deg_to_rad(80.0), deg_to_rad(-30.0));  ///< [rad]; Fourier: the centre q0
+  Vec2 q_goal = Vec2(deg_to_rad(45.0), deg_to_rad(-45.0));   ///< [rad]
+  double tf = 6.0, ta = 2.0;                                  ///< times [s]
+  Vec2 v_max = Vec2::Constant(kInf), a_max = Vec2::Constant(kInf);  ///< limits [rad/s], [rad/s^2]
+  double base_frequency = 0.1;  ///< Fourier [Hz]
+  int harmonics = 5;            ///< Fourier
+  FourierTrajectory::Coefficients a = FourierTrajectory::zero_coefficients(),
+                                  b = FourierTrajectory::zero_coefficients();  ///< Fourier [rad/s]
+
+  /// The reference; throws InputError naming `where` for invalid values.
+  Trajectory make(std::string_view where) const;
 };
 
 }  // namespace flgrip::trajectory
