@@ -7,9 +7,10 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
-#include <map>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "flgrip/core/enum_names.hpp"
 #include "flgrip/ident/excitation.hpp"
@@ -19,6 +20,7 @@
 #include "flgrip/robust/campaign.hpp"
 #include "flgrip/sim/quantities.hpp"
 #include "flgrip/sim/scenario.hpp"
+#include "flgrip/trajectory/trajectory.hpp"
 #include "flgrip/tune/tuning.hpp"
 
 namespace flgrip::cli {
@@ -38,28 +40,18 @@ inline constexpr EnumNames<StudyKind, 5> kStudyKindCommands{{{StudyKind::simulat
 /// The subcommand that reads a study of `kind` ("simulate", "identify", ...).
 const char* command_name(StudyKind kind);
 
-/// trajectory.mode: times (tf, ta), limits (v_max, a_max) or fourier.
-enum class TrajectoryMode { times, limits, fourier };
-inline constexpr EnumNames<TrajectoryMode, 3> kTrajectoryModeNames{
-    {{TrajectoryMode::times, "times"}, {TrajectoryMode::limits, "limits"}, {TrajectoryMode::fourier, "fourier"}}};
-
-/// Trajectory keys as the user gives them (degrees), before the reference is built (the offset keys
-/// are bound to scenario.initial_offset).
-struct TrajectorySpec {
-  TrajectoryMode mode = TrajectoryMode::times;
-  Vec2 q_start_deg{80.0, -30.0}, q_goal_deg{45.0, -45.0};
-  double tf = 6.0, ta = 2.0;
-  Vec2 v_max_deg_s = Vec2::Constant(kInf), a_max_deg_s2 = Vec2::Constant(kInf);
-  double base_frequency = 0.1;  ///< Fourier [Hz]
-  int harmonics = 5;            ///< Fourier
-  trajectory::FourierTrajectory::Coefficients a = trajectory::FourierTrajectory::zero_coefficients(),
-                                              b = trajectory::FourierTrajectory::zero_coefficients();
-};
+/// trajectory.mode: times (tf, ta), limits (v_max, a_max) or fourier (trajectory::TrajectoryOptions).
+using TrajectoryMode = trajectory::Mode;
+inline constexpr const EnumNames<TrajectoryMode, 3>& kTrajectoryModeNames = trajectory::kModeNames;
 
 /// controller.gains: the form the gains are given in. damping: controller.zeta*, omega0_* (paper
 /// eq. 29) make the controller's Kp, Kd; direct: controller.kp*, kd* are its Kp, Kd.
 enum class GainForm { damping, direct };
 inline constexpr EnumNames<GainForm, 2> kGainFormNames{{{GainForm::damping, "damping"}, {GainForm::direct, "direct"}}};
+
+/// identification.start: the start of the nonlinear fit (ident::IdentificationOptions::start_from_linear).
+enum class FitStart { linear, model };
+inline constexpr EnumNames<FitStart, 2> kFitStartNames{{{FitStart::linear, "linear"}, {FitStart::model, "model"}}};
 
 /// [excitation]: the identification experiment of a `study` pipeline, a designed Fourier series
 /// (the pipeline's [trajectory] is the move that is tuned).
@@ -96,10 +88,11 @@ struct RobustnessSpec : robust::CampaignOptions {
   long long envelope_samples = 1000;              ///< samples behind the e(t) bands; 0 = none
 };
 
-/// [tuning]: decision variables ("LOWER UPPER" bounds; empty = not tuned), objective and limits.
+/// [tuning]: decision variables (bounds read from "LOWER UPPER"), objective and limits.
 struct TuningSpec {
-  /// per sim::quantity_names(sim::kTunable)
-  std::vector<std::string> bounds = std::vector<std::string>(sim::count_quantities(sim::kTunable));
+  /// LOWER, UPPER per sim::quantity_names(sim::kTunable), finite with 0 < LOWER < UPPER; nullopt = not tuned
+  std::vector<std::optional<std::pair<double, double>>> bounds =
+      std::vector<std::optional<std::pair<double, double>>>(sim::count_quantities(sim::kTunable));
   /// The objective, the limits and the optimizer (algorithm, local, evaluations, seed, effort_weight,
   /// constraint_samples); the variables come from the field above.
   tune::TuningOptions options;
@@ -119,8 +112,12 @@ struct SimulationStudy {
   std::string name, description;
   std::string file;  ///< the study file as given on the command line
   std::string include;  ///< [study] include, as given
-  TrajectorySpec trajectory;
+  trajectory::TrajectoryOptions trajectory;  ///< [trajectory], the keys in degrees converted at the key
   GainForm gain_form = GainForm::damping;  ///< the gains themselves: scenario.controller.gains
+  /// The keys bound through sim::Quantity::coordinate: the damping form's omega0 and zeta
+  /// (controller.gains = damping; ta unused), from which the controller's Kp, Kd are made once, and
+  /// the control law's own parameters (`law`, copied to scenario.controller.law_parameters).
+  sim::TuningPoint damping;
   sim::Scenario scenario;               ///< [plant], [controller_model], [controller] (law, limits, digital)
   sim::SimOptions sim;                  ///< [sim]
   ident::ExperimentOptions experiment;  ///< [experiment]
@@ -131,13 +128,9 @@ struct SimulationStudy {
   /// distribution texts per sim::quantity_names(sim::kUncertain); empty = fixed
   std::vector<std::string> uncertainty = std::vector<std::string>(sim::count_quantities(sim::kUncertain));
   std::string uncertainty_from_identification;         ///< estimates.json of an identify run
-  std::string non_physical = "reject";                 ///< [uncertainty] non_physical: reject, resample, truncate
+  robust::NonPhysical non_physical = robust::NonPhysical::reject;  ///< [uncertainty] non_physical
   std::filesystem::path output_dir;
   bool plots = true;
-  /// The values of the keys given in degrees whose fields are in radians, as read (key -> degrees):
-  /// resolved.ini repeats them as given while the field still holds their conversion. Also the
-  /// damping form's zeta and omega0 (key -> value, the default where not read), which make Kp, Kd.
-  std::map<std::string, double> given;
 };
 
 /// The study keys (section.key) of `kind` with defaults, units and help.
@@ -169,6 +162,9 @@ robust::CorrelatedParameters use_identified_uncertainty(SimulationStudy& study, 
 /// identification, [trajectory] becomes the [excitation] experiment (a Fourier
 /// series the identify stage designs, unless identification.data is given).
 SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind);
+
+/// "LOWER UPPER" of tuning bounds (as resolved.ini and messages write them); empty for nullopt.
+std::string bounds_text(const std::optional<std::pair<double, double>>& bounds);
 
 /// The INI text that repeats the study: every key of its kind with its effective value.
 std::string resolved_ini(const SimulationStudy& study);

@@ -14,22 +14,24 @@ constexpr ParameterRange kPositive = ParameterRange::positive, kNonNegative = Pa
 constexpr StudyUnit kSi = StudyUnit::si;
 constexpr unsigned kMismatch = kMayBeUncertain | kMayBeIdentified;
 
-// name, unit (study units), what, range, study unit, uses, field.
+// name, unit (study units), what, range, study unit, uses, field, the key's help where not `what`.
 constexpr std::array<ParameterField, kNumParameterFields> kFields = {{
     {"m1", "kg", "mass of link 1", kPositive, kSi, kMismatch, [](P& p) -> double& { return p.m1; }},
     {"l1", "m", "length of link 1", kPositive, kSi, kMismatch, [](P& p) -> double& { return p.l1; }},
     {"m2", "kg", "mass of link 2", kPositive, kSi, kMismatch, [](P& p) -> double& { return p.m2; }},
     {"l2", "m", "length of link 2", kPositive, kSi, kMismatch, [](P& p) -> double& { return p.l2; }},
-    {"g", "m/s^2", "gravity", kNonNegative, kSi, kMismatch, [](P& p) -> double& { return p.g; }},
-    {"payload_mass", "kg", "payload", kNonNegative, kSi, kMismatch, [](P& p) -> double& { return p.payload_mass; }},
+    {"g", "m/s^2", "gravity", kNonNegative, kSi, kMismatch, [](P& p) -> double& { return p.g; },
+     "gravity along -y (0 = none)"},
+    {"payload_mass", "kg", "payload", kNonNegative, kSi, kMismatch, [](P& p) -> double& { return p.payload_mass; },
+     "point mass at the tip"},
     {"viscous1", "N m s/rad", "viscous friction of joint 1", kNonNegative, kSi, kMismatch,
-     [](P& p) -> double& { return p.viscous[0]; }},
+     [](P& p) -> double& { return p.viscous[0]; }, "viscous friction, joint 1"},
     {"viscous2", "N m s/rad", "viscous friction of joint 2", kNonNegative, kSi, kMismatch,
-     [](P& p) -> double& { return p.viscous[1]; }},
+     [](P& p) -> double& { return p.viscous[1]; }, "viscous friction, joint 2"},
     {"coulomb1", "N m", "Coulomb friction of joint 1", kNonNegative, kSi, kMismatch,
-     [](P& p) -> double& { return p.coulomb[0]; }},
+     [](P& p) -> double& { return p.coulomb[0]; }, "Coulomb friction, joint 1"},
     {"coulomb2", "N m", "Coulomb friction of joint 2", kNonNegative, kSi, kMismatch,
-     [](P& p) -> double& { return p.coulomb[1]; }},
+     [](P& p) -> double& { return p.coulomb[1]; }, "Coulomb friction, joint 2"},
     {"coulomb_velocity", "rad/s", "tanh smoothing velocity of Coulomb friction", kPositive, kSi, 0,
      [](P& p) -> double& { return p.coulomb_velocity; }},
 }};

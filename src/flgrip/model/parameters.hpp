@@ -53,6 +53,7 @@ struct ParameterField {
   StudyUnit study_unit;
   unsigned uses;                         ///< ParameterUse bits
   double& (*field)(Parameters&);         ///< the field itself [SI]
+  std::string_view help{};               ///< the study key's --help text; empty = `what`
 
   double get(const Parameters& p) const { return field(const_cast<Parameters&>(p)); }  ///< [SI]
   /// A value [SI] in study units, and back.

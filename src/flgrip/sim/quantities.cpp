@@ -60,8 +60,8 @@ constexpr unsigned uses_of(unsigned model_uses) {
 template <std::size_t I>
 Quantity plant() {
   const model::ParameterField& f = model::parameter_fields()[I];
-  static const std::string key = "plant." + std::string(f.name);
-  return {f.name, f.unit, f.what, "plant", key, range_of(f.range), uses_of(f.uses),
+  static const std::string study_key = "plant." + std::string(f.name);
+  Quantity q{f.name, f.unit, f.what, "plant", study_key, range_of(f.range), uses_of(f.uses),
           [](const Scenario& sc) {
             const model::ParameterField& field = model::parameter_fields()[I];
             return field.to_study(field.get(sc.plant));
@@ -71,6 +71,8 @@ Quantity plant() {
             field.field(sc.plant) = field.from_study(v);
           },
           f.field, nullptr};
+  q.key_help = f.help;
+  return q;
 }
 
 template <std::size_t... I>
@@ -106,6 +108,23 @@ Quantity plain(std::string_view name, std::string_view unit, std::string_view wh
   return {name, unit, what, part, key, range, uses, get, set, nullptr, nullptr};
 }
 
+// The study key of `q` (cli/study_file.cpp): its place among its section's table keys, its help
+// where it is not `what`, the Scenario field it is bound to, and what it accepts.
+Quantity key(Quantity q, int order, std::string_view help = {}, double& (*field)(Scenario&) = nullptr,
+             std::string_view when = {}, KeyRule rule = KeyRule::range,
+             double default_value = std::numeric_limits<double>::quiet_NaN()) {
+  q.key_order = order;
+  q.key_help = help;
+  q.field = field;
+  q.key_when = when;
+  q.key_rule = rule;
+  q.key_default = default_value;
+  return q;
+}
+constexpr std::string_view kDamping = "controller.gains = damping", kDirect = "controller.gains = direct";
+// The damping form's defaults: control::Gains' default Kp = omega0^2, Kd = 2 zeta omega0.
+constexpr double kDefaultZeta = 0.9815, kDefaultOmega0 = 9.3731;
+
 
 // The trapezoid with another Tf (same Ta); a move that is not a trapezoid has no Tf to set.
 void set_tf(Scenario& sc, double tf) {
@@ -119,48 +138,63 @@ std::vector<Quantity> make_table() {
   using S = Scenario;
   std::vector<Quantity> t = {
       // The digital controller.
-      plain("sample_period", "s", "sample period of the digital controller", "digital controller", "controller.sample_period",
+      key(plain("sample_period", "s", "sample period of the digital controller", "digital controller", "controller.sample_period",
                     kPositive, kUncertain, [](const S& s) { return s.controller.digital.sample_period; },
                     [](S& s, double v) { s.controller.digital.sample_period = v; }),
-      plain("noise_std_deg", "deg", "noise on the measured angles", "digital controller", "controller.noise_std_deg", kNonNegative,
+          13, "digital controller period Ts (0 = continuous)",
+          [](S& s) -> double& { return s.controller.digital.sample_period; }, {}, KeyRule::non_negative),
+      key(plain("noise_std_deg", "deg", "noise on the measured angles", "digital controller", "controller.noise_std_deg", kNonNegative,
                     kUncertain, [](const S& s) { return rad_to_deg(s.controller.digital.noise_std); },
                     [](S& s, double v) { s.controller.digital.noise_std = deg_to_rad(v); }),
+          15, "Gaussian noise on measured angles", [](S& s) -> double& { return s.controller.digital.noise_std; }),
       // A value >= 0.5 is a one-sample delay, so that "uniform 0 1" is a fair coin.
       plain("delay_samples", "-", "computation delay in samples", "digital controller", "controller.delay_samples", kAny, kUncertain,
                     [](const S& s) { return static_cast<double>(s.controller.digital.delay_samples); },
                     [](S& s, double v) { s.controller.digital.delay_samples = v >= 0.5 ? 1 : 0; }),
-      plain("encoder_resolution_deg", "deg", "encoder quantum", "digital controller", "controller.encoder_resolution_deg",
+      key(plain("encoder_resolution_deg", "deg", "encoder quantum", "digital controller", "controller.encoder_resolution_deg",
                     kNonNegative, 0, [](const S& s) { return rad_to_deg(s.controller.digital.encoder_resolution); },
                     [](S& s, double v) { s.controller.digital.encoder_resolution = deg_to_rad(v); }),
+          14, "encoder quantum (0 = exact angles)",
+          [](S& s) -> double& { return s.controller.digital.encoder_resolution; }),
       // The gains in the damping form (paper eq. 29) and the move's acceleration time: the tuning variables.
-      tunable("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
-              [](const S& s) { return std::sqrt(s.controller.gains.kp[0]); }, [](auto& p) -> auto& { return p.omega0[0]; }),
-      tunable("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
-              [](const S& s) { return std::sqrt(s.controller.gains.kp[1]); }, [](auto& p) -> auto& { return p.omega0[1]; }),
-      tunable("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1",
-              [](const S& s) { return s.controller.gains.kd[0] / (2.0 * std::sqrt(s.controller.gains.kp[0])); },
-              [](auto& p) -> auto& { return p.zeta[0]; }),
-      tunable("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2",
-              [](const S& s) { return s.controller.gains.kd[1] / (2.0 * std::sqrt(s.controller.gains.kp[1])); },
-              [](auto& p) -> auto& { return p.zeta[1]; }),
+      key(tunable("omega0_1", "rad/s", "natural frequency of joint 1", "controller", "controller.omega0_1",
+                  [](const S& s) { return std::sqrt(s.controller.gains.kp[0]); }, [](auto& p) -> auto& { return p.omega0[0]; }),
+          2, "natural frequency of joint 1 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultOmega0),
+      key(tunable("omega0_2", "rad/s", "natural frequency of joint 2", "controller", "controller.omega0_2",
+                  [](const S& s) { return std::sqrt(s.controller.gains.kp[1]); }, [](auto& p) -> auto& { return p.omega0[1]; }),
+          6, "natural frequency of joint 2 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultOmega0),
+      key(tunable("zeta1", "-", "damping ratio of joint 1", "controller", "controller.zeta1",
+                  [](const S& s) { return s.controller.gains.kd[0] / (2.0 * std::sqrt(s.controller.gains.kp[0])); },
+                  [](auto& p) -> auto& { return p.zeta[0]; }),
+          1, "damping ratio of joint 1 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultZeta),
+      key(tunable("zeta2", "-", "damping ratio of joint 2", "controller", "controller.zeta2",
+                  [](const S& s) { return s.controller.gains.kd[1] / (2.0 * std::sqrt(s.controller.gains.kp[1])); },
+                  [](auto& p) -> auto& { return p.zeta[1]; }),
+          5, "damping ratio of joint 2 (paper eq. 29)", nullptr, kDamping, KeyRule::range, kDefaultZeta),
       tunable("ta", "s", "acceleration time Ta", "move", "trajectory.ta",
               [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Ta() : 0.0; },
               [](auto& p) -> auto& { return p.ta; }),
       // The control law's own parameters (control::LawParametersTpl) follow here, none today; get
       // nullptr reads the coordinate: tunable(..., nullptr, [](auto& p) -> auto& { return p.law.gamma; }).
       // The gains as given directly.
-      plain("kp1", "1/s^2", "proportional gain of joint 1", "controller", "controller.kp1", kNonNegative, 0,
+      key(plain("kp1", "1/s^2", "proportional gain of joint 1", "controller", "controller.kp1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kp[0]; }, [](S& s, double v) { s.controller.gains.kp[0] = v; }),
-      plain("kp2", "1/s^2", "proportional gain of joint 2", "controller", "controller.kp2", kNonNegative, 0,
+          3, {}, [](S& s) -> double& { return s.controller.gains.kp[0]; }, kDirect),
+      key(plain("kp2", "1/s^2", "proportional gain of joint 2", "controller", "controller.kp2", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kp[1]; }, [](S& s, double v) { s.controller.gains.kp[1] = v; }),
-      plain("kd1", "1/s", "derivative gain of joint 1", "controller", "controller.kd1", kNonNegative, 0,
+          7, {}, [](S& s) -> double& { return s.controller.gains.kp[1]; }, kDirect),
+      key(plain("kd1", "1/s", "derivative gain of joint 1", "controller", "controller.kd1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kd[0]; }, [](S& s, double v) { s.controller.gains.kd[0] = v; }),
-      plain("kd2", "1/s", "derivative gain of joint 2", "controller", "controller.kd2", kNonNegative, 0,
+          4, {}, [](S& s) -> double& { return s.controller.gains.kd[0]; }, kDirect),
+      key(plain("kd2", "1/s", "derivative gain of joint 2", "controller", "controller.kd2", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.kd[1]; }, [](S& s, double v) { s.controller.gains.kd[1] = v; }),
-      plain("ki1", "1/s^3", "integral gain of joint 1", "controller", "controller.ki1", kNonNegative, 0,
+          8, {}, [](S& s) -> double& { return s.controller.gains.kd[1]; }, kDirect),
+      key(plain("ki1", "1/s^3", "integral gain of joint 1", "controller", "controller.ki1", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.ki[0]; }, [](S& s, double v) { s.controller.gains.ki[0] = v; }),
-      plain("ki2", "1/s^3", "integral gain of joint 2", "controller", "controller.ki2", kNonNegative, 0,
+          9, "integral gain of joint 1 (0 = none)", [](S& s) -> double& { return s.controller.gains.ki[0]; }),
+      key(plain("ki2", "1/s^3", "integral gain of joint 2", "controller", "controller.ki2", kNonNegative, 0,
                     [](const S& s) { return s.controller.gains.ki[1]; }, [](S& s, double v) { s.controller.gains.ki[1] = v; }),
+          11, "integral gain of joint 2 (0 = none)", [](S& s) -> double& { return s.controller.gains.ki[1]; }),
       plain("tf", "s", "duration of the move Tf", "move", "trajectory.tf", kPositive, 0,
                     [](const S& s) { return s.reference.is_trapezoid() ? s.reference.Tf() : 0.0; }, set_tf),
   };
