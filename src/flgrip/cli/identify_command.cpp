@@ -140,6 +140,10 @@ int write_results(report::OutputDir& out, const SimulationStudy& study, const re
   out.write("fit.csv", report::fit_csv(run));
   if (simulated) out.write("measured.csv", ident::dataset_csv(run.measured));
   if (run.repetitions != nullptr) out.write("repetitions.csv", report::repetitions_csv(*run.repetitions));
+  if (run.excitation != nullptr) {
+    out.write("excitation.csv", report::excitation_csv(*run.excitation));
+    out.write("excitation.ini", excitation_ini(study, run.excitation->excitation));
+  }
   out.write("resolved.ini", resolved_ini(study));
   report::PlotSet plots;
   if (study.plots) plots = report::make_identification_plots(out, run);
@@ -232,6 +236,15 @@ int identify_study(SimulationStudy study, const StageContext& context, report::I
   report::IdentificationRun run{study.name, study.file, source, measured, options, result, v.truth, v.crb,
                                 v.repetitions ? &*v.repetitions : nullptr, {}, design ? &*design : nullptr};
   add_experiment_facts(run, study, limits, experiment.has_value(), designed);
+  // A simulated experiment's Fourier excitation, as a rig runs it: at the controller's rate, else
+  // at the experiment's sample rate.
+  std::optional<report::ExcitationSamples> excitation;
+  if (experiment && study.scenario.reference.is_fourier()) {
+    const double ts = study.scenario.controller.digital.sample_period;
+    excitation.emplace(report::ExcitationSamples{study.scenario.reference.fourier(),
+                                                 ts > 0.0 ? ts : 1.0 / study.experiment.sample_rate, study.sim.t_end});
+    run.excitation = &*excitation;
+  }
   return write_results(out, study, run, experiment.has_value(), handed_over);
 }
 

@@ -1182,4 +1182,33 @@ std::string resolved_ini(const SimulationStudy& s) {
   return out.str();
 }
 
+std::string excitation_ini(const SimulationStudy& study, const trajectory::FourierTrajectory& excitation) {
+  S s = study;
+  s.trajectory.mode = TrajectoryMode::fourier;
+  s.trajectory.q_start = excitation.q0();
+  s.trajectory.base_frequency = excitation.base_frequency();
+  s.trajectory.harmonics = excitation.harmonics();
+  s.trajectory.a = excitation.a();
+  s.trajectory.b = excitation.b();
+  s.identification.design = false;
+  std::ostringstream out;
+  out << "# The Fourier excitation of identify study '" << s.name << "' (from " << s.file << "):\n"
+      << "# `[study] include = excitation.ini` (or this section pasted) makes a study's reference repeat it.\n"
+      << "\n[trajectory]\n";
+  for (const Key& k : keys()) {
+    if (k.key.rfind("trajectory.", 0) != 0 || k.key.find("_offset_deg") != std::string::npos) continue;
+    const std::string name = k.key.substr(std::string("trajectory.").size());
+    if (k.type == KeyType::number) {
+      if (!group_active(k.group, s)) continue;
+      if (k.group == Group::fourier && k.key != "trajectory.base_frequency" &&
+          std::stoi(k.key.substr(k.key.rfind('_') + 1)) > s.trajectory.harmonics)
+        continue;
+      out << name << " = " << format_number(key_value(k, s)) << "\n";
+    } else {
+      out << name << " = " << k.print(s) << "\n";
+    }
+  }
+  return out.str();
+}
+
 }  // namespace flgrip::cli

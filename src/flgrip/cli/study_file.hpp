@@ -169,4 +169,9 @@ std::string bounds_text(const std::optional<std::pair<double, double>>& bounds);
 /// The INI text that repeats the study: every key of its kind with its effective value.
 std::string resolved_ini(const SimulationStudy& study);
 
+/// excitation.ini: a [trajectory] section (mode = fourier, the start angles q0, base_frequency,
+/// harmonics and the coefficients of the harmonics in use) that repeats `excitation` in a study
+/// that includes it; numbers written as resolved.ini writes them (they read back bit for bit).
+std::string excitation_ini(const SimulationStudy& study, const trajectory::FourierTrajectory& excitation);
+
 }  // namespace flgrip::cli

@@ -73,8 +73,26 @@ Flags identification_flags(const IdentificationRun& run) {
   return flags_of("identify", ident::identification_findings(run.result, run.design, run.repetitions));
 }
 
+std::size_t ExcitationSamples::rows() const {
+  std::size_t n = 0;
+  while (static_cast<double>(n) * sample_period <= duration) ++n;
+  return n;
+}
+
+std::string excitation_csv(const ExcitationSamples& samples) {
+  std::string out = "t,q1,q2,dq1,dq2,ddq1,ddq2\n";
+  const std::size_t n = samples.rows();
+  for (std::size_t k = 0; k < n; ++k) {
+    const double t = static_cast<double>(k) * samples.sample_period;
+    const trajectory::Reference r = samples.excitation.at(t);
+    for (double v : {t, r.q[0], r.q[1], r.dq[0], r.dq[1], r.ddq[0]}) out.append(format_number(v)).append(",");
+    out.append(format_number(r.ddq[1])).append("\n");
+  }
+  return out;
+}
+
 std::string identification_summary_json(const IdentificationRun& run) {
-  const json j = {{"flgrip_version", std::string(version())},
+  json j = {{"flgrip_version", std::string(version())},
                   {"study", run.study_name},
                   {"study_file", run.study_file},
                   {"data_source", run.data_source},
@@ -83,6 +101,16 @@ std::string identification_summary_json(const IdentificationRun& run) {
                   {"identifiable", identifiable(run.result.nls)},
                   {"flags", flags_json(identification_flags(run))},
                   {"estimates", "estimates.json"}};
+  if (run.excitation != nullptr) {
+    const ExcitationSamples& e = *run.excitation;
+    j["excitation"] = {{"reference", "excitation.csv"},
+                       {"coefficients", "excitation.ini"},
+                       {"base_frequency_hz", e.excitation.base_frequency()},
+                       {"harmonics", e.excitation.harmonics()},
+                       {"period_s", e.excitation.period()},
+                       {"sample_period_s", e.sample_period},
+                       {"rows", e.rows()}};
+  }
   return j.dump(2) + "\n";
 }
 

@@ -1,6 +1,6 @@
 #pragma once
 // Files of a `flgrip identify` run: estimates.json, identified.ini, fit.csv, repetitions.csv,
-// report.md and figures (PNG + SVG).
+// excitation.csv, report.md and figures (PNG + SVG).
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -15,8 +15,21 @@
 #include "flgrip/report/output_dir.hpp"
 #include "flgrip/report/simulation_report.hpp"
 #include "flgrip/robust/campaign.hpp"
+#include "flgrip/trajectory/fourier.hpp"
 
 namespace flgrip::report {
+
+/// The Fourier excitation of a simulated experiment as a rig runs it: the reference sampled at
+/// t_k = k * sample_period for every t_k <= duration (excitation.csv, excitation.ini).
+struct ExcitationSamples {
+  const trajectory::FourierTrajectory& excitation;  ///< the reference the experiment tracked
+  double sample_period = 0.0;                       ///< [s] the controller's, > 0
+  double duration = 0.0;                            ///< [s] the experiment's
+  std::size_t rows() const;                         ///< the number of t_k
+};
+
+/// excitation.csv: t [s], q1, q2 [rad], dq1, dq2 [rad/s], ddq1, ddq2 [rad/s^2] at each t_k.
+std::string excitation_csv(const ExcitationSamples& samples);
 
 /// Everything an identification report shows; references stay owned by the caller.
 struct IdentificationRun {
@@ -39,6 +52,9 @@ struct IdentificationRun {
   /// Frequencies [Hz] at which to show the differentiating filter's bias (the excitation's).
   std::vector<double> signal_frequencies{};
   Vec2 angle_noise_std = Vec2::Constant(std::nan(""));  ///< [rad] when known (simulated sensors)
+  /// A Fourier excitation of a simulated experiment (written as excitation.csv and excitation.ini,
+  /// named in summary.json); null otherwise.
+  const ExcitationSamples* excitation = nullptr;
 };
 
 /// ident::identification_findings of the run (identification_failed, not_identifiable,
