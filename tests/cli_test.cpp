@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -1248,4 +1249,153 @@ TEST(StudyStages, HandOverTheirResultsInMemoryAsTheirFilesReadersReadThem) {
   EXPECT_EQ(tracked.summary, report::read_robustness_outcome(dir.path() / "r" / "summary.json").summary);
   EXPECT_NE(read(dir.path() / "r" / "report.md").find("covariance of the identify stage"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir.path() / "id"));
+}
+
+// ---- identify: the designed excitation as a rig runs it (excitation.csv, excitation.ini) --------
+
+namespace {
+
+// The numbers of a CSV file with a header line after any '#' comment lines: the header and the rows.
+struct Csv {
+  std::string header;
+  std::vector<std::vector<double>> rows;
+};
+Csv read_csv(const fs::path& p) {
+  std::istringstream in(read(p));
+  Csv csv;
+  while (std::getline(in, csv.header) && csv.header.rfind('#', 0) == 0) {
+  }
+  for (std::string line; std::getline(in, line);) {
+    std::vector<double> row;
+    std::istringstream cells(line);
+    for (std::string cell; std::getline(cells, cell, ',');) row.push_back(std::strtod(cell.c_str(), nullptr));
+    csv.rows.push_back(row);
+  }
+  return csv;
+}
+
+// kIdentifyStudy (designed excitation, 4 s, sensors at 500 Hz) with a digital controller at 1 kHz:
+// the excitation's grid is the controller's, not the experiment's sample rate.
+const char* const kExcitationArgs = " --identification.repetitions 0 --controller.sample_period 0.001";
+constexpr double kExcitationTs = 0.001, kExcitationDuration = 4.0;
+
+}  // namespace
+
+TEST(FlgripIdentify, ExcitationCsvIsTheDesignedReferenceAtTheControllersRate) {
+  const TempDir dir;
+  const fs::path file = dir.write("id.ini", kIdentifyStudy);
+  const fs::path out = dir.path() / "id";
+  const CommandResult r = run_flgrip("identify " + file.string() + kExcitationArgs + " --out " + out.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const Csv csv = read_csv(out / "excitation.csv");
+  EXPECT_EQ(csv.header, "t,q1,q2,dq1,dq2,ddq1,ddq2");
+  // One row per controller sample t_k = k Ts, t_k <= t_end: 4001 rows, none missing or extra.
+  const std::size_t n = static_cast<std::size_t>(std::llround(kExcitationDuration / kExcitationTs)) + 1;
+  ASSERT_EQ(csv.rows.size(), n);
+
+  // The trajectory the loader builds from excitation.ini, and the closed form of its coefficients.
+  const auto s = load_simulation_study(dir.write("rerun.ini", "[study]\ninclude = id/excitation.ini\n").string(), {});
+  ASSERT_TRUE(s.scenario.reference.is_fourier());
+  const flgrip::trajectory::FourierTrajectory& f = s.scenario.reference.fourier();
+  EXPECT_EQ(f.base_frequency(), 0.25);
+  EXPECT_EQ(f.harmonics(), 3);
+  EXPECT_EQ(f.q0()[0], flgrip::deg_to_rad(60.0));
+  EXPECT_EQ(f.q0()[1], flgrip::deg_to_rad(-45.0));
+  const double w = 2.0 * std::acos(-1.0) * f.base_frequency();
+  double largest_dq = 0.0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::vector<double>& row = csv.rows[k];
+    ASSERT_EQ(row.size(), 7u) << k;
+    const double t = static_cast<double>(k) * kExcitationTs;
+    ASSERT_EQ(row[0], t) << k;
+    const flgrip::trajectory::Reference ref = f.at(t);
+    for (int j = 0; j < 2; ++j) {
+      EXPECT_EQ(row[1 + j], ref.q[j]) << k;  // bit for bit: the numbers round-trip
+      EXPECT_EQ(row[3 + j], ref.dq[j]) << k;
+      EXPECT_EQ(row[5 + j], ref.ddq[j]) << k;
+      // q = q0 + sum_l [a_l sin(w l t) - b_l (cos(w l t) - 1)] / (w l), and its derivatives.
+      double q = f.q0()[j], dq = 0.0, ddq = 0.0;
+      for (int l = 1; l <= f.harmonics(); ++l) {
+        const double a = f.a()[l - 1][j], b = f.b()[l - 1][j], x = w * l * t;
+        q += (a * std::sin(x) - b * (std::cos(x) - 1.0)) / (w * l);
+        dq += a * std::cos(x) + b * std::sin(x);
+        ddq += w * l * (b * std::cos(x) - a * std::sin(x));
+      }
+      EXPECT_NEAR(row[1 + j], q, 1e-12) << k;
+      EXPECT_NEAR(row[3 + j], dq, 1e-12) << k;
+      EXPECT_NEAR(row[5 + j], ddq, 1e-11) << k;
+      largest_dq = std::max(largest_dq, std::abs(dq));
+    }
+  }
+  EXPECT_GT(largest_dq, 0.1);  // a designed excitation that moves, not the all-zero coefficients
+
+  const auto summary = nlohmann::json::parse(read(out / "summary.json"));
+  const auto& e = summary.at("excitation");
+  EXPECT_EQ(e.at("reference"), "excitation.csv");
+  EXPECT_EQ(e.at("coefficients"), "excitation.ini");
+  EXPECT_EQ(e.at("base_frequency_hz").get<double>(), 0.25);
+  EXPECT_EQ(e.at("harmonics").get<int>(), 3);
+  EXPECT_EQ(e.at("period_s").get<double>(), 4.0);
+  EXPECT_EQ(e.at("sample_period_s").get<double>(), kExcitationTs);
+  EXPECT_EQ(e.at("rows").get<std::size_t>(), n);
+
+  // Without a digital controller the grid is the experiment's sample rate (500 Hz).
+  const fs::path continuous = dir.path() / "continuous";
+  ASSERT_EQ(run_flgrip("identify " + file.string() + " --identification.repetitions 0 --out " + continuous.string(),
+                       dir.path()).code, 0);
+  const Csv slow = read_csv(continuous / "excitation.csv");
+  ASSERT_EQ(slow.rows.size(), static_cast<std::size_t>(std::llround(kExcitationDuration * 500.0)) + 1);
+  EXPECT_EQ(slow.rows[1][0], 1.0 / 500.0);
+  EXPECT_EQ(slow.rows.back()[0], static_cast<double>(slow.rows.size() - 1) * (1.0 / 500.0));
+}
+
+TEST(FlgripIdentify, ExcitationIniRepeatsTheReferenceInASimulation) {
+  const TempDir dir;
+  const fs::path file = dir.write("id.ini", kIdentifyStudy);
+  const fs::path out = dir.path() / "id";
+  ASSERT_EQ(run_flgrip("identify " + file.string() + kExcitationArgs + " --out " + out.string(), dir.path()).code, 0);
+  // The identify study's plant, model and controller, its reference from excitation.ini only.
+  const fs::path sim = dir.write("sim.ini",
+                                 "[study]\nname = rerun\ninclude = id/excitation.ini\n"
+                                 "[plant]\nm1 = 0.0083\nl1 = 0.0601\nm2 = 0.0049\nl2 = 0.0445\n"
+                                 "[controller_model]\nm1 = 0.00799\nl1 = 0.05831\nm2 = 0.00521\nl2 = 0.0422\n"
+                                 "[controller]\nsample_period = 0.001\n"
+                                 "[sim]\nt_end = 4\noutput_dt = 0.001\n[output]\nplots = false\n");
+  const CommandResult r = run_flgrip("simulate " + sim.string() + " --out " + (dir.path() / "sim").string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  // simulate's reference columns (qd, dqd, ddqd) are excitation.csv's q, dq, ddq, row by row.
+  const Csv excitation = read_csv(out / "excitation.csv"), trajectory = read_csv(dir.path() / "sim" / "trajectory.csv");
+  ASSERT_EQ(trajectory.rows.size(), excitation.rows.size());
+  for (std::size_t k = 0; k < excitation.rows.size(); ++k) {
+    ASSERT_EQ(trajectory.rows[k][0], excitation.rows[k][0]) << k;
+    for (int c = 1; c <= 6; ++c) ASSERT_EQ(trajectory.rows[k][6 + c], excitation.rows[k][c]) << k << " column " << c;
+  }
+  // And it is the reference the experiment tracked: the same closed loop gives the measured angles
+  // (500 Hz, every second row) up to their noise (1e-4 deg = 1.7e-6 rad std), although the tracking
+  // error itself is up to about 0.1 rad.
+  const Csv measured = read_csv(out / "measured.csv");
+  ASSERT_EQ(2 * (measured.rows.size() - 1), trajectory.rows.size() - 1);
+  for (std::size_t i = 0; i < measured.rows.size(); ++i) {
+    const std::vector<double>& m = measured.rows[i];
+    const std::vector<double>& q = trajectory.rows[2 * i];
+    ASSERT_NEAR(m[0], q[0], 1e-12) << i;
+    ASSERT_NEAR(m[1], q[1], 2e-5) << i;
+    ASSERT_NEAR(m[2], q[2], 2e-5) << i;
+  }
+}
+
+TEST(FlgripIdentify, NoExcitationFilesForMeasuredData) {
+  const TempDir dir;
+  const fs::path file = dir.write("id.ini", kIdentifyStudy);
+  const fs::path out = dir.path() / "sim", out2 = dir.path() / "data";
+  ASSERT_EQ(run_flgrip("identify " + file.string() + kExcitationArgs + " --out " + out.string(), dir.path()).code, 0);
+  ASSERT_TRUE(fs::exists(out / "excitation.csv"));
+  const CommandResult r = run_flgrip("identify " + file.string() + kExcitationArgs + " --data " +
+                                         (out / "measured.csv").string() + " --out " + out2.string(),
+                                     dir.path());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(out2 / "estimates.json"));
+  EXPECT_FALSE(fs::exists(out2 / "excitation.csv"));
+  EXPECT_FALSE(fs::exists(out2 / "excitation.ini"));
+  EXPECT_FALSE(nlohmann::json::parse(read(out2 / "summary.json")).contains("excitation"));
 }
