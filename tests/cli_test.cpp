@@ -1384,7 +1384,7 @@ TEST(FlgripIdentify, ExcitationIniRepeatsTheReferenceInASimulation) {
   }
 }
 
-TEST(FlgripIdentify, NoExcitationFilesForMeasuredData) {
+TEST(FlgripIdentify, NoExcitationFilesForMeasuredDataOrATrapezoidMove) {
   const TempDir dir;
   const fs::path file = dir.write("id.ini", kIdentifyStudy);
   const fs::path out = dir.path() / "sim", out2 = dir.path() / "data";
@@ -1398,4 +1398,22 @@ TEST(FlgripIdentify, NoExcitationFilesForMeasuredData) {
   EXPECT_FALSE(fs::exists(out2 / "excitation.csv"));
   EXPECT_FALSE(fs::exists(out2 / "excitation.ini"));
   EXPECT_FALSE(nlohmann::json::parse(read(out2 / "summary.json")).contains("excitation"));
+
+  // Nor for a simulated experiment on the paper's trapezoid move (no Fourier excitation).
+  std::string trapezoid = kIdentifyStudy;
+  for (const std::string& cut : {std::string("mode = fourier\nq1_start_deg = 60\nq2_start_deg = -45\nbase_frequency = 0.25\n"
+                                             "harmonics = 3\n"),
+                                 std::string("design = true\n")}) {
+    const std::size_t at = trapezoid.find(cut);
+    ASSERT_NE(at, std::string::npos) << cut;
+    trapezoid.erase(at, cut.size());
+  }
+  const fs::path move = dir.path() / "move";
+  const int code = run_flgrip("identify " + dir.write("move.ini", trapezoid).string() + kExcitationArgs + " --out " +
+                                  move.string(), dir.path()).code;
+  ASSERT_TRUE(code == 0 || code == 3) << code;  // the paper's move identifies poorly: flagged
+  EXPECT_TRUE(fs::exists(move / "measured.csv"));
+  EXPECT_FALSE(fs::exists(move / "excitation.csv"));
+  EXPECT_FALSE(fs::exists(move / "excitation.ini"));
+  EXPECT_FALSE(nlohmann::json::parse(read(move / "summary.json")).contains("excitation"));
 }
