@@ -1417,3 +1417,29 @@ TEST(FlgripIdentify, NoExcitationFilesForMeasuredDataOrATrapezoidMove) {
   EXPECT_FALSE(fs::exists(move / "excitation.ini"));
   EXPECT_FALSE(nlohmann::json::parse(read(move / "summary.json")).contains("excitation"));
 }
+
+// The identify stage of `flgrip study` writes them too, on the grid of its experiment's controller
+// ([excitation] sample_period, here 2 ms against the [controller]'s 1 ms and the sensors' 1 kHz).
+TEST(StudyStages, IdentifyStageWritesTheExcitationOnItsControllersGrid) {
+  namespace cli = flgrip::cli;
+  const TempDir dir;
+  const fs::path file = dir.write(
+      "pipeline.ini",
+      "[plant]\nm1 = 0.0083\nl1 = 0.0601\nm2 = 0.0049\nl2 = 0.0445\n"
+      "[controller_model]\nm1 = 0.00799\nl1 = 0.05831\nm2 = 0.00521\nl2 = 0.0422\n[controller]\nsample_period = 0.001\n"
+      "[excitation]\nbase_frequency = 0.25\nharmonics = 3\nduration = 4\nsample_period = 0.002\n"
+      "[experiment]\nsample_rate = 1000\nseed = 3\n"
+      "[identification]\ndesign_evaluations = 300\nfilter_half_window = 20\nrepetitions = 0\n[output]\nplots = false\n");
+  const cli::SimulationStudy pipeline = cli::load_study(file.string(), variables_map(), cli::StudyKind::study);
+  cli::SimulationStudy id = cli::stage_study(pipeline, cli::StudyKind::identification);
+  id.output_dir = dir.path() / "identify";
+  const int code = cli::identify_study(id, {}, nullptr);
+  ASSERT_TRUE(code == 0 || code == 3) << code;
+  const Csv csv = read_csv(id.output_dir / "excitation.csv");
+  ASSERT_EQ(csv.rows.size(), 2001u);  // t_k = k * 2 ms, k = 0 .. 2000
+  for (std::size_t k = 0; k < csv.rows.size(); ++k) ASSERT_EQ(csv.rows[k][0], static_cast<double>(k) * 0.002) << k;
+  const auto e = nlohmann::json::parse(read(id.output_dir / "summary.json")).at("excitation");
+  EXPECT_EQ(e.at("sample_period_s").get<double>(), 0.002);
+  EXPECT_EQ(e.at("rows").get<std::size_t>(), 2001u);
+  EXPECT_TRUE(fs::exists(id.output_dir / "excitation.ini"));
+}
