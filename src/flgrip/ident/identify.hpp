@@ -12,6 +12,7 @@
 
 #include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
+#include "flgrip/ident/chain.hpp"
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/differentiate.hpp"
 #include "flgrip/ident/linear_ls.hpp"
@@ -32,6 +33,9 @@ struct IdentificationOptions {
   /// g [m/s^2] and coulomb_velocity [rad/s] (always known), the values of the parameters not
   /// estimated, and the Ceres start when the linear estimate is not used.
   model::Parameters known;
+  /// How the dataset was logged (ident/chain.hpp): the controller's period and delay, the encoder,
+  /// what the torque column is.
+  MeasurementChain chain;
 
   /// Throws InputError "<where>: <field> = <value>: <rule>" (fields noise.tau_std[i],
   /// "filter: order", "filter: half_window", "nls: <option>", "known: <parameter>") unless every
