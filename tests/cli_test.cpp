@@ -1274,9 +1274,11 @@ Csv read_csv(const fs::path& p) {
   return csv;
 }
 
-// kIdentifyStudy (designed excitation, 4 s, sensors at 500 Hz) with a digital controller at 1 kHz:
-// the excitation's grid is the controller's, not the experiment's sample rate.
-const char* const kExcitationArgs = " --identification.repetitions 0 --controller.sample_period 0.001";
+// kIdentifyStudy (designed excitation, 4 s) with a digital controller at 1 kHz, which logs the
+// experiment itself (its rate, its own readings: no angle noise of the experiment's).
+const char* const kExcitationArgs =
+    " --identification.repetitions 0 --controller.sample_period 0.001 --experiment.sample_rate 1000"
+    " --experiment.q1_noise_std_deg 0 --experiment.q2_noise_std_deg 0";
 constexpr double kExcitationTs = 0.001, kExcitationDuration = 4.0;
 
 }  // namespace
@@ -1353,7 +1355,10 @@ TEST(FlgripIdentify, ExcitationIniRepeatsTheReferenceInASimulation) {
   const TempDir dir;
   const fs::path file = dir.write("id.ini", kIdentifyStudy);
   const fs::path out = dir.path() / "id";
-  ASSERT_EQ(run_flgrip("identify " + file.string() + kExcitationArgs + " --out " + out.string(), dir.path()).code, 0);
+  // An exact actuator, so that the simulation below is the experiment's closed loop.
+  ASSERT_EQ(run_flgrip("identify " + file.string() + kExcitationArgs +
+                           " --experiment.tau1_noise_std 0 --experiment.tau2_noise_std 0 --out " + out.string(),
+                       dir.path()).code, 0);
   // The identify study's plant, model and controller, its reference from excitation.ini only.
   const fs::path sim = dir.write("sim.ini",
                                  "[study]\nname = rerun\ninclude = id/excitation.ini\n"
@@ -1370,17 +1375,17 @@ TEST(FlgripIdentify, ExcitationIniRepeatsTheReferenceInASimulation) {
     ASSERT_EQ(trajectory.rows[k][0], excitation.rows[k][0]) << k;
     for (int c = 1; c <= 6; ++c) ASSERT_EQ(trajectory.rows[k][6 + c], excitation.rows[k][c]) << k << " column " << c;
   }
-  // And it is the reference the experiment tracked: the same closed loop gives the measured angles
-  // (500 Hz, every second row) up to their noise (1e-4 deg = 1.7e-6 rad std), although the tracking
+  // And it is the reference the experiment tracked: the same closed loop gives the controller's
+  // logged readings (one per sample t_k < t_end; exact angles, no encoder), although the tracking
   // error itself is up to about 0.1 rad.
   const Csv measured = read_csv(out / "measured.csv");
-  ASSERT_EQ(2 * (measured.rows.size() - 1), trajectory.rows.size() - 1);
+  ASSERT_EQ(measured.rows.size(), trajectory.rows.size() - 1);
   for (std::size_t i = 0; i < measured.rows.size(); ++i) {
     const std::vector<double>& m = measured.rows[i];
-    const std::vector<double>& q = trajectory.rows[2 * i];
-    ASSERT_NEAR(m[0], q[0], 1e-12) << i;
-    ASSERT_NEAR(m[1], q[1], 2e-5) << i;
-    ASSERT_NEAR(m[2], q[2], 2e-5) << i;
+    const std::vector<double>& q = trajectory.rows[i];
+    ASSERT_EQ(m[0], q[0]) << i;
+    ASSERT_NEAR(m[1], q[1], 1e-12) << i;
+    ASSERT_NEAR(m[2], q[2], 1e-12) << i;
   }
 }
 
@@ -1428,7 +1433,7 @@ TEST(StudyStages, IdentifyStageWritesTheExcitationOnItsControllersGrid) {
       "[plant]\nm1 = 0.0083\nl1 = 0.0601\nm2 = 0.0049\nl2 = 0.0445\n"
       "[controller_model]\nm1 = 0.00799\nl1 = 0.05831\nm2 = 0.00521\nl2 = 0.0422\n[controller]\nsample_period = 0.001\n"
       "[excitation]\nbase_frequency = 0.25\nharmonics = 3\nduration = 4\nsample_period = 0.002\n"
-      "[experiment]\nsample_rate = 1000\nseed = 3\n"
+      "[experiment]\nsample_rate = 500\nseed = 3\n"
       "[identification]\ndesign_evaluations = 300\nfilter_half_window = 20\nrepetitions = 0\n[output]\nplots = false\n");
   const cli::SimulationStudy pipeline = cli::load_study(file.string(), variables_map(), cli::StudyKind::study);
   cli::SimulationStudy id = cli::stage_study(pipeline, cli::StudyKind::identification);

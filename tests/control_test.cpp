@@ -226,6 +226,75 @@ TEST(DigitalController, EncoderQuantizationRoundsAnglesToTheResolution) {
   EXPECT_GT(differs_from_exact, kRandomStates / 2);  // quantization does change the torque
 }
 
+// A floor encoder with a grid offset o reads r floor(q / r + o): the reading lies within one count
+// below q + o r, and the controller acts on that reading (left in the state).
+TEST(DigitalController, FloorEncoderWithAGridOffsetReadsTheLowerEdgeOfItsCount) {
+  ControllerOptions o = digital_options();
+  o.digital.encoder_resolution = 2.0 * kPi / 4096.0;
+  o.digital.encoder_rounding = flgrip::control::EncoderRounding::floor;
+  o.digital.encoder_offset = Vec2(0.3, 0.85);
+  o.digital.velocity = VelocityEstimate::state;
+  const double r = o.digital.encoder_resolution;
+  const Controller c(o);
+  Draws draws(kSeed, 10);
+  for (int n = 0; n < kRandomStates; ++n) {
+    const RandomInput in = random_input(draws);
+    DigitalState s;
+    const Command cmd = c.sample(s, 0, in.q, in.dq, in.ref);
+    for (int j = 0; j < 2; ++j) {
+      const double shifted = in.q[j] + o.digital.encoder_offset[j] * r;  // q + o r
+      ASSERT_EQ(s.q_meas[j], r * std::floor(in.q[j] / r + o.digital.encoder_offset[j])) << n;
+      ASSERT_LE(s.q_meas[j], shifted * (1 + 1e-15) + 1e-15) << n;
+      ASSERT_GT(s.q_meas[j], shifted - r * (1 + 1e-12)) << n;
+    }
+    const Command expected = c.evaluate(Trig::of(s.q_meas), in.dq, in.ref.q - s.q_meas, in.ref.dq - in.dq,
+                                        Vec2::Zero(), in.ref.ddq);
+    EXPECT_EQ(cmd.tau, expected.tau) << n;
+    EXPECT_EQ(s.computed.tau, cmd.tau) << n;
+  }
+}
+
+// The actuator's error: what acts over [t_k, t_(k+1)) is the held command (this sample's, or the
+// previous one's under the delay) plus a seeded draw of the declared std; the command computed is
+// untouched, so a log of commands is exact.
+TEST(DigitalController, ActuatorNoiseIsAddedToTheHeldCommandNotToTheComputedOne) {
+  for (const int delay : {0, 1}) {
+    ControllerOptions o = digital_options();
+    o.digital.delay_samples = delay;
+    o.digital.actuator_noise_std = Vec2(2e-5, 5e-6);
+    o.digital.noise_seed = 11;
+    ControllerOptions exact = o;
+    exact.digital.actuator_noise_std = Vec2::Zero();
+    const Controller noisy(o), clean(exact);
+    Draws draws(kSeed, 11);
+    DigitalState sn, sc;
+    Vec2 previous = Vec2::Zero();
+    double sum[2] = {0, 0}, sum_sq[2] = {0, 0};
+    const int n = 20000;
+    for (int k = 0; k < n; ++k) {
+      const RandomInput in = random_input(draws);
+      const Command applied = noisy.sample(sn, static_cast<std::uint64_t>(k), in.q, in.dq, in.ref);
+      const Command reference = clean.sample(sc, static_cast<std::uint64_t>(k), in.q, in.dq, in.ref);
+      ASSERT_EQ(sn.computed.tau, sc.computed.tau) << k;  // the command is exact
+      if (k > 0 || delay == 0) {
+        const Vec2 held = delay == 0 ? sc.computed.tau : previous;
+        ASSERT_EQ(reference.tau, held) << k;
+      }
+      previous = sc.computed.tau;
+      for (int j = 0; j < 2; ++j) {
+        const double w = applied.tau[j] - reference.tau[j];
+        sum[j] += w;
+        sum_sq[j] += w * w;
+      }
+    }
+    for (int j = 0; j < 2; ++j) {
+      const double sigma = o.digital.actuator_noise_std[j];
+      EXPECT_NEAR(sum[j] / n, 0.0, 4.0 * sigma / std::sqrt(n)) << j;
+      EXPECT_NEAR(std::sqrt(sum_sq[j] / n), sigma, 0.03 * sigma) << j;  // 4 std of the std estimate
+    }
+  }
+}
+
 // The difference estimate is (q_k - q_{k-1}) / Ts, and zero at the first sample (rest before it).
 TEST(DigitalController, DifferenceVelocityIsBackwardDifferenceOfMeasuredAngles) {
   const ControllerOptions o = digital_options();
@@ -386,6 +455,13 @@ TEST(ControllerOptions, EveryValidationRuleThrowsNamingTheField) {
       {"encoder_resolution", [](ControllerOptions& o) {
          o.digital.sample_period = 0.0;
          o.digital.encoder_resolution = 1e-4;
+       }},
+      {"encoder_offset1", [](ControllerOptions& o) { o.digital.encoder_offset[0] = 1.0; }},
+      {"encoder_offset2", [](ControllerOptions& o) { o.digital.encoder_offset[1] = -0.1; }},
+      {"actuator_noise_std1", [](ControllerOptions& o) { o.digital.actuator_noise_std[0] = -1e-5; }},
+      {"actuator_noise_std2", [](ControllerOptions& o) {
+         o.digital.sample_period = 0.0;
+         o.digital.actuator_noise_std[1] = 1e-5;
        }},
       {"noise_std", [](ControllerOptions& o) { o.digital.noise_std = -1e-5; }},
       {"noise_std", [](ControllerOptions& o) { o.digital.noise_std = kInf; }},

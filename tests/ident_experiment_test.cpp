@@ -85,6 +85,127 @@ TEST(Experiment, QuantizedAnglesAreMultiplesOfTheResolution) {
     }
 }
 
+// The rig (ident/chain.hpp): a digital controller at 1 kHz with a one-sample delay and a 12-bit
+// floor encoder logs its own readings and commands.
+sim::Scenario rig_scenario() {
+  sim::Scenario sc;
+  sc.controller.digital.sample_period = 1e-3;
+  sc.controller.digital.delay_samples = 1;
+  sc.controller.digital.encoder_resolution = 2.0 * kPi / 4096.0;
+  sc.controller.digital.encoder_rounding = control::EncoderRounding::floor;
+  return sc;
+}
+
+TEST(Experiment, DigitalLogHoldsTheControllersReadingsAndItsExactCommands) {
+  const sim::Scenario sc = rig_scenario();
+  ExperimentOptions o;
+  o.tau_noise_std = Vec2(2e-5, 2e-5);
+  o.seed = 5;
+  const Experiment ex = simulate_experiment(sc, sim::SimOptions{}, o);
+  ASSERT_TRUE(ex.summary.ok()) << ex.summary.message;
+  const double r = sc.controller.digital.encoder_resolution;
+  ASSERT_EQ(ex.measured.size(), 8000u);  // t_k = k ms < 8 s
+  EXPECT_EQ(ex.chain.torque, TorqueSignal::command);
+  EXPECT_EQ(ex.chain.delay_samples, 1);
+  EXPECT_EQ(ex.chain.sample_period, 1e-3);
+  EXPECT_EQ(ex.chain.rounding, control::EncoderRounding::floor);
+  for (int j = 0; j < 2; ++j) {
+    EXPECT_GT(ex.encoder_offset[j], 0.0);
+    EXPECT_LT(ex.encoder_offset[j], 1.0);
+  }
+  const model::Model plant(sc.plant);
+  const control::Controller controller(sc.controller);
+  double largest_w = 0.0, sum_sq = 0.0;
+  for (std::size_t k = 0; k < ex.measured.size(); ++k) {
+    ASSERT_EQ(ex.measured.t[k], static_cast<double>(k) * 1e-3) << k;
+    for (int j = 0; j < 2; ++j) {
+      // The reading: r floor(q / r + o), an integer count, within one count below q + o r.
+      const double c = ex.measured.q[k][j] / r;
+      ASSERT_NEAR(c, std::round(c), 1e-6) << k;
+      const double shifted = ex.truth.q[k][j] + ex.encoder_offset[j] * r;
+      ASSERT_LE(ex.measured.q[k][j], shifted + 1e-12) << k;
+      ASSERT_GT(ex.measured.q[k][j], shifted - r - 1e-12) << k;
+    }
+    // The command logged at t_k is the law on that reading; under the delay it acts one sample
+    // later, plus the actuator's error: truth.tau[k + 1] - tau[k] is that error, ~2e-5 N m.
+    if (k + 1 < ex.measured.size()) {
+      const Vec2 w = ex.truth.tau[k + 1] - ex.measured.tau[k];
+      largest_w = std::max(largest_w, w.cwiseAbs().maxCoeff());
+      sum_sq += w.squaredNorm();
+    }
+    // The truth's torque is the plant's inverse dynamics at the truth's state.
+    const Vec2 tau = plant.inverse_dynamics(ex.truth.q[k], ex.truth.dq[k], ex.truth.ddq[k]);
+    ASSERT_LE((tau - ex.truth.tau[k]).cwiseAbs().maxCoeff(), 1e-9 * 0.01) << k;
+  }
+  const double rms = std::sqrt(sum_sq / (2.0 * static_cast<double>(ex.measured.size() - 1)));
+  EXPECT_NEAR(rms, 2e-5, 0.05 * 2e-5);
+  EXPECT_LT(largest_w, 6 * 2e-5);
+  // Another seed: another grid offset and other actuator errors, so another log.
+  o.seed = 6;
+  const Experiment other = simulate_experiment(sc, sim::SimOptions{}, o);
+  ASSERT_TRUE(other.summary.ok());
+  EXPECT_NE(other.encoder_offset, ex.encoder_offset);
+  EXPECT_NE(other.measured.q, ex.measured.q);
+}
+
+TEST(Experiment, DigitalExperimentRulesNameTheField) {
+  const sim::Scenario sc = rig_scenario();
+  const auto expect_field = [&](ExperimentOptions o, const std::string& field, const std::string& rule) {
+    try {
+      check_experiment(sc, o, "experiment");
+      ADD_FAILURE() << field << ": nothing thrown";
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("experiment: " + field + " = "), std::string::npos) << what;
+      EXPECT_NE(what.find(rule), std::string::npos) << what;
+    }
+  };
+  ExperimentOptions o;
+  EXPECT_NO_THROW(check_experiment(sc, o, "experiment"));
+  o.sample_rate = 500;
+  expect_field(o, "sample_rate", "1000 Hz");
+  o = {};
+  o.q_noise_std[0] = 1e-6;
+  expect_field(o, "q1_noise_std", "logs its own readings");
+  o = {};
+  o.encoder_resolution = 1e-3;
+  expect_field(o, "encoder_resolution", "controller's encoder_resolution");
+  o.encoder_resolution = sc.controller.digital.encoder_resolution;
+  EXPECT_NO_THROW(check_experiment(sc, o, "experiment"));
+  o = {};
+  o.outlier_fraction = 0.01;
+  expect_field(o, "outlier_fraction", "exact");
+  // A continuous controller keeps its own sensors.
+  o = {};
+  o.sample_rate = 500;
+  o.q_noise_std[0] = 1e-6;
+  EXPECT_NO_THROW(check_experiment(sim::Scenario{}, o, "experiment"));
+}
+
+// The estimators' view: the angle at the cell centre and the torque acting on each interval.
+TEST(Chain, AlignToAppliedTorqueShiftsADelayedCommandAndCentresAFloorReading) {
+  Dataset d;
+  for (int k = 0; k < 5; ++k) {
+    d.t.push_back(1e-3 * k);
+    d.q.push_back(Vec2(0.1 * k, -0.2 * k));
+    d.tau.push_back(Vec2(1.0 + k, 2.0 + k));
+  }
+  MeasurementChain chain{1e-3, 1, 0.01, control::EncoderRounding::floor, TorqueSignal::command};
+  const Dataset a = align_to_applied_torque(d, chain);
+  ASSERT_EQ(a.size(), 4u);
+  for (std::size_t j = 0; j < 4; ++j) {
+    EXPECT_EQ(a.t[j], d.t[j + 1]);
+    EXPECT_EQ(a.q[j], d.q[j + 1] + Vec2::Constant(0.005));
+    EXPECT_EQ(a.tau[j], d.tau[j]);  // u_(j-1) acts on [t_j, t_(j+1))
+  }
+  chain.rounding = control::EncoderRounding::round;
+  chain.torque = TorqueSignal::applied;  // a torque sensor: already the applied torque
+  EXPECT_EQ(align_to_applied_torque(d, chain), d);
+  chain.torque = TorqueSignal::command;
+  chain.delay_samples = 0;
+  EXPECT_EQ(align_to_applied_torque(d, chain), d);
+}
+
 TEST(Experiment, OutliersOccurAtTheDeclaredRateAndSize) {
   ExperimentOptions o;
   o.tau_noise_std = Vec2::Constant(1e-6);

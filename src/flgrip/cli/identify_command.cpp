@@ -96,7 +96,10 @@ Validation validation(const SimulationStudy& study, const ident::Experiment& exp
     r.seed = study.experiment.seed;
     r.validate("identification");
     if (::isatty(STDERR_FILENO)) std::fprintf(stderr, "flgrip identify: %d repetitions...\n", r.repetitions);
-    v.repetitions = ident::repeat_identification(t, *v.truth, study.experiment, options, r);
+    // Under a digital controller the noise acts inside the loop: each repetition is simulated.
+    v.repetitions = ident::is_digital_experiment(study.scenario)
+                        ? ident::repeat_identification(study.scenario, study.sim, study.experiment, options, r)
+                        : ident::repeat_identification(t, *v.truth, study.experiment, options, r);
     v.crb = v.repetitions->crb;  // on the samples identify() fits
   }
   return v;
@@ -198,7 +201,7 @@ int identify_command(const std::vector<std::string>& args) {
 }
 
 int identify_study(SimulationStudy study, const StageContext& context, report::IdentificationOutcome* handed_over) {
-  const ident::IdentificationOptions options = identification_options(study);
+  ident::IdentificationOptions options = identification_options(study);
   const int repetitions = study.identification.repetition.repetitions;
   if (!study.identification.data.empty() && repetitions > 0)
     throw InputError(study.file + ": identification.repetitions = " + std::to_string(repetitions) +
@@ -228,6 +231,7 @@ int identify_study(SimulationStudy study, const StageContext& context, report::I
     experiment = ident::simulate_experiment(study.scenario, study.sim, study.experiment);
     if (!experiment->summary.ok()) return experiment_failed(out, study, experiment->summary, handed_over);
     measured = experiment->measured;
+    options.chain = experiment->chain;
     source = "simulated experiment";
   }
 

@@ -21,6 +21,7 @@
 #include "flgrip/core/field_error.hpp"
 #include "flgrip/core/user_file.hpp"
 #include "flgrip/ident/excitation.hpp"
+#include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/report/robustness_report.hpp"
 #include "flgrip/report/identification_report.hpp"
@@ -528,6 +529,10 @@ std::vector<Key> base_text_keys() {
       choice("controller.velocity", "digital velocity estimate: backward difference of measured angles, or the true state",
              control::kVelocityEstimateNames, control::VelocityEstimate::difference,
              [](S& s) -> control::VelocityEstimate& { return s.scenario.controller.digital.velocity; }),
+      choice("controller.encoder_rounding", "digital encoder: count = round or floor of angle / resolution (a "
+             "floor encoder reads the lower edge of its count)", control::kEncoderRoundingNames,
+             control::EncoderRounding::round,
+             [](S& s) -> control::EncoderRounding& { return s.scenario.controller.digital.encoder_rounding; }),
       choice("trajectory.mode", "times (tf, ta as in the paper), limits (time-optimal from v_max, a_max) or fourier "
              "(excitation series)", kTrajectoryModeNames, TrajectoryMode::times,
              [](S& s) -> TrajectoryMode& { return s.trajectory.mode; }),
@@ -1043,7 +1048,10 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     build_scenario(s);
     s.scenario.validate();
     s.sim.validate("sim");
-    if (kind == StudyKind::identification || kind == StudyKind::study) s.experiment.validate("experiment");
+    if (kind == StudyKind::identification) ident::check_experiment(s.scenario, s.experiment, "experiment");
+    // A study's experiment runs under its identify stage's controller ([excitation] sample_period).
+    if (kind == StudyKind::study)
+      ident::check_experiment(stage_study(s, StudyKind::identification).scenario, s.experiment, "experiment");
   } catch (const InputError& e) {
     fail_bound(src, e);
   }

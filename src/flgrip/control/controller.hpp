@@ -35,6 +35,14 @@ inline constexpr EnumNames<VelocityEstimate, 2> kVelocityEstimateNames{
 std::string_view to_string(VelocityEstimate v);
 VelocityEstimate parse_velocity_estimate(std::string_view text, std::string_view where);
 
+/// How an encoder turns an angle into a count: count = round(q / r + o) or floor(q / r + o), with o
+/// the offset of the count grid from the joint's zero [counts, in [0, 1)].
+enum class EncoderRounding { round, floor };
+inline constexpr EnumNames<EncoderRounding, 2> kEncoderRoundingNames{
+    {{EncoderRounding::round, "round"}, {EncoderRounding::floor, "floor"}}};
+std::string_view to_string(EncoderRounding r);
+EncoderRounding parse_encoder_rounding(std::string_view text, std::string_view where);
+
 /// Per-joint gains. Kp [1/s^2], Kd [1/s], Ki [1/s^3] act on the linearized error dynamics.
 struct Gains {
   Vec2 kp = Vec2::Constant(9.3731 * 9.3731);
@@ -48,7 +56,13 @@ struct Gains {
 struct DigitalOptions {
   double sample_period = 0.0;      ///< Ts [s]; 0 = continuous-time controller
   int delay_samples = 0;           ///< 0 or 1: torque computed at t_k is applied from t_k or t_{k+1}
-  double encoder_resolution = 0.0; ///< angle quantum [rad]; 0 = exact angles
+  double encoder_resolution = 0.0; ///< angle quantum r [rad]; 0 = exact angles
+  EncoderRounding encoder_rounding = EncoderRounding::round;
+  /// Offset o of each joint's count grid [counts, in [0, 1)]: the reading is r R(q / r + o).
+  Vec2 encoder_offset = Vec2::Zero();
+  /// The actuator's error [N m]: the torque acting over [t_k, t_(k+1)) is the held command plus a
+  /// Gaussian draw of this std per joint and sample (stream 1 of noise_seed); 0 = exact actuator.
+  Vec2 actuator_noise_std = Vec2::Zero();
   double noise_std = 0.0;          ///< Gaussian noise on measured angles [rad]
   std::uint64_t noise_seed = 1;    ///< seed of the measurement noise (counter-based, per sample)
   VelocityEstimate velocity = VelocityEstimate::difference;
@@ -114,6 +128,8 @@ Vec2T<S> integral_rate(const Vec2T<S>& e, const CommandTpl<S>& command);
 
 /// Mutable per-run state of a digital controller (one per simulation; the Controller is const).
 struct DigitalState {
+  Vec2 q_meas = Vec2::Zero();       ///< the reading at the last sample [rad]
+  Command computed;                 ///< the command computed at the last sample (before any delay)
   Vec2 q_meas_prev = Vec2::Zero();
   Vec2 integral = Vec2::Zero();
   Command pending;  ///< computed, waiting one sample when delay_samples == 1
@@ -136,8 +152,10 @@ class Controller {
   /// integral is frozen while it is saturated and the error would drive it further into saturation.
   Vec2 integral_rate(const Vec2& e, const Command& command) const;
 
-  /// Digital controller at sample k (time t_k): measures q (noise, quantization), estimates dq,
-  /// evaluates the law and returns the torque to hold over [t_k, t_{k+1}).
+  /// Digital controller at sample k (time t_k): measures q (noise, then the encoder), estimates
+  /// dq, evaluates the law and returns the torque acting over [t_k, t_{k+1}): the command of this
+  /// sample or, under a one-sample delay, of the previous one, plus the actuator's error. The
+  /// reading and the command computed are left in `state` (q_meas, computed).
   Command sample(DigitalState& state, std::uint64_t k, const Vec2& q, const Vec2& dq,
                  const trajectory::Reference& ref) const;
 

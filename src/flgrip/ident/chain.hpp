@@ -14,6 +14,7 @@
 #include <string_view>
 #include <vector>
 
+#include "flgrip/control/controller.hpp"
 #include "flgrip/core/enum_names.hpp"
 #include "flgrip/core/types.hpp"
 
@@ -23,9 +24,7 @@ enum class TorqueSignal { command, applied };
 inline constexpr EnumNames<TorqueSignal, 2> kTorqueSignalNames{
     {{TorqueSignal::command, "command"}, {TorqueSignal::applied, "applied"}}};
 
-enum class EncoderRounding { round, floor };
-inline constexpr EnumNames<EncoderRounding, 2> kEncoderRoundingNames{
-    {{EncoderRounding::round, "round"}, {EncoderRounding::floor, "floor"}}};
+using control::EncoderRounding;
 
 /// The chain of one dataset (see above). sample_period == 0: a continuous-time controller, the
 /// torque column is the torque at t_k and delay_samples is 0.
@@ -40,5 +39,14 @@ struct MeasurementChain {
   /// What to add to a reading for the centre of its count cell: r/2 for floor, 0 for round [rad].
   double reading_offset() const { return rounding == EncoderRounding::floor ? 0.5 * encoder_resolution : 0.0; }
 };
+
+struct Dataset;
+
+/// The dataset in the estimators' convention: row j holds the best estimate of q(t_j) (the reading
+/// plus reading_offset()) and the known part of the torque acting over [t_j, t_(j+1)): for a
+/// `command` column under delay d, u_(j-d), so the first d rows (whose torque was computed before
+/// the log began) are dropped. dq and ddq, if present, are kept on the rows kept. A continuous
+/// chain returns `data` unchanged. `data` must be consistent (Dataset's sizes).
+Dataset align_to_applied_torque(const Dataset& data, const MeasurementChain& chain);
 
 }  // namespace flgrip::ident

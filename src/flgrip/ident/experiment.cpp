@@ -1,6 +1,8 @@
 #include "flgrip/ident/experiment.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/random.hpp"
@@ -9,7 +11,8 @@
 namespace flgrip::ident {
 namespace {
 // Independent random streams of an experiment (CounterRng stream ids).
-constexpr std::uint64_t kAngleNoise = 1, kTorqueNoise = 2, kOutlierPick = 3, kOutlierSign = 4;
+constexpr std::uint64_t kAngleNoise = 1, kTorqueNoise = 2, kOutlierPick = 3, kOutlierSign = 4,
+                        kEncoderOffset = 5, kControllerNoise = 6;
 }  // namespace
 
 void ExperimentOptions::validate(std::string_view where) const {
@@ -55,8 +58,77 @@ Dataset measure(const Dataset& truth, const ExperimentOptions& options, std::uin
   return measured;
 }
 
+bool is_digital_experiment(const sim::Scenario& scenario) {
+  return scenario.controller.digital.enabled() && scenario.controller.law != control::ControlLaw::none;
+}
+
+void check_experiment(const sim::Scenario& scenario, const ExperimentOptions& options, std::string_view where) {
+  options.validate(where);
+  if (!is_digital_experiment(scenario)) return;
+  const control::DigitalOptions& d = scenario.controller.digital;
+  const std::string rate = format_number(1.0 / d.sample_period);
+  require(std::abs(options.sample_rate * d.sample_period - 1.0) <= 1e-9, where, "sample_rate", options.sample_rate,
+          "must be the digital controller's rate 1 / sample_period = " + rate + " Hz (its log is the experiment)");
+  require(options.encoder_resolution == 0.0 || options.encoder_resolution == d.encoder_resolution, where,
+          "encoder_resolution", options.encoder_resolution,
+          "must be 0 or the controller's encoder_resolution = " + format_number(d.encoder_resolution) +
+              " rad: a digital controller logs its own readings");
+  for (int j = 0; j < 2; ++j) {
+    const std::string field = j == 0 ? "q1_noise_std" : "q2_noise_std";
+    require(options.q_noise_std[j] == 0.0, where, field, options.q_noise_std[j],
+            "must be 0 under a digital controller, which logs its own readings (set the controller's noise_std)");
+  }
+  require(options.outlier_fraction == 0.0, where, "outlier_fraction", options.outlier_fraction,
+          "must be 0 under a digital controller, whose logged command is exact");
+}
+
+namespace {
+
+Experiment simulate_digital(sim::Scenario scenario, sim::SimOptions sim_options, const ExperimentOptions& options) {
+  control::DigitalOptions& d = scenario.controller.digital;
+  const CounterRng offset(options.seed, kEncoderOffset);
+  if (d.encoder_resolution > 0.0) d.encoder_offset = Vec2(offset.uniform(0), offset.uniform(1));
+  d.actuator_noise_std = options.tau_noise_std;
+  d.noise_seed = CounterRng(options.seed, kControllerNoise).bits(0);
+  sim_options.output_dt = d.sample_period;
+  sim::TrajectoryLog log;
+  Experiment ex;
+  ex.encoder_offset = d.encoder_offset;
+  ex.chain = {d.sample_period, d.delay_samples, d.encoder_resolution, d.encoder_rounding, TorqueSignal::command};
+  ex.summary = sim::simulate(scenario, sim_options, &log);
+  if (!ex.summary.ok()) return ex;
+  // One row per sample; the log's rows lie on the same grid (the last, at t_end, has no sample).
+  const std::size_t n = std::min(log.samples.size(), log.rows.size());
+  Dataset& truth = ex.truth;
+  Dataset& measured = ex.measured;
+  for (Dataset* set : {&truth, &measured}) {
+    set->t.reserve(n);
+    set->q.reserve(n);
+    set->tau.reserve(n);
+  }
+  truth.dq.reserve(n);
+  truth.ddq.reserve(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const sim::LogRow& row = log.rows[k];
+    const sim::SampleRow& sample = log.samples[k];
+    truth.t.push_back(sample.t);
+    truth.q.push_back(row.q);
+    truth.dq.push_back(row.dq);
+    truth.ddq.push_back(row.ddq);
+    truth.tau.push_back(sample.applied);
+    measured.t.push_back(sample.t);
+    measured.q.push_back(sample.reading);
+    measured.tau.push_back(sample.command);
+  }
+  return ex;
+}
+
+}  // namespace
+
 Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions sim_options,
                                const ExperimentOptions& options) {
+  check_experiment(scenario, options, "experiment");
+  if (is_digital_experiment(scenario)) return simulate_digital(scenario, sim_options, options);
   sim_options.output_dt = 1.0 / options.sample_rate;
   sim::TrajectoryLog log;
   Experiment ex;

@@ -50,9 +50,11 @@ std::string_view to_string(IdentificationStatus status) {
   return enum_name(kIdentificationStatusNames, status, "unknown");
 }
 
-IdentificationResult identify(const Dataset& data, const IdentificationOptions& options) {
+IdentificationResult identify(const Dataset& logged, const IdentificationOptions& options) {
   options.validate(kWhere);
-  validate_dataset(data);
+  validate_dataset(logged);
+  // Row j: the angle at t_j and the torque acting over [t_j, t_(j+1)) (ident/chain.hpp).
+  const Dataset data = align_to_applied_torque(logged, options.chain);
   IdentificationResult result;
   const Unknowns& unknowns = options.unknowns;
 

@@ -5,7 +5,11 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <optional>
 #include <utility>
+
+#include <Eigen/Cholesky>
+#include <boost/math/distributions/chi_squared.hpp>
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/core/parallel.hpp"
@@ -26,20 +30,19 @@ struct Outcome {
   bool ok = false;
   std::string reason;  // failure key when !ok
   Eigen::VectorXd value, std, lower, upper;
+  Eigen::MatrixXd covariance;
   double residual_std = 0.0;
 };
 
-Outcome run_one(const Dataset& truth, const ExperimentOptions& sensors,
-                const IdentificationOptions& options, const RepetitionOptions& repetition, int r) {
+/// Identifies one repetition's data; catches everything (nothing may escape a worker thread).
+template <class Measure>
+Outcome run_one(const Measure& measure_repetition, const IdentificationOptions& options, int r) {
   Outcome out;
-  // Tier 4 boundary: nothing may escape a worker thread (std::terminate); count it instead.
   try {
-    Dataset measured = measure(truth, sensors, repetition_seed(repetition.seed, r));
-    if (repetition.true_derivatives) {
-      measured.dq = truth.dq;
-      measured.ddq = truth.ddq;
-    }
-    const IdentificationResult id = identify(measured, options);
+    IdentificationOptions o = options;
+    const std::optional<Dataset> measured = measure_repetition(r, o, out.reason);
+    if (!measured) return out;
+    const IdentificationResult id = identify(*measured, o);
     out.ok = id.ok;
     if (!id.ok) {
       out.reason = std::string(to_string(id.status));
@@ -57,6 +60,7 @@ Outcome run_one(const Dataset& truth, const ExperimentOptions& sensors,
       out.lower[i] = e.lower95;
       out.upper[i] = e.upper95;
     }
+    out.covariance = id.nls.covariance;
     out.residual_std = id.nls.residual_std;
   } catch (const std::exception& e) {
     out.ok = false;
@@ -66,6 +70,100 @@ Outcome run_one(const Dataset& truth, const ExperimentOptions& sensors,
     out.reason = "exception: unknown";
   }
   return out;
+}
+
+/// True when theta lies in the 95 % ellipsoid {x : (x - value)^T covariance^-1 (x - value) <=
+/// chi2_p(0.95)}; false when the covariance is not positive definite.
+bool in_joint_region(const Outcome& o, const Eigen::VectorXd& theta, double chi2) {
+  if (o.covariance.rows() != theta.size() || !o.covariance.allFinite()) return false;
+  const Eigen::LLT<Eigen::MatrixXd> llt(o.covariance);
+  if (llt.info() != Eigen::Success) return false;
+  const Eigen::VectorXd d = o.value - theta;
+  return d.dot(llt.solve(d)) <= chi2;
+}
+
+/// Runs the repetitions and reduces them in index order (independent of which thread ran what).
+template <class Measure>
+RepetitionSummary run_repetitions(const Measure& measure_repetition, const model::Parameters& true_parameters,
+                                  const IdentificationOptions& options, const RepetitionOptions& repetition,
+                                  Eigen::MatrixXd crb, std::chrono::steady_clock::time_point t0) {
+  RepetitionSummary summary;
+  summary.repetitions = repetition.repetitions;
+  summary.crb = std::move(crb);
+  const int R = repetition.repetitions;
+  std::vector<Outcome> outcomes(static_cast<std::size_t>(R));
+  summary.threads_used = parallel_for(outcomes.size(), repetition.threads, [&](std::size_t r, int) {
+    outcomes[r] = run_one(measure_repetition, options, static_cast<int>(r));
+  });
+
+  const std::vector<std::string> names = parameter_names(options.unknowns);
+  const Eigen::VectorXd theta = parameter_values(true_parameters, options.unknowns);
+  const auto p = static_cast<Eigen::Index>(names.size());
+  const double chi2 = boost::math::quantile(boost::math::chi_squared(static_cast<double>(p)), 0.95);
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(p), sum_var = Eigen::VectorXd::Zero(p);
+  Eigen::VectorXi covered = Eigen::VectorXi::Zero(p);
+  std::size_t jointly_covered = 0;
+  double sum_residual_std = 0.0;
+  for (int r = 0; r < R; ++r) {
+    const Outcome& o = outcomes[static_cast<std::size_t>(r)];
+    if (!o.ok) {
+      ++summary.failures;
+      ++summary.failure_reasons[o.reason];
+      if (summary.first_failure < 0) summary.first_failure = r;
+      continue;
+    }
+    summary.estimates.push_back(o.value);
+    sum += o.value;
+    sum_var += o.std.cwiseAbs2();
+    for (Eigen::Index i = 0; i < p; ++i) {
+      covered[i] += (o.lower[i] <= theta[i] && theta[i] <= o.upper[i]) ? 1 : 0;
+    }
+    jointly_covered += in_joint_region(o, theta, chi2) ? 1 : 0;
+    sum_residual_std += o.residual_std;
+  }
+  const int ok = static_cast<int>(summary.estimates.size());
+  const Eigen::VectorXd mean = ok > 0 ? Eigen::VectorXd(sum / ok) : Eigen::VectorXd::Constant(p, kNaN);
+  Eigen::VectorXd sum_sq = Eigen::VectorXd::Zero(p);
+  for (const Eigen::VectorXd& v : summary.estimates) sum_sq += (v - mean).cwiseAbs2();
+  summary.mean_residual_std = ok > 0 ? sum_residual_std / ok : kNaN;
+  for (Eigen::Index i = 0; i < p; ++i) {
+    ParameterStatistics s;
+    s.name = names[static_cast<std::size_t>(i)];
+    s.truth = theta[i];
+    s.mean = mean[i];
+    s.bias = mean[i] - theta[i];
+    s.relative_bias = theta[i] != 0.0 ? s.bias / std::abs(theta[i]) : kNaN;
+    s.empirical_std = ok > 1 ? std::sqrt(sum_sq[i] / (ok - 1)) : kNaN;
+    s.mean_reported_std = ok > 0 ? std::sqrt(sum_var[i] / ok) : kNaN;
+    s.crb_std = std::sqrt(std::max(0.0, summary.crb(i, i)));
+    s.coverage95 = ok > 0 ? static_cast<double>(covered[i]) / ok : kNaN;
+    const Interval coverage = wilson_interval(static_cast<std::size_t>(covered[i]), static_cast<std::size_t>(ok), 0.95, kWhere);
+    s.coverage_low = coverage.low;
+    s.coverage_high = coverage.high;
+    summary.parameters.push_back(std::move(s));
+  }
+  summary.joint_coverage95 = ok > 0 ? static_cast<double>(jointly_covered) / ok : kNaN;
+  const Interval joint = wilson_interval(jointly_covered, static_cast<std::size_t>(ok), 0.95, kWhere);
+  summary.joint_coverage_low = joint.low;
+  summary.joint_coverage_high = joint.high;
+  summary.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return summary;
+}
+
+/// The bound on the samples identify() will fit (all, or the filter's centred interior) of the
+/// noise-free `truth`; filtering it also checks the sampling before any thread starts.
+Eigen::MatrixXd truth_bound(const Dataset& truth, const model::Parameters& true_parameters,
+                            const IdentificationOptions& options, bool true_derivatives) {
+  std::size_t first = 0, last = truth.size() - 1;
+  if (!true_derivatives) {
+    const DerivativeEstimate d = savitzky_golay(truth.t, truth.q, options.filter);
+    first = d.first;
+    last = d.last;
+  }
+  const auto b = static_cast<std::ptrdiff_t>(first), e = static_cast<std::ptrdiff_t>(last) + 1;
+  const auto slice = [&](const std::vector<Vec2>& v) { return std::vector(v.begin() + b, v.begin() + e); };
+  const FitData exact{slice(truth.q), slice(truth.dq), slice(truth.ddq), slice(truth.tau)};
+  return cramer_rao_bound(exact, true_parameters, options.unknowns, options.noise);
 }
 
 }  // namespace
@@ -101,75 +199,51 @@ RepetitionSummary repeat_identification(const Dataset& truth, const model::Param
           "truth.q.size()", static_cast<double>(truth.q.size()),
           "must equal truth.t.size() = truth.tau.size() = " + format_number(n));
 
-  // The samples identify() will fit: all, or the filter's centred interior. Filtering the truth
-  // once also checks the sampling before any thread starts.
-  std::size_t first = 0, last = truth.size() - 1;
-  if (!repetition.true_derivatives) {
-    const DerivativeEstimate d = savitzky_golay(truth.t, truth.q, options.filter);
-    first = d.first;
-    last = d.last;
-  }
-  const auto b = static_cast<std::ptrdiff_t>(first), e = static_cast<std::ptrdiff_t>(last) + 1;
-  const auto slice = [&](const std::vector<Vec2>& v) { return std::vector(v.begin() + b, v.begin() + e); };
-  const FitData exact{slice(truth.q), slice(truth.dq), slice(truth.ddq), slice(truth.tau)};
-
-  RepetitionSummary summary;
-  summary.repetitions = repetition.repetitions;
-  summary.crb = cramer_rao_bound(exact, true_parameters, options.unknowns, options.noise);
-
-  // Repetition r writes outcome r only (run_one catches everything: nothing is rethrown).
-  const int R = repetition.repetitions;
-  std::vector<Outcome> outcomes(static_cast<std::size_t>(R));
-  summary.threads_used = parallel_for(outcomes.size(), repetition.threads, [&](std::size_t r, int) {
-    outcomes[r] = run_one(truth, sensors, options, repetition, static_cast<int>(r));
-  });
-
-  // Reduce in index order (independent of which thread ran what).
-  const std::vector<std::string> names = parameter_names(options.unknowns);
-  const Eigen::VectorXd theta = parameter_values(true_parameters, options.unknowns);
-  const auto p = static_cast<Eigen::Index>(names.size());
-  Eigen::VectorXd sum = Eigen::VectorXd::Zero(p), sum_var = Eigen::VectorXd::Zero(p);
-  Eigen::VectorXi covered = Eigen::VectorXi::Zero(p);
-  double sum_residual_std = 0.0;
-  for (int r = 0; r < R; ++r) {
-    const Outcome& o = outcomes[static_cast<std::size_t>(r)];
-    if (!o.ok) {
-      ++summary.failures;
-      ++summary.failure_reasons[o.reason];
-      if (summary.first_failure < 0) summary.first_failure = r;
-      continue;
+  const auto measure_repetition = [&](int r, IdentificationOptions&, std::string&) -> std::optional<Dataset> {
+    Dataset measured = measure(truth, sensors, repetition_seed(repetition.seed, r));
+    if (repetition.true_derivatives) {
+      measured.dq = truth.dq;
+      measured.ddq = truth.ddq;
     }
-    summary.estimates.push_back(o.value);
-    sum += o.value;
-    sum_var += o.std.cwiseAbs2();
-    for (Eigen::Index i = 0; i < p; ++i) {
-      covered[i] += (o.lower[i] <= theta[i] && theta[i] <= o.upper[i]) ? 1 : 0;
+    return measured;
+  };
+  return run_repetitions(measure_repetition, true_parameters, options, repetition,
+                         truth_bound(truth, true_parameters, options, repetition.true_derivatives), t0);
+}
+
+RepetitionSummary repeat_identification(const sim::Scenario& scenario, const sim::SimOptions& sim_options,
+                                        const ExperimentOptions& sensors, const IdentificationOptions& options,
+                                        const RepetitionOptions& repetition) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string where(kWhere);
+  repetition.validate(kWhere);
+  check_experiment(scenario, sensors, where + ": sensors");
+  options.validate(where + ": identification");
+  scenario.plant.validate(where + ": true parameters");
+  const auto experiment = [&](int r) {
+    ExperimentOptions o = sensors;
+    o.seed = repetition_seed(repetition.seed, r);
+    return simulate_experiment(scenario, sim_options, o);
+  };
+  // The bound on repetition 0's noise-free motion (each repetition's differs by its noise).
+  const Experiment first = experiment(0);
+  Eigen::MatrixXd crb;
+  if (first.summary.ok()) crb = truth_bound(first.truth, scenario.plant, options, repetition.true_derivatives);
+  else crb = Eigen::MatrixXd::Constant(options.unknowns.count(), options.unknowns.count(), kNaN);
+  const auto measure_repetition = [&](int r, IdentificationOptions& o, std::string& reason) -> std::optional<Dataset> {
+    Experiment ex = experiment(r);
+    if (!ex.summary.ok()) {
+      reason = "simulation: " + std::string(sim::to_string(ex.summary.status));
+      return std::nullopt;
     }
-    sum_residual_std += o.residual_std;
-  }
-  const int ok = static_cast<int>(summary.estimates.size());
-  const Eigen::VectorXd mean = ok > 0 ? Eigen::VectorXd(sum / ok) : Eigen::VectorXd::Constant(p, kNaN);
-  Eigen::VectorXd sum_sq = Eigen::VectorXd::Zero(p);
-  for (const Eigen::VectorXd& v : summary.estimates) sum_sq += (v - mean).cwiseAbs2();
-  summary.mean_residual_std = ok > 0 ? sum_residual_std / ok : kNaN;
-  for (Eigen::Index i = 0; i < p; ++i) {
-    ParameterStatistics s;
-    s.name = names[static_cast<std::size_t>(i)];
-    s.truth = theta[i];
-    s.mean = mean[i];
-    s.bias = mean[i] - theta[i];
-    s.relative_bias = theta[i] != 0.0 ? s.bias / std::abs(theta[i]) : kNaN;
-    s.empirical_std = ok > 1 ? std::sqrt(sum_sq[i] / (ok - 1)) : kNaN;
-    s.mean_reported_std = ok > 0 ? std::sqrt(sum_var[i] / ok) : kNaN;
-    s.crb_std = std::sqrt(std::max(0.0, summary.crb(i, i)));
-    s.coverage95 = ok > 0 ? static_cast<double>(covered[i]) / ok : kNaN;
-    const Interval coverage = wilson_interval(static_cast<std::size_t>(covered[i]), static_cast<std::size_t>(ok), 0.95, kWhere);
-    s.coverage_low = coverage.low;
-    s.coverage_high = coverage.high;
-    summary.parameters.push_back(std::move(s));
-  }
-  summary.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return summary;
+    o.chain = ex.chain;
+    if (repetition.true_derivatives) {
+      ex.measured.dq = ex.truth.dq;
+      ex.measured.ddq = ex.truth.ddq;
+    }
+    return std::move(ex.measured);
+  };
+  return run_repetitions(measure_repetition, scenario.plant, options, repetition, std::move(crb), t0);
 }
 
 }  // namespace flgrip::ident

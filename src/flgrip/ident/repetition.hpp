@@ -65,6 +65,9 @@ struct RepetitionSummary {
   /// Cramer-Rao bound (p x p, SI) on the noise-free truth at the true parameters.
   Eigen::MatrixXd crb;
   double mean_residual_std = 0.0;  ///< mean NLS residual std in units of tau_std (~1 if honest)
+  /// Fraction of the repetitions whose joint 95 % region, (x - theta_hat)^T Cov^-1 (x - theta_hat)
+  /// <= chi2_p(0.95) with their reported covariance, holds the truth; with its Wilson interval.
+  double joint_coverage95 = 0.0, joint_coverage_low = 0.0, joint_coverage_high = 0.0;
   double time_s = 0.0;             ///< wall time of the whole call [s]
   int threads_used = 1;
 };
@@ -82,6 +85,15 @@ struct RepetitionSummary {
 RepetitionSummary repeat_identification(const Dataset& truth, const model::Parameters& true_parameters,
                                         const ExperimentOptions& sensors,
                                         const IdentificationOptions& options,
+                                        const RepetitionOptions& repetition);
+
+/// As above, for an experiment whose noise acts inside the closed loop (a digital controller:
+/// the encoder's grid offset, the actuator's error, the controller's angle noise): repetition r
+/// simulates simulate_experiment(scenario, sim_options, sensors with seed repetition_seed(seed, r))
+/// and identifies it with options.chain set to the experiment's chain. A failed simulation is
+/// counted as "simulation: <status>". The bound is computed on repetition 0's motion.
+RepetitionSummary repeat_identification(const sim::Scenario& scenario, const sim::SimOptions& sim_options,
+                                        const ExperimentOptions& sensors, const IdentificationOptions& options,
                                         const RepetitionOptions& repetition);
 
 }  // namespace flgrip::ident

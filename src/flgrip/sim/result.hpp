@@ -64,9 +64,19 @@ struct LogRow {
   Vec2 q, dq, ddq, qd, dqd, ddqd, tau, e;
 };
 
-/// Rows on the uniform output grid 0, dt, 2 dt, ... and t_end.
+/// What a digital controller logs at its sample k (time t_k = k Ts), SI units.
+struct SampleRow {
+  double t;       ///< t_k [s]
+  Vec2 reading;   ///< the encoder reading the controller used [rad]
+  Vec2 command;   ///< the torque computed at t_k (saturated; before any delay) [N m]
+  Vec2 applied;   ///< the torque acting over [t_k, t_(k+1)) (delayed command + actuator error) [N m]
+};
+
+/// Rows on the uniform output grid 0, dt, 2 dt, ... and t_end; for a digital controller also one
+/// SampleRow per sample instant in [0, t_end).
 struct TrajectoryLog {
   std::vector<LogRow> rows;
+  std::vector<SampleRow> samples;
 };
 
 }  // namespace flgrip::sim

@@ -219,6 +219,8 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
   if (logging) {
     log->rows.clear();
     log->rows.reserve(static_cast<std::size_t>(o.t_end / o.output_dt) + 2);
+    log->samples.clear();
+    if (is_digital) log->samples.reserve(static_cast<std::size_t>(o.t_end / digital.sample_period) + 2);
   }
 
   SimSummary summary;
@@ -262,6 +264,9 @@ SimSummary Simulator::run(const Scenario& scenario, TrajectoryLog* log) {
       system.begin_segment(phase, nullptr);
       const Signals s = system.signals(x, t);
       held = controller.sample(digital_state, next_sample, s.q, s.dq, s.ref);
+      if (logging)
+        log->samples.push_back({static_cast<double>(next_sample) * digital.sample_period, digital_state.q_meas,
+                                digital_state.computed.tau, held.tau});
       ++next_sample;
     }
     system.begin_segment(phase, is_digital ? &held : nullptr);
