@@ -14,6 +14,25 @@ namespace {
 constexpr double kScaleFloor = 1e-6;      // relative scale [SI] of a parameter at zero
 constexpr double kPinvThreshold = 1e-16;  // eigenvalues <= this * lambda_max count as zero
 
+Eigen::VectorXd relative_scales(const Eigen::VectorXd& values) {
+  Eigen::VectorXd s(values.size());
+  for (Eigen::Index c = 0; c < values.size(); ++c) s[c] = values[c] != 0.0 ? std::abs(values[c]) : kScaleFloor;
+  return s;
+}
+
+CramerRaoBound bound_with_scales(const Eigen::MatrixXd& F, const Eigen::VectorXd& s) {
+  const Eigen::MatrixXd Fs = s.asDiagonal() * F * s.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Fs);
+  CramerRaoBound out;
+  out.scale = s;
+  out.solved = eig.info() == Eigen::Success;
+  if (out.solved) {
+    out.eigenvalues = eig.eigenvalues();
+    out.eigenvectors = eig.eigenvectors();
+  }
+  return out;
+}
+
 }  // namespace
 
 bool CramerRaoBound::singular() const {
@@ -45,24 +64,14 @@ FisherInformation::FisherInformation(const model::Parameters& at, const Unknowns
     : g_(at.g),
       coulomb_velocity_(at.coulomb_velocity),
       inv_var_(tau_std.cwiseAbs2().cwiseInverse()),
-      D_(lumped_jacobian(at, unknowns)) {
-  const Eigen::VectorXd values = parameter_values(at, unknowns);
-  s_.resize(values.size());
-  for (Eigen::Index c = 0; c < values.size(); ++c) s_[c] = values[c] != 0.0 ? std::abs(values[c]) : kScaleFloor;
-}
+      D_(lumped_jacobian(at, unknowns)),
+      s_(relative_scales(parameter_values(at, unknowns))) {}
 
-CramerRaoBound FisherInformation::bound() const {
-  const Eigen::MatrixXd F = D_.transpose() * A_ * D_;
-  const Eigen::MatrixXd Fs = s_.asDiagonal() * F * s_.asDiagonal();
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Fs);
-  CramerRaoBound out;
-  out.scale = s_;
-  out.solved = eig.info() == Eigen::Success;
-  if (out.solved) {
-    out.eigenvalues = eig.eigenvalues();
-    out.eigenvectors = eig.eigenvectors();
-  }
-  return out;
+CramerRaoBound FisherInformation::bound() const { return bound_with_scales(D_.transpose() * A_ * D_, s_); }
+
+CramerRaoBound bound_of_information(const Eigen::MatrixXd& information, const Eigen::VectorXd& values) {
+  FLGRIP_DEMAND(information.rows() == values.size() && information.cols() == values.size());
+  return bound_with_scales(information, relative_scales(values));
 }
 
 // Declared in nonlinear_ls.hpp, where the estimator it bounds lives.

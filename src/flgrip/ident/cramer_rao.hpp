@@ -35,6 +35,10 @@ struct CramerRaoBound {
   Eigen::MatrixXd covariance() const;
 };
 
+/// The bound of a Fisher information F (p x p, SI) of parameters with values `values` (SI, p):
+/// the relative scales and the eigendecomposition above, as FisherInformation::bound() makes them.
+CramerRaoBound bound_of_information(const Eigen::MatrixXd& information, const Eigen::VectorXd& values);
+
 /// Fisher information of `unknowns` at `at` for torque noise of std tau_std [N m], accumulated one
 /// sample at a time (no allocation per sample).
 class FisherInformation {
