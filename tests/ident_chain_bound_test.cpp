@@ -144,6 +144,55 @@ ClosedLoopRun simulate_run(double Ts, double t_end) {
 
 Eigen::VectorXd relative_std(const CramerRaoBound& b) { return b.relative_variances().cwiseSqrt(); }
 
+/// x(t_k + Ts) from x(t_k) under the constant torque a: RK4 with 20 sub-steps (double).
+std::pair<Vec2, Vec2> one_period(const model::Model& m, Vec2 q, Vec2 dq, const Vec2& a, double Ts) {
+  constexpr int kSub = 20;
+  const double h = Ts / kSub;
+  const auto f = [&](const Vec2& qq, const Vec2& vv) { return m.forward_dynamics(qq, vv, a); };
+  for (int s = 0; s < kSub; ++s) {
+    const Vec2 k1q = dq, k1v = f(q, dq);
+    const Vec2 k2q = dq + 0.5 * h * k1v, k2v = f(q + 0.5 * h * k1q, dq + 0.5 * h * k1v);
+    const Vec2 k3q = dq + 0.5 * h * k2v, k3v = f(q + 0.5 * h * k2q, dq + 0.5 * h * k2v);
+    const Vec2 k4q = dq + h * k3v, k4v = f(q + h * k3q, dq + h * k3v);
+    q += (h / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+    dq += (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+  }
+  return {q, dq};
+}
+
+TEST(IdentChainBound, TheLoggedTorqueAtTkIsTheOneHeldOverTheFollowingInterval) {
+  // What chain_information's `applied` assumes of a simulated log under a digital controller with
+  // a one-sample delay and an encoder: the row at t_k holds the torque acting over [t_k, t_(k+1)).
+  // The plant's state at t_(k+1) follows from t_k under that torque, not under its neighbours'.
+  constexpr double kTs = 1e-3;
+  sim::Scenario sc;
+  sc.plant = true_plant();
+  sc.reference = excitation();
+  sc.controller.digital.sample_period = kTs;
+  sc.controller.digital.delay_samples = 1;
+  sc.controller.digital.encoder_resolution = deg_to_rad(360.0 / 4096.0);
+  sim::SimOptions o;
+  o.t_end = 0.5;
+  o.output_dt = kTs;
+  o.rtol = 1e-11;
+  o.atol = 1e-13;
+  sim::TrajectoryLog log;
+  ASSERT_TRUE(sim::simulate(sc, o, &log).ok());
+  const model::Model plant(true_plant());
+  double held = 0.0, previous = 0.0, next = 0.0;
+  for (std::size_t k = 1; k + 2 < log.rows.size(); ++k) {
+    const sim::LogRow &r = log.rows[k], &r1 = log.rows[k + 1];
+    const auto miss = [&](const Vec2& a) { return (one_period(plant, r.q, r.dq, a, kTs).first - r1.q).norm(); };
+    held = std::max(held, miss(r.tau));
+    previous = std::max(previous, miss(log.rows[k - 1].tau));
+    next = std::max(next, miss(r1.tau));
+  }
+  constexpr double kIntegration = 1e-9;  // [rad] the simulator's tolerance over one period
+  EXPECT_LT(held, kIntegration);
+  EXPECT_GT(previous, 100.0 * held);  // the chatter makes neighbouring torques differ
+  EXPECT_GT(next, 100.0 * held);
+}
+
 /// The chain's relative std for exact angles (angle variance 0, actuator noise sigma) and the
 /// torque-noise bound with tau_std = sigma at the same instants, on `run`.
 std::pair<Eigen::VectorXd, Eigen::VectorXd> exact_angle_and_torque_bounds(const ClosedLoopRun& run, double Ts, double sigma) {

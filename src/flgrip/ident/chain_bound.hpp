@@ -107,7 +107,7 @@ struct ChainNoise {
 
 /// How the chain's information is computed.
 struct ChainBoundOptions {
-  int substeps = 2;  ///< RK4 sub-steps per sample period of the one-period map
+  int substeps = 1;  ///< RK4 sub-steps per sample period of the one-period map
   /// Std of the initial state (q1, q2 [rad], dq1, dq2 [rad/s]) before the first reading: a
   /// nearly diffuse prior, as nothing but the readings tells the state.
   Eigen::Vector4d initial_std = Eigen::Vector4d(1e-2, 1e-2, 1.0, 1.0);
@@ -116,7 +116,7 @@ struct ChainBoundOptions {
   bool covariance_term = false;
   double covariance_step = 1e-3;
 
-  /// Throws InputError naming `where` and the field for substeps < 1, a non-finite or
+  /// Throws InputError naming `where` and the field for substeps outside [1, 1000], a non-finite or
   /// non-positive initial_std, or covariance_step outside (0, 0.1].
   void validate(std::string_view where) const;
 };
