@@ -259,7 +259,7 @@ TEST(IdentChainBound, TheCovarianceTermIsSmallAgainstTheMeanTerm) {
   const Eigen::MatrixXd rel = d.cwiseInverse().asDiagonal() * c.covariance_term * d.cwiseInverse().asDiagonal();
   std::printf("largest |covariance term| relative to the mean term's diagonal: %.3g\n", rel.cwiseAbs().maxCoeff());
   EXPECT_GT(rel.cwiseAbs().maxCoeff(), 0.0);  // it was computed
-  EXPECT_LT(rel.cwiseAbs().maxCoeff(), 1e-2);
+  EXPECT_LT(rel.cwiseAbs().maxCoeff(), 1e-5);
 }
 
 TEST(IdentChainBound, InvalidArgumentsNameTheField) {
