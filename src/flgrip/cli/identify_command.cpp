@@ -90,7 +90,7 @@ Validation validation(const SimulationStudy& study, const ident::Experiment& exp
   Validation v;
   v.truth = study.scenario.plant;
   const ident::Dataset& t = experiment.truth;
-  v.crb = ident::cramer_rao_bound(ident::FitData{t.q, t.dq, t.ddq, t.tau}, *v.truth, options.unknowns, options.noise);
+  v.crb = ident::experiment_bound(study.scenario, study.experiment, experiment, options.unknowns, options.noise);
   if (study.identification.repetition.repetitions > 0) {
     ident::RepetitionOptions r = study.identification.repetition;
     r.seed = study.experiment.seed;

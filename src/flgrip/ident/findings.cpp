@@ -92,6 +92,10 @@ Findings identification_findings(const IdentificationResult& r, const Excitation
         why += (why.empty() ? "" : "; ") + std::string("the 95 % intervals of ") + p.name + " hold the truth in only " +
                fmt(100.0 * p.coverage95, "%.3g") + " % of the repetitions (Wilson 95 % upper end " +
                fmt(100.0 * p.coverage_high, "%.3g") + " %)";
+    if (rep.joint_coverage_high < kValidationCoverage)
+      why += (why.empty() ? "" : "; ") + std::string("the joint 95 % region of the covariance holds the truth in only ") +
+             fmt(100.0 * rep.joint_coverage95, "%.3g") + " % of the repetitions (Wilson 95 % upper end " +
+             fmt(100.0 * rep.joint_coverage_high, "%.3g") + " %)";
     if (!why.empty())
       findings.push_back({"validation_failed",
                           "Validation by repetition failed: " + why +

@@ -15,6 +15,7 @@
 #include "flgrip/core/parallel.hpp"
 #include "flgrip/core/statistics.hpp"
 #include "flgrip/core/random.hpp"
+#include "flgrip/ident/chain_bound.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 
 namespace flgrip::ident {
@@ -211,6 +212,23 @@ RepetitionSummary repeat_identification(const Dataset& truth, const model::Param
                          truth_bound(truth, true_parameters, options, repetition.true_derivatives), t0);
 }
 
+Eigen::MatrixXd experiment_bound(const sim::Scenario& scenario, const ExperimentOptions& sensors, const Experiment& ex,
+                                 const Unknowns& unknowns, const NoiseModel& noise) {
+  const Dataset& t = ex.truth;
+  if (!is_digital_experiment(scenario))
+    return cramer_rao_bound(FitData{t.q, t.dq, t.ddq, t.tau}, scenario.plant, unknowns, noise);
+  // The torque acting on [t_k, t_(k+1)) without the actuator's error: the logged command, delayed.
+  const control::DigitalOptions& d = scenario.controller.digital;
+  const std::size_t delay = static_cast<std::size_t>(d.delay_samples);
+  std::vector<Vec2> applied(t.size());
+  for (std::size_t k = 0; k < t.size(); ++k) applied[k] = k >= delay ? ex.measured.tau[k - delay] : t.tau[k];
+  const ChainInformation info =
+      chain_information(scenario.plant, unknowns, d.sample_period, t.q, t.dq, applied,
+                        ChainNoise::of(d.encoder_resolution, Vec2::Constant(d.noise_std), sensors.tau_noise_std));
+  if (!info.ok) return Eigen::MatrixXd::Constant(unknowns.count(), unknowns.count(), kNaN);
+  return info.bound.covariance();
+}
+
 RepetitionSummary repeat_identification(const sim::Scenario& scenario, const sim::SimOptions& sim_options,
                                         const ExperimentOptions& sensors, const IdentificationOptions& options,
                                         const RepetitionOptions& repetition) {
@@ -228,7 +246,7 @@ RepetitionSummary repeat_identification(const sim::Scenario& scenario, const sim
   // The bound on repetition 0's noise-free motion (each repetition's differs by its noise).
   const Experiment first = experiment(0);
   Eigen::MatrixXd crb;
-  if (first.summary.ok()) crb = truth_bound(first.truth, scenario.plant, options, repetition.true_derivatives);
+  if (first.summary.ok()) crb = experiment_bound(scenario, sensors, first, options.unknowns, options.noise);
   else crb = Eigen::MatrixXd::Constant(options.unknowns.count(), options.unknowns.count(), kNaN);
   const auto measure_repetition = [&](int r, IdentificationOptions& o, std::string& reason) -> std::optional<Dataset> {
     Experiment ex = experiment(r);

@@ -87,11 +87,19 @@ RepetitionSummary repeat_identification(const Dataset& truth, const model::Param
                                         const IdentificationOptions& options,
                                         const RepetitionOptions& repetition);
 
+/// The Cramer-Rao bound (p x p, SI, parameter_names(unknowns) order) of simulated experiment `ex`
+/// of `scenario` with `sensors`: for a digital experiment the linearized chain's
+/// (chain_bound.hpp: the encoder as uniform noise r^2/12 plus the controller's angle noise, the
+/// actuator's error sensors.tau_noise_std, the hold), else torque noise only on the truth's exact
+/// q, dq, ddq (cramer_rao_bound with `noise`). NaN entries when the chain's filter fails.
+Eigen::MatrixXd experiment_bound(const sim::Scenario& scenario, const ExperimentOptions& sensors, const Experiment& ex,
+                                 const Unknowns& unknowns, const NoiseModel& noise);
+
 /// As above, for an experiment whose noise acts inside the closed loop (a digital controller:
 /// the encoder's grid offset, the actuator's error, the controller's angle noise): repetition r
 /// simulates simulate_experiment(scenario, sim_options, sensors with seed repetition_seed(seed, r))
 /// and identifies it with options.chain set to the experiment's chain. A failed simulation is
-/// counted as "simulation: <status>". The bound is computed on repetition 0's motion.
+/// counted as "simulation: <status>". The bound is experiment_bound on repetition 0's motion.
 RepetitionSummary repeat_identification(const sim::Scenario& scenario, const sim::SimOptions& sim_options,
                                         const ExperimentOptions& sensors, const IdentificationOptions& options,
                                         const RepetitionOptions& repetition);

@@ -246,6 +246,8 @@ std::string estimates_json(const IdentificationRun& run) {
                         {"threads", rep.threads_used},
                         {"time_s", rep.time_s},
                         {"mean_residual_std", number(rep.mean_residual_std)},
+                        {"joint_coverage95", number(rep.joint_coverage95)},
+                        {"joint_coverage95_wilson", {number(rep.joint_coverage_low), number(rep.joint_coverage_high)}},
                         {"parameters", stats}};
   }
   return j.dump(2) + "\n";
@@ -448,6 +450,10 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
          << fmt(100.0 * p.coverage95, "%.1f") << " % [" << fmt(100.0 * p.coverage_low, "%.1f") << ", "
          << fmt(100.0 * p.coverage_high, "%.1f") << "] |\n";
     }
+    md << "\nThe joint 95 % region (the ellipsoid of the reported covariance that tuning and the Monte-Carlo draw "
+          "from) holds the truth in "
+       << fmt(100.0 * rep.joint_coverage95, "%.1f") << " % of the repetitions (Wilson 95 % ["
+       << fmt(100.0 * rep.joint_coverage_low, "%.1f") << ", " << fmt(100.0 * rep.joint_coverage_high, "%.1f") << "] %).\n";
     md << "\nThe Cramer-Rao bound counts torque noise only (exact angles and derivatives); with angle noise and "
           "filtered derivatives the empirical std may exceed it.\n\n";
   }
