@@ -34,6 +34,7 @@ add_library(flgrip_ident STATIC flgrip/ident/dataset.cpp flgrip/ident/differenti
   flgrip/ident/nonlinear_ls.cpp flgrip/ident/experiment.cpp flgrip/ident/identify.cpp flgrip/ident/repetition.cpp flgrip/ident/excitation.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/cramer_rao.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/findings.cpp)
+target_sources(flgrip_ident PRIVATE flgrip/ident/measured_log.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres flgrip_optimize)
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.

@@ -13,6 +13,7 @@
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/findings.hpp"
 #include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/measured_log.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/ident/repetition.hpp"
 #include "flgrip/report/identification_report.hpp"
@@ -23,6 +24,22 @@
 namespace flgrip::cli {
 namespace {
 
+// How the data were logged: the [controller]'s period, delay and encoder (the rig's controller, which
+// is also what a closed-loop estimator simulates) and [identification]'s data_torque and
+// data_encoder_rounding (ident/chain.hpp).
+ident::MeasurementChain measurement_chain(const SimulationStudy& s) {
+  const control::DigitalOptions& digital = s.scenario.controller.digital;
+  ident::MeasurementChain c;
+  c.sample_period = digital.sample_period;
+  c.delay_samples = digital.sample_period > 0.0 ? digital.delay_samples : 0;
+  c.encoder_resolution = digital.encoder_resolution;
+  c.rounding = s.identification.data_encoder_rounding;
+  const DataTorque t = s.identification.data_torque;
+  c.torque = t == DataTorque::command || (t == DataTorque::automatic && c.digital()) ? ident::TorqueSignal::command
+                                                                                       : ident::TorqueSignal::applied;
+  return c;
+}
+
 // The estimator's settings from the study's [identification] and [experiment] sections.
 ident::IdentificationOptions identification_options(const SimulationStudy& s) {
   ident::IdentificationOptions o = s.identification.options;
@@ -31,8 +48,20 @@ ident::IdentificationOptions identification_options(const SimulationStudy& s) {
     o.noise.tau_std[j] = given > 0.0 ? given : sensor > 0.0 ? sensor : 1e-5;
   }
   o.known = s.scenario.controller.model;  // the nominal model: known g, start, fixed parameters
+  o.chain = measurement_chain(s);
   o.validate("identification");
   return o;
+}
+
+// The format of measured data: the chain, the rows' period, the accepted jitter, resampling.
+ident::LogFormat log_format(const SimulationStudy& s) {
+  ident::LogFormat f;
+  f.chain = measurement_chain(s);
+  f.log_period = s.identification.data_period;
+  f.jitter = s.identification.data_jitter;
+  f.resample = s.identification.data_resample;
+  f.model = s.scenario.controller.model;
+  return f;
 }
 
 const char* const kUsage = "flgrip identify STUDY.ini [--data FILE.csv] [--out DIR] [--section.key value ...]";
@@ -173,6 +202,8 @@ int write_results(report::OutputDir& out, const SimulationStudy& study, const re
   if (run.repetitions != nullptr)
     std::printf("  %d repetitions, %d failed, %.3g s\n", run.repetitions->repetitions, run.repetitions->failures,
                 run.repetitions->time_s);
+  if (run.data_import != nullptr)
+    for (const std::string& note : run.data_import->notes) std::printf("  data: %s\n", note.c_str());
   if (!plots.made) std::printf("  note: %s\n", plots.message.c_str());
   std::printf("%s", report::flags_text(flags).c_str());
   std::printf("report: %s\n", (out.final_dir() / "report.md").string().c_str());
@@ -211,9 +242,11 @@ int identify_study(SimulationStudy study, const StageContext& context, report::I
   // The data: measured, or a simulated experiment whose truth is known.
   ident::Dataset measured;
   std::optional<ident::Experiment> experiment;
+  std::optional<ident::MeasuredLog> log;
   std::string source;
   if (!study.identification.data.empty()) {
-    measured = ident::load_dataset_csv(study.identification.data);
+    log = ident::load_measured_log(study.identification.data, log_format(study));
+    measured = log->data;
     source = study.identification.data;
   }
   // A bad output directory: exit 2 before any work.
@@ -235,6 +268,7 @@ int identify_study(SimulationStudy study, const StageContext& context, report::I
   const Validation v = experiment ? validation(study, *experiment, options) : Validation{};
   report::IdentificationRun run{study.name, study.file, source, measured, options, result, v.truth, v.crb,
                                 v.repetitions ? &*v.repetitions : nullptr, {}, design ? &*design : nullptr};
+  if (log) run.data_import = &*log;
   add_experiment_facts(run, study, limits, experiment.has_value(), designed);
   // A simulated experiment's Fourier excitation, as a rig runs it: at the controller's rate, else
   // at the experiment's sample rate.

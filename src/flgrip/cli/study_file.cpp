@@ -387,6 +387,12 @@ std::vector<Key> own_number_keys() {
   add("experiment.outlier_scale", "torque stds", "size of the outliers", Rule::non_negative, Group::always,
       [](S& s) -> double& { return s.experiment.outlier_scale; });
   // [identification]
+  add("identification.data_period", "s",
+      "period of the data's rows (0 = controller.sample_period; the controller's an integer multiple of it)",
+      Rule::non_negative, Group::always, [](S& s) -> double& { return s.identification.data_period; });
+  add("identification.data_jitter", "periods",
+      "accepted deviation of a data time stamp from the nominal grid t_0 + k period (< 0.5)", Rule::non_negative,
+      Group::always, [](S& s) -> double& { return s.identification.data_jitter; });
   add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
       [](S& s) -> double& { return s.identification.options.nls.loss_scale; });
   for (int i = 0; i < 2; ++i) {
@@ -535,6 +541,14 @@ std::vector<Key> base_text_keys() {
              sim::kIntegratorNames, sim::Integrator::dopri5, [](S& s) -> sim::Integrator& { return s.sim.integrator; }),
       text("identification.data", "measured CSV (t, q1, q2, tau1, tau2 [, dq, ddq]; radians); empty = simulate",
            [](S& s) -> std::string& { return s.identification.data; }),
+      choice("identification.data_torque",
+             "the data's torque column: command (the digital controller's held command u_k, at the row of t_k), "
+             "applied (a torque sensor) or auto (command when controller.sample_period > 0, else applied)",
+             kDataTorqueNames, DataTorque::automatic, [](S& s) -> DataTorque& { return s.identification.data_torque; }),
+      choice("identification.data_encoder_rounding",
+             "the encoder's rounding of the data's angles (counts = round or floor of q / resolution + offset)",
+             ident::kEncoderRoundingNames, ident::EncoderRounding::round,
+             [](S& s) -> ident::EncoderRounding& { return s.identification.data_encoder_rounding; }),
       choice("identification.loss", "robust loss against outliers", ident::kLossNames, ident::NlsOptions::Loss::none,
              [](S& s) -> ident::NlsOptions::Loss& { return s.identification.options.nls.loss; }),
       text("identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",
@@ -563,6 +577,8 @@ std::vector<Key> flag_keys() {
            [](S& s) -> bool& { return s.identification.options.unknowns.payload; }),
       flag("identification.friction", "estimate viscous and Coulomb friction",
            [](S& s) -> bool& { return s.identification.options.unknowns.friction; }),
+      flag("identification.data_resample", "interpolate the data onto the nominal grid t_0 + k period instead of "
+           "refusing time stamps beyond data_jitter", [](S& s) -> bool& { return s.identification.data_resample; }),
       flag("identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
            "harmonics) with NLopt instead of using the given coefficients",
            [](S& s) -> bool& { return s.identification.design; }),
@@ -799,6 +815,28 @@ class Source {
     if (bound == field) fail(src, k.key, format_number(key_units(k, f->value())), f->rule());
   }
   fail(src, field, format_number(f->value()), f->rule());  // integer keys bind their field's name
+}
+
+// The measured data's keys against the [controller] they describe (ident/measured_log.hpp).
+void check_data_keys(const Source& src, const S& s) {
+  const IdentificationSpec& id = s.identification;
+  const double ts = s.scenario.controller.digital.sample_period;
+  if (!(id.data_jitter < 0.5))
+    fail(src, "identification.data_jitter", format_number(id.data_jitter),
+         "must be < 0.5 (of a period: each time stamp must be nearest its own place on the grid)");
+  if (id.data_torque == DataTorque::command && !(ts > 0.0))
+    fail(src, "identification.data_torque", "command",
+         "needs controller.sample_period > 0 (the held command of a digital controller)");
+  if (id.data_resample && !(ts > 0.0) && !(id.data_period > 0.0))
+    fail(src, "identification.data_resample", "true",
+         "needs a period to resample to: controller.sample_period > 0 or identification.data_period > 0");
+  if (id.data_period > 0.0 && ts > 0.0) {
+    const double ratio = ts / id.data_period, n = std::round(ratio);
+    if (n < 1.0 || std::abs(ratio - n) > 1e-6 * ratio)
+      fail(src, "identification.data_period", format_number(id.data_period),
+           "controller.sample_period = " + format_number(ts) +
+               " must be an integer multiple of it (the log rate an integer multiple of the controller rate)");
+  }
 }
 
 // Limits mode needs both limits of each joint (their default, inf, means "not given").
@@ -1039,6 +1077,7 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
              "harmonic " + key.substr(key.rfind('_') + 1) + " exceeds trajectory.harmonics = " +
                  std::to_string(s.trajectory.harmonics));
   check_limits_given(src, s);
+  if (kind == StudyKind::identification || kind == StudyKind::study) check_data_keys(src, s);
   try {
     build_scenario(s);
     s.scenario.validate();

@@ -62,9 +62,23 @@ struct ExcitationSpec {
   double sample_period = -1.0;    ///< [s] of the controller during the experiment; < 0 = [controller]'s
 };
 
+/// identification.data_torque: what a measured CSV's torque column is; auto = command with a
+/// digital [controller] (sample_period > 0), applied without one.
+enum class DataTorque { automatic, command, applied };
+inline constexpr EnumNames<DataTorque, 3> kDataTorqueNames{
+    {{DataTorque::automatic, "auto"}, {DataTorque::command, "command"}, {DataTorque::applied, "applied"}}};
+
 /// [identification]: what to estimate and how, in the library's own option structs.
 struct IdentificationSpec {
   std::string data;                 ///< measured CSV; empty = simulate the experiment
+  /// How the measured CSV was logged, beyond the [controller]'s sample_period, delay_samples and
+  /// encoder_resolution (ident/measured_log.hpp): the torque column, the encoder's rounding, the
+  /// rows' period (0 = the controller's), the accepted jitter [fraction of the period], resampling.
+  DataTorque data_torque = DataTorque::automatic;
+  ident::EncoderRounding data_encoder_rounding = ident::EncoderRounding::round;
+  double data_period = 0.0;
+  double data_jitter = 0.1;
+  bool data_resample = false;
   Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
   bool design = false;              ///< design the Fourier excitation (NLopt) instead of using a, b
   /// unknowns, filter, nls.loss, nls.loss_scale, start_from_linear (noise and known: from the study)

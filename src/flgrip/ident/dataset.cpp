@@ -113,7 +113,11 @@ bool Dataset::operator==(const Dataset& other) const {
   return t == other.t && q == other.q && tau == other.tau && dq == other.dq && ddq == other.ddq;
 }
 
-Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::size_t min_samples) {
+namespace {
+
+// parse_dataset_csv; with `extras`, columns outside the format are skipped and named there (and
+// each row's line number recorded) instead of being an error.
+Dataset parse_csv(std::string_view text, std::string_view name, std::size_t min_samples, CsvExtras* extras) {
   const Reporter report(name);
   if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 BOM
   const std::vector<Line> lines = split_lines(text);
@@ -136,6 +140,11 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::siz
   std::vector<int> column_of(names.size());
   for (std::size_t f = 0; f < names.size(); ++f) {
     const std::optional<int> c = column_index(names[f]);
+    if (!c && extras != nullptr) {
+      extras->ignored_columns.emplace_back(names[f]);
+      column_of[f] = -1;
+      continue;
+    }
     if (!c) {
       report.at(header.number, "unknown column \"" + std::string(names[f]) + "\" (field " +
                                    std::to_string(f + 1) + "): must be one of " +
@@ -151,8 +160,12 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::siz
   }
   for (int c = kT; c <= kTau2; ++c) {
     if (field_of[c] < 0) {
+      std::string ignored;
+      if (extras != nullptr)
+        for (const std::string& n : extras->ignored_columns) ignored += (ignored.empty() ? "" : ", ") + n;
       report.at(header.number, "missing required column " + std::string(kColumnNames[c]) +
-                                   ": the header must name " + std::string(kRequiredList));
+                                   ": the header must name " + std::string(kRequiredList) +
+                                   (ignored.empty() ? "" : " (columns not in the format, ignored: " + ignored + ")"));
     }
   }
   for (int c : {kDq1, kDdq1}) {
@@ -194,6 +207,7 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::siz
                                  std::to_string(names.size()) + " (one per header column)");
     }
     for (std::size_t f = 0; f < fields.size(); ++f) {
+      if (column_of[f] < 0) continue;  // a column outside the format, not read
       v[column_of[f]] = parse_field(fields[f], kColumnNames[column_of[f]], line.number, report);
     }
     if (!d.t.empty() && !(v[kT] > d.t.back())) {
@@ -203,6 +217,7 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::siz
                                  std::to_string(previous_line) + ")");
     }
     previous_line = line.number;
+    if (extras != nullptr) extras->lines.push_back(line.number);
     d.t.push_back(v[kT]);
     d.q.emplace_back(v[kQ1], v[kQ2]);
     d.tau.emplace_back(v[kTau1], v[kTau2]);
@@ -214,6 +229,18 @@ Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::siz
                 std::to_string(d.size()));
   }
   return d;
+}
+
+}  // namespace
+
+Dataset parse_dataset_csv(std::string_view text, std::string_view name, std::size_t min_samples) {
+  return parse_csv(text, name, min_samples, nullptr);
+}
+
+Dataset parse_dataset_csv_lenient(std::string_view text, std::string_view name, std::size_t min_samples,
+                                  CsvExtras& extras) {
+  extras = CsvExtras{};
+  return parse_csv(text, name, min_samples, &extras);
 }
 
 Dataset load_dataset_csv(const std::string& path, std::size_t min_samples) {

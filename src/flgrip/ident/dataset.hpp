@@ -44,6 +44,18 @@ struct Dataset {
 Dataset parse_dataset_csv(std::string_view text, std::string_view name,
                           std::size_t min_samples = 20);
 
+/// What parse_dataset_csv_lenient reports besides the dataset.
+struct CsvExtras {
+  std::vector<std::string> ignored_columns;  ///< header names outside the format, in header order
+  std::vector<std::size_t> lines;            ///< the 1-based line number of each row read
+};
+
+/// As parse_dataset_csv, but a header column outside the format (e.g. simulate's qd1, e1) is not
+/// an error: its fields are skipped unread and its name is listed in `extras.ignored_columns`;
+/// `extras.lines` gets each row's line number. Every other rule is the same.
+Dataset parse_dataset_csv_lenient(std::string_view text, std::string_view name, std::size_t min_samples,
+                                  CsvExtras& extras);
+
 /// Loads a CSV file in the format above (angles in radians); throws InputError as
 /// parse_dataset_csv does, or "<path>: cannot open data file: <reason>" when the file cannot be
 /// read, is not a regular file (a FIFO, a device, a folder) or exceeds 1 GiB.

@@ -101,6 +101,23 @@ std::string identification_summary_json(const IdentificationRun& run) {
                   {"identifiable", identifiable(run.result.nls)},
                   {"flags", flags_json(identification_flags(run))},
                   {"estimates", "estimates.json"}};
+  if (run.data_import != nullptr) {
+    const ident::MeasuredLog& m = *run.data_import;
+    const ident::MeasurementChain& c = run.options.chain;
+    j["data_import"] = {{"torque", std::string(enum_name(ident::kTorqueSignalNames, c.torque))},
+                        {"controller_period_s", c.sample_period},
+                        {"delay_samples", c.delay_samples},
+                        {"encoder_resolution_rad", c.encoder_resolution},
+                        {"encoder_rounding", std::string(enum_name(ident::kEncoderRoundingNames, c.rounding))},
+                        {"timestamps", std::string(enum_name(ident::kLogTimestampsNames, m.timestamps))},
+                        {"period_s", m.period},
+                        {"rows_per_controller_sample", m.rows_per_sample},
+                        {"max_jitter_periods", m.max_jitter},
+                        {"rows_read", m.rows_read},
+                        {"samples", m.data.size()},
+                        {"ignored_columns", m.ignored_columns},
+                        {"notes", m.notes}};
+  }
   if (run.excitation != nullptr) {
     const ExcitationSamples& e = *run.excitation;
     j["excitation"] = {{"reference", "excitation.csv"},
@@ -302,6 +319,11 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
      << run.measured.size() << " samples (" << r.t.size() << " fitted"
      << (r.derivatives_estimated ? ", velocities and accelerations from a zero-phase Savitzky-Golay filter" : "")
      << "). `resolved.ini` repeats the run; `identified.ini` carries the estimates into a later study.\n\n";
+  if (run.data_import != nullptr && !run.data_import->notes.empty()) {
+    md << "Data import:\n\n";
+    for (const std::string& note : run.data_import->notes) md << "- " << note << "\n";
+    md << "\n";
+  }
   if (!r.ok) md << "**The identification did not succeed (" << ident::to_string(r.status) << "): " << r.message << "**\n\n";
 
   // Headline: the estimates and how sure we are.

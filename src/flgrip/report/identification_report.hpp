@@ -9,6 +9,7 @@
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/measured_log.hpp"
 #include "flgrip/ident/repetition.hpp"
 #include "flgrip/model/parameters.hpp"
 #include "flgrip/report/flags.hpp"
@@ -55,6 +56,9 @@ struct IdentificationRun {
   /// A Fourier excitation of a simulated experiment (written as excitation.csv and excitation.ini,
   /// named in summary.json); null otherwise.
   const ExcitationSamples* excitation = nullptr;
+  /// Measured data: how the log was read (its chain, time stamps, ignored columns and notes; in
+  /// summary.json as "data_import" and in the report); null for a simulated experiment.
+  const ident::MeasuredLog* data_import = nullptr;
 };
 
 /// ident::identification_findings of the run (identification_failed, not_identifiable,
