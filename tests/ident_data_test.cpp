@@ -12,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,7 @@
 #include "flgrip/core/random.hpp"
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/differentiate.hpp"
+#include "flgrip/ident/measured_log.hpp"
 #include "test_support.hpp"
 
 namespace flgrip {
@@ -594,6 +596,238 @@ TEST(SavitzkyGolay, EveryValidateRuleNamesTheField) {
   expect_input_error([] { ident::savitzky_golay_bias({}, 0.01, 1, 0.0); }, "omega");
   expect_input_error([] { ident::savitzky_golay_bias({}, -1.0, 1, 1.0); }, "dt");
   expect_input_error([] { ident::savitzky_golay_weights({}, 1, 13); }, "offset");
+}
+
+// ---- measured logs (ident/measured_log.hpp) ------------------------------------------------
+
+/// A log of `rows` rows: stamps t_k = t0 + k h + jitter(k), angles linear in the stamp
+/// (q = (0.5 + 0.1 t, -0.25 + 0.2 t)), torques torque(k) [N m].
+template <class Jitter, class Torque>
+std::string log_csv(int rows, double h, Jitter jitter, Torque torque, double t0 = 0.0) {
+  std::string s = "t,q1,q2,tau1,tau2\n";
+  for (int k = 0; k < rows; ++k) {
+    const double t = t0 + k * h + jitter(k);
+    const Vec2 tau = torque(k);
+    s += format_number(t) + "," + format_number(0.5 + 0.1 * t) + "," + format_number(-0.25 + 0.2 * t) + "," +
+         format_number(tau[0]) + "," + format_number(tau[1]) + "\n";
+  }
+  return s;
+}
+double no_jitter(int) { return 0.0; }
+Vec2 small_torque(int k) { return Vec2(1e-3 + 1e-6 * k, -2e-3); }
+
+/// A digital controller of period ts (one-sample delay) whose held command is the torque column.
+ident::LogFormat digital(double ts, double log_period = 0.0) {
+  ident::LogFormat f;
+  f.chain.sample_period = ts;
+  f.chain.delay_samples = 1;
+  f.chain.torque = ident::TorqueSignal::command;
+  f.log_period = log_period;
+  return f;
+}
+
+std::string log_error(const std::string& text, const ident::LogFormat& f) {
+  try {
+    ident::parse_measured_log(text, "log.csv", f);
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return {};
+}
+
+bool has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+bool any_note(const ident::MeasuredLog& log, const std::string& part) {
+  return std::any_of(log.notes.begin(), log.notes.end(), [&](const std::string& n) { return has(n, part); });
+}
+
+TEST(MeasuredLog, WithoutAPeriodReadsTheDatasetFormatUnchanged) {
+  const std::string text = "# c\nt,q1,q2,tau1,tau2\n" + valid_rows(30);
+  const ident::MeasuredLog log = ident::parse_measured_log(text, "a.csv", ident::LogFormat{});
+  EXPECT_TRUE(same_bits(log.data, ident::parse_dataset_csv(text, "a.csv")));
+  EXPECT_EQ(log.timestamps, ident::LogTimestamps::as_logged);
+  EXPECT_TRUE(log.notes.empty());
+  EXPECT_TRUE(log.ignored_columns.empty());
+  EXPECT_EQ(log.rows_read, 30u);
+}
+
+TEST(MeasuredLog, JitterWithinTheToleranceUsesTheNominalGrid) {
+  const double h = 1e-3, t0 = 0.5;
+  const auto jitter = [h](int k) { return 0.05 * h * std::sin(k); };
+  const ident::MeasuredLog log = ident::parse_measured_log(log_csv(100, h, jitter, small_torque, t0), "log.csv", digital(h));
+  ASSERT_EQ(log.data.size(), 100u);
+  for (std::size_t k = 0; k < 100; ++k) EXPECT_EQ(log.data.t[k], t0 + static_cast<double>(k) * h) << k;
+  EXPECT_EQ(log.timestamps, ident::LogTimestamps::nominal);
+  EXPECT_GT(log.max_jitter, 0.04);
+  EXPECT_LE(log.max_jitter, 0.05 + 1e-9);
+  EXPECT_EQ(log.rows_per_sample, 1);
+  EXPECT_TRUE(any_note(log, "the nominal grid is used")) << log.notes.size();
+  // The angles are the logged ones.
+  EXPECT_EQ(log.data.q[3][0], std::stod(format_number(0.5 + 0.1 * (t0 + 3 * h + jitter(3)))));
+}
+
+TEST(MeasuredLog, AStampBeyondTheToleranceNamesItsLineAndTheRule) {
+  const double h = 1e-3;
+  const auto jitter = [h](int k) { return k == 40 ? 0.3 * h : 0.0; };
+  const std::string text = log_csv(100, h, jitter, small_torque);
+  const std::string m = log_error(text, digital(h));
+  EXPECT_EQ(m.rfind("log.csv:42: t = ", 0), 0u) << m;  // row 40 is line 42 (header at line 1)
+  EXPECT_TRUE(has(m, "0.3 periods off the nominal grid")) << m;
+  EXPECT_TRUE(has(m, "identification.data_jitter")) << m;
+  EXPECT_TRUE(has(m, "identification.data_resample = true")) << m;
+  ident::LogFormat wider = digital(h);
+  wider.jitter = 0.35;
+  EXPECT_EQ(ident::parse_measured_log(text, "log.csv", wider).data.t[40], 40 * h);
+}
+
+TEST(MeasuredLog, AMissingRowIsNamed) {
+  const double h = 1e-3;
+  const auto jitter = [h](int k) { return k >= 50 ? h : 0.0; };  // row 50 (t = 0.05) is missing
+  const std::string m = log_error(log_csv(100, h, jitter, small_torque), digital(h));
+  EXPECT_EQ(m.rfind("log.csv:52: t = 0.051", 0), 0u) << m;
+  EXPECT_TRUE(has(m, ": 1 periods off the nominal grid t_0 + k h = 0.05 (h = 0.001 s)")) << m;
+  EXPECT_TRUE(has(m, "a step of 2 periods from line 51: missing rows?")) << m;
+}
+
+TEST(MeasuredLog, ResamplingInterpolatesOntoTheNominalGrid) {
+  const double h = 1e-3, drift = 0.003;  // the logger's clock runs 0.3 % fast: 0.6 periods off at the end
+  const auto jitter = [&](int k) { return drift * k * h; };
+  const auto torque = [](int k) { return Vec2(1e-3 * k, -1e-3 * k); };
+  const std::string text = log_csv(200, h, jitter, torque);
+  EXPECT_TRUE(has(log_error(text, digital(h)), "periods off the nominal grid"));
+  ident::LogFormat f = digital(h);
+  f.resample = true;
+  const ident::MeasuredLog log = ident::parse_measured_log(text, "log.csv", f);
+  EXPECT_EQ(log.timestamps, ident::LogTimestamps::resampled);
+  ASSERT_EQ(log.data.size(), 200u);  // grid times up to the last stamp, 199 * 1.003 h
+  EXPECT_NEAR(log.max_jitter, 199 * drift, 1e-9);
+  for (std::size_t k = 0; k < log.data.size(); ++k) {
+    const double t = static_cast<double>(k) * h;
+    EXPECT_EQ(log.data.t[k], t);
+    // Linear in the stamp, so linear interpolation is exact but for roundoff.
+    EXPECT_NEAR(log.data.q[k][0], 0.5 + 0.1 * t, 1e-12) << k;
+    EXPECT_NEAR(log.data.q[k][1], -0.25 + 0.2 * t, 1e-12) << k;
+    // A held command is not interpolated: the nearest row's.
+    int nearest = 0;
+    for (int r = 1; r < 200; ++r)
+      if (std::abs(r * h * (1 + drift) - t) < std::abs(nearest * h * (1 + drift) - t)) nearest = r;
+    EXPECT_EQ(log.data.tau[k], torque(nearest)) << k;
+  }
+  EXPECT_TRUE(any_note(log, "resampled to the nominal period 0.001 s"));
+  EXPECT_TRUE(any_note(log, "held command taken from the nearest row"));
+  // An applied torque is interpolated.
+  f.chain.torque = ident::TorqueSignal::applied;
+  const ident::MeasuredLog applied = ident::parse_measured_log(text, "log.csv", f);
+  EXPECT_NEAR(applied.data.tau[100][0], 1e-3 * 100 / (1 + drift), 1e-12);
+}
+
+TEST(MeasuredLog, ResamplingRefusesAGapLongerThanTwoPeriods) {
+  const double h = 1e-3;
+  const auto jitter = [h](int k) { return k >= 60 ? 2 * h : 0.0; };  // rows 60 and 61 missing
+  ident::LogFormat f = digital(h);
+  f.resample = true;
+  const std::string m = log_error(log_csv(100, h, jitter, small_torque), f);
+  EXPECT_EQ(m.rfind("log.csv:62: t = ", 0), 0u) << m;
+  EXPECT_TRUE(has(m, "a step of 3 periods from line 61")) << m;
+  EXPECT_TRUE(has(m, "resampling interpolates only across steps up to 2 periods")) << m;
+}
+
+TEST(MeasuredLog, AMedianStepThatIsNotThePeriodIsRefusedWithAUnitHint) {
+  const std::string wrong = log_error(log_csv(50, 2e-3, no_jitter, small_torque), digital(1e-3));
+  EXPECT_EQ(wrong.rfind("log.csv: median time step = 0.002 s: must be the log period 0.001 s (controller.sample_period)", 0), 0u)
+      << wrong;
+  const std::string ms = log_error(log_csv(30, 1.0, no_jitter, small_torque), digital(1e-3));  // q within 2 pi
+  EXPECT_TRUE(has(ms, "time stamps in milliseconds? t must be in seconds")) << ms;
+  const std::string whole = log_error(log_csv(50, 1e-3, no_jitter, small_torque), digital(1.0));
+  EXPECT_TRUE(has(whole, "must be the log period 1 s")) << whole;
+  EXPECT_TRUE(has(whole, "whole number: were whole milliseconds meant (0.001 s)?")) << whole;
+  const std::string faster = log_error(log_csv(50, 1e-4, no_jitter, small_torque), digital(1e-3));
+  EXPECT_TRUE(has(faster, "the log is 10 times faster than the controller: give identification.data_period")) << faster;
+  ident::LogFormat stated = digital(1e-3, 1e-4);
+  EXPECT_TRUE(has(log_error(log_csv(50, 2e-4, no_jitter, small_torque), stated), "(identification.data_period)"));
+}
+
+TEST(MeasuredLog, TheControllerPeriodMustBeAnIntegerMultipleOfTheLogPeriod) {
+  const std::string m = log_error(log_csv(50, 3e-4, no_jitter, small_torque), digital(1e-3, 3e-4));
+  EXPECT_TRUE(has(m, "must be an integer multiple of it")) << m;
+  ident::LogFormat f = digital(1e-3, 2.5e-4);
+  f.chain.torque = ident::TorqueSignal::applied;
+  EXPECT_EQ(ident::parse_measured_log(log_csv(50, 2.5e-4, no_jitter, small_torque), "log.csv", f).rows_per_sample, 4);
+}
+
+TEST(MeasuredLog, AHeldCommandMayChangeOnlyOncePerControllerPeriod) {
+  const double ts = 1e-3, h = 1e-4;
+  // Changes at rows 3, 13, 23, ...: the controller's samples fall between the logger's.
+  const auto held = [](int k) { return Vec2(1e-3 * ((k + 7) / 10), 2e-3 * ((k + 7) / 10)); };
+  const ident::MeasuredLog ok = ident::parse_measured_log(log_csv(200, h, no_jitter, held), "log.csv", digital(ts, h));
+  EXPECT_EQ(ok.rows_per_sample, 10);
+  // Row 57 changes inside the period of rows 53..62.
+  const auto broken = [&](int k) { return k == 57 ? Vec2(held(k)[0], 9e-3) : held(k); };
+  const std::string text = log_csv(200, h, no_jitter, broken);
+  const std::string m = log_error(text, digital(ts, h));
+  EXPECT_EQ(m.rfind("log.csv:59: tau2 = 0.009 (line 58: 0.012): a held command", 0), 0u) << m;
+  EXPECT_TRUE(has(m, "must be constant over each controller period, changing only every 10 rows (as at line 5)")) << m;
+  // A torque sensor's reading need not be constant.
+  ident::LogFormat sensor = digital(ts, h);
+  sensor.chain.torque = ident::TorqueSignal::applied;
+  EXPECT_EQ(ident::parse_measured_log(text, "log.csv", sensor).data.size(), 200u);
+}
+
+TEST(MeasuredLog, AHeldCommandNeedsTheControllersPeriod) {
+  ident::LogFormat f;
+  f.chain.torque = ident::TorqueSignal::command;
+  const std::string m = log_error(log_csv(50, 1e-3, no_jitter, small_torque), f);
+  EXPECT_EQ(m.rfind("log.csv: the torque is declared the held command", 0), 0u) << m;
+  EXPECT_TRUE(has(m, "controller.sample_period > 0")) << m;
+}
+
+TEST(MeasuredLog, AnglesBeyondTwoPiAskForRadians) {
+  std::string text = "t,q1,q2,tau1,tau2\n" + valid_rows(5) + "0.05,60,-0.25,0.001,-0.002\n" + valid_rows(20, 6);
+  const std::string m = log_error(text, ident::LogFormat{});
+  EXPECT_EQ(m, "log.csv:7: q1 = 60: beyond 2 pi: angles must be in radians (did you give degrees?)");
+  text = "t,q1,q2,tau1,tau2\n" + valid_rows(5) + "0.05,0.5,-6.3,0.001,-0.002\n" + valid_rows(20, 6);
+  EXPECT_TRUE(has(log_error(text, ident::LogFormat{}), "log.csv:7: q2 = -6.3: beyond 2 pi"));
+}
+
+TEST(MeasuredLog, ExtraColumnsAreIgnoredWithANote) {
+  std::string text = "t,status,q1,q2,tau1,tau2,e1\n";
+  for (int k = 0; k < 30; ++k) text += format_number(1e-3 * k) + ",ok," + format_number(0.1 * k) + ",0.2,1e-3,2e-3,x\n";
+  const ident::MeasuredLog log = ident::parse_measured_log(text, "log.csv", digital(1e-3));
+  EXPECT_EQ(log.ignored_columns, (std::vector<std::string>{"status", "e1"}));
+  EXPECT_TRUE(any_note(log, "ignored: status, e1"));
+  EXPECT_EQ(log.data.q[29][0], 0.1 * 29);
+  EXPECT_FALSE(log.data.has_velocities());
+  // Without a column of the format the unknown ones are named.
+  const std::string m = log_error("t,q1,q2,tau1,torque2\n" + valid_rows(30), ident::LogFormat{});
+  EXPECT_EQ(m.rfind("log.csv:1: missing required column tau2", 0), 0u) << m;
+  EXPECT_TRUE(has(m, "ignored: torque2")) << m;
+}
+
+TEST(MeasuredLog, ImplausiblyLargeTorquesGetANote) {
+  const auto milli = [](int k) { return Vec2(k == 7 ? 30.0 : 1.0, 0.5); };  // mN m written as N m
+  const ident::MeasuredLog log = ident::parse_measured_log(log_csv(30, 1e-3, no_jitter, milli), "log.csv", ident::LogFormat{});
+  EXPECT_TRUE(any_note(log, "tau1 reaches 30 N m at line 9"));
+  EXPECT_TRUE(any_note(log, "did you give mN m?"));
+  const ident::MeasuredLog fine =
+      ident::parse_measured_log(log_csv(30, 1e-3, no_jitter, small_torque), "log.csv", ident::LogFormat{});
+  EXPECT_TRUE(fine.notes.empty());
+}
+
+TEST(MeasuredLog, NonMonotonicAndDuplicatedStampsAreRefusedOnADigitalLog) {
+  const double h = 1e-3;
+  const auto back = [h](int k) { return k == 30 ? -2 * h : 0.0; };
+  EXPECT_EQ(log_error(log_csv(60, h, back, small_torque), digital(h)).rfind("log.csv:32: t = 0.02", 0), 0u);
+  EXPECT_TRUE(has(log_error(log_csv(60, h, back, small_torque), digital(h)), "must be strictly increasing (previous t = 0.029"));
+  // Row 30 repeats row 29's line.
+  std::vector<std::string> lines;
+  std::istringstream in(log_csv(60, h, no_jitter, small_torque));
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  lines[31] = lines[30];
+  std::string text;
+  for (const std::string& line : lines) text += line + "\n";
+  const std::string m = log_error(text, digital(h));
+  EXPECT_EQ(m.rfind("log.csv:32: t = 0.029", 0), 0u) << m;
+  EXPECT_TRUE(has(m, "must be strictly increasing (previous t = 0.029 at line 31)")) << m;
 }
 
 }  // namespace
