@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -82,6 +83,71 @@ struct Case {
 const std::string kStudy = "{dir}/study.ini";
 // A valid `flgrip study` file but for what a case adds (its [tuning] decision variable).
 const std::string kPipeline = "[tuning]\nomega0_1 = 5 15\nmax_evaluations = 5\n";
+
+// A measured log of `rows` rows at period h (t_k = k h, or `stamp(k)`), angles q1 = 1 + 0.1 t,
+// q2 = -0.5 + 0.2 t [rad] (or `q1(k)`), torques held over `hold` rows (changing at row 0 mod hold).
+template <class Stamp, class Q1>
+std::string log_rows(int rows, double h, int hold, Stamp stamp, Q1 q1) {
+  std::string s = "t,q1,q2,tau1,tau2\n";
+  char line[200];
+  for (int k = 0; k < rows; ++k) {
+    const double t = stamp(k, k * h);
+    std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g,%.17g,%.17g\n", t, q1(k, 1.0 + 0.1 * t), -0.5 + 0.2 * t,
+                  1e-3 * (1 + k / hold), 2e-4 * (1 + k / hold));
+    s += line;
+  }
+  return s;
+}
+std::string log_rows(int rows, double h, int hold = 1) {
+  return log_rows(rows, h, hold, [](int, double t) { return t; }, [](int, double q) { return q; });
+}
+
+// Measured logs against the chain the study states ([controller] and identification.data_*).
+std::vector<Case> measured_log_cases() {
+  const std::string digital = kIdent + "[controller]\nsample_period = 0.001\ndelay_samples = 1\n";
+  const std::string data = "--data {dir}/data.csv";
+  const auto same_t = [](int, double t) { return t; };
+  const auto same_q = [](int, double q) { return q; };
+  return {
+      {"log_angles_in_degrees", "identify", kIdent, data,
+       {{"data.csv", log_rows(50, 0.01, 1, same_t, [](int k, double q) { return k == 7 ? 57.3 : q; })}},
+       "{dir}/data.csv:9", {"q1 = 57.3", "beyond 2 pi", "did you give degrees?"}},
+      {"log_wrong_period", "identify", digital, data, {{"data.csv", log_rows(50, 0.002)}}, "{dir}/data.csv",
+       {"median time step = 0.002 s", "must be the log period 0.001 s (controller.sample_period)"}},
+      {"log_period_in_whole_ms", "identify", kIdent + "[controller]\nsample_period = 1\n", data,
+       {{"data.csv", log_rows(50, 0.001)}}, "{dir}/data.csv", {"must be the log period 1 s", "whole milliseconds"}},
+      {"log_stamps_in_ms", "identify", digital, data, {{"data.csv", log_rows(30, 1.0)}}, "{dir}/data.csv",
+       {"median time step = 1 s", "milliseconds"}},
+      {"log_faster_than_stated", "identify", digital, data, {{"data.csv", log_rows(50, 1e-4)}}, "{dir}/data.csv",
+       {"must be the log period 0.001 s", "10 times faster", "identification.data_period"}},
+      {"log_rate_not_a_multiple", "identify", digital + "[identification]\ndata_period = 0.0003\n", data,
+       {{"data.csv", log_rows(50, 0.0003)}}, kStudy + ":17", {"identification.data_period", "integer multiple"}},
+      {"log_missing_period", "identify", kIdent + "[identification]\ndata_torque = command\n", data,
+       {{"data.csv", log_rows(50, 0.001)}}, kStudy + ":14", {"identification.data_torque = command", "sample_period > 0"}},
+      {"log_resample_without_period", "identify", kIdent + "[identification]\ndata_resample = true\n", data,
+       {{"data.csv", log_rows(50, 0.001)}}, kStudy + ":14", {"identification.data_resample = true", "a period"}},
+      {"log_jitter_key_half_a_period", "identify", digital + "[identification]\ndata_jitter = 0.5\n", data,
+       {{"data.csv", log_rows(50, 0.001)}}, kStudy + ":17", {"identification.data_jitter = 0.5", "< 0.5"}},
+      {"log_jitter_beyond_tolerance", "identify", digital, data,
+       {{"data.csv", log_rows(50, 0.001, 1, [](int k, double t) { return k == 20 ? t + 0.0002 : t; }, same_q)}},
+       "{dir}/data.csv:22", {"0.2 periods off the nominal grid", "identification.data_jitter", "data_resample"}},
+      {"log_missing_row", "identify", digital, data,
+       {{"data.csv", log_rows(50, 0.001, 1, [](int k, double t) { return k >= 30 ? t + 0.001 : t; }, same_q)}},
+       "{dir}/data.csv:32", {"periods off the nominal grid", "missing rows?"}},
+      {"log_resample_across_a_gap", "identify", digital + "[identification]\ndata_resample = true\n", data,
+       {{"data.csv", log_rows(50, 0.001, 1, [](int k, double t) { return k >= 30 ? t + 0.005 : t; }, same_q)}},
+       "{dir}/data.csv:32", {"a step of 6 periods", "resampling interpolates only across steps up to 2 periods"}},
+      {"log_stamps_not_monotonic", "identify", digital, data,
+       {{"data.csv", log_rows(50, 0.001, 1, [](int k, double t) { return k == 25 ? t - 0.003 : t; }, same_q)}},
+       "{dir}/data.csv:27", {"must be strictly increasing"}},
+      {"log_stamps_duplicated", "identify", digital, data,
+       {{"data.csv", log_rows(50, 0.001, 1, [](int k, double t) { return k == 25 ? 0.024 : t; }, same_q)}},
+       "{dir}/data.csv:27", {"t = 0.024", "must be strictly increasing"}},
+      {"log_held_command_not_constant", "identify", digital + "[identification]\ndata_period = 0.0001\n", data,
+       {{"data.csv", log_rows(200, 0.0001, 7)}}, "{dir}/data.csv:9",
+       {"tau1 = ", "a held command", "constant over each controller period", "every 10 rows"}},
+  };
+}
 
 std::vector<Case> catalogue() {
   const std::string none = "<none>";
@@ -183,7 +249,7 @@ std::vector<Case> catalogue() {
       {"csv_missing_column", "identify", kIdent, "--data {dir}/data.csv", {{"data.csv", csv_rows(50, "t,q1,q2,tau1")}},
        "{dir}/data.csv:1", {"missing required column tau2"}},
       {"csv_unknown_column", "identify", kIdent, "--data {dir}/data.csv", {{"data.csv", csv_rows(50, "t,q1,q2,tau1,torque2")}},
-       "{dir}/data.csv:1", {"unknown column \"torque2\"", "must be one of"}},
+       "{dir}/data.csv:1", {"missing required column tau2", "ignored: torque2"}},
       {"csv_duplicate_column", "identify", kIdent, "--data {dir}/data.csv",
        {{"data.csv", "t,q1,q2,tau1,tau2,q1\n0,1,1,1,1,1\n"}}, "{dir}/data.csv:1", {"duplicate column q1"}},
       {"csv_half_pair", "identify", kIdent, "--data {dir}/data.csv", {{"data.csv", "t,q1,q2,tau1,tau2,dq1\n0,1,1,1,1,1\n"}},
@@ -435,6 +501,7 @@ std::vector<Case> catalogue() {
       {"identify_nan_excitation_torque_limit", "identify", "[identification]\ntau1_max = nan\n" + kIdentDesign, "", {},
        kStudy + ":2", {"identification.tau1_max = nan", "inf for none"}},
   };
+  for (Case& m : measured_log_cases()) c.push_back(std::move(m));
   return c;
 }
 

@@ -1388,9 +1388,11 @@ TEST(FlgripIdentify, NoExcitationFilesForMeasuredDataOrATrapezoidMove) {
   const TempDir dir;
   const fs::path file = dir.write("id.ini", kIdentifyStudy);
   const fs::path out = dir.path() / "sim", out2 = dir.path() / "data";
-  ASSERT_EQ(run_flgrip("identify " + file.string() + kExcitationArgs + " --out " + out.string(), dir.path()).code, 0);
+  // The log at the controller's rate (a 500 Hz log of a 1 kHz controller is refused as measured data).
+  const std::string rate = " --experiment.sample_rate 1000";
+  ASSERT_EQ(run_flgrip("identify " + file.string() + kExcitationArgs + rate + " --out " + out.string(), dir.path()).code, 0);
   ASSERT_TRUE(fs::exists(out / "excitation.csv"));
-  const CommandResult r = run_flgrip("identify " + file.string() + kExcitationArgs + " --data " +
+  const CommandResult r = run_flgrip("identify " + file.string() + kExcitationArgs + rate + " --data " +
                                          (out / "measured.csv").string() + " --out " + out2.string(),
                                      dir.path());
   ASSERT_EQ(r.code, 0) << r.err;
@@ -1442,4 +1444,108 @@ TEST(StudyStages, IdentifyStageWritesTheExcitationOnItsControllersGrid) {
   EXPECT_EQ(e.at("sample_period_s").get<double>(), 0.002);
   EXPECT_EQ(e.at("rows").get<std::size_t>(), 2001u);
   EXPECT_TRUE(fs::exists(id.output_dir / "excitation.ini"));
+}
+
+// ---- measured logs (ident/measured_log.hpp): a rig's log identifies, saying how it was read ----
+namespace {
+const char* kLogStudy =
+    "[trajectory]\nmode = fourier\nq1_start_deg = 60\nq2_start_deg = -45\nbase_frequency = 0.25\nharmonics = 3\n"
+    "a1_1 = 0.9\na2_1 = 1.0\nb1_2 = 0.8\na2_2 = -0.9\na1_3 = 0.6\nb2_3 = 0.7\n"
+    "[sim]\nt_end = 4\n[experiment]\nsample_rate = 1000\nq1_noise_std_deg = 1e-4\nq2_noise_std_deg = 1e-4\n"
+    "tau1_noise_std = 2e-5\ntau2_noise_std = 2e-5\n[identification]\nrepetitions = 0\n[output]\nplots = false\n";
+
+// measured.csv of `out` rewritten as a logger would: stamps moved by stamp(k, t), an extra
+// column "status" of text.
+template <class Stamp>
+std::string relogged(const fs::path& measured, Stamp stamp) {
+  std::istringstream in(read(measured));
+  std::string line, text;
+  int k = -1;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (k < 0) {
+      text += line + ",status\n";
+    } else {
+      const std::size_t comma = line.find(',');
+      char t[40];
+      std::snprintf(t, sizeof t, "%.17g", stamp(k, std::stod(line.substr(0, comma))));
+      text += std::string(t) + line.substr(comma) + ",ok\n";
+    }
+    ++k;
+  }
+  return text;
+}
+}  // namespace
+
+TEST(FlgripIdentify, DigitalLogWithJitterAndAnExtraColumnIdentifiesOnTheNominalGrid) {
+  const TempDir dir;
+  const fs::path study = dir.write("id.ini", kLogStudy);
+  const fs::path sim = dir.path() / "sim", plain = dir.path() / "plain", log = dir.path() / "log";
+  ASSERT_EQ(run_flgrip("identify " + study.string() + " --out " + sim.string(), dir.path()).code, 0);
+  ASSERT_EQ(run_flgrip("identify " + study.string() + " --data " + (sim / "measured.csv").string() + " --out " + plain.string(),
+                       dir.path()).code, 0);
+  // Stamps off by up to 5 % of the 1 ms period, within the default tolerance (10 %).
+  const fs::path jittered =
+      dir.write("jittered.csv", relogged(sim / "measured.csv", [](int k, double t) { return t + 5e-5 * std::sin(k); }));
+  const std::string chain = " --controller.sample_period 0.001 --controller.delay_samples 1";
+  const CommandResult r =
+      run_flgrip("identify " + study.string() + chain + " --data " + jittered.string() + " --out " + log.string(), dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("the nominal grid is used"), std::string::npos) << r.out;
+  const json d = json::parse(read(log / "summary.json")).at("data_import");
+  EXPECT_EQ(d.at("timestamps"), "nominal");
+  EXPECT_EQ(d.at("torque"), "command");  // auto: a digital controller's log holds its command
+  EXPECT_EQ(d.at("controller_period_s").get<double>(), 0.001);
+  EXPECT_EQ(d.at("delay_samples").get<int>(), 1);
+  EXPECT_EQ(d.at("rows_per_controller_sample").get<int>(), 1);
+  EXPECT_EQ(d.at("ignored_columns"), json::array({"status"}));
+  EXPECT_GT(d.at("max_jitter_periods").get<double>(), 0.04);
+  EXPECT_LE(d.at("max_jitter_periods").get<double>(), 0.05 + 1e-9);
+  EXPECT_NE(read(log / "report.md").find("Data import:"), std::string::npos);
+  // On the nominal grid the estimates are those of the unjittered file.
+  const json a = json::parse(read(plain / "estimates.json")), b = json::parse(read(log / "estimates.json"));
+  for (const char* name : {"m1", "l1", "m2", "l2"}) {
+    const double x = a["parameters"][name]["value"], y = b["parameters"][name]["value"];
+    EXPECT_NEAR(y, x, 1e-9 * std::abs(x)) << name;
+  }
+  // The unjittered run read the legacy format as logged, with no notes.
+  const json p = json::parse(read(plain / "summary.json")).at("data_import");
+  EXPECT_EQ(p.at("timestamps"), "as_logged");
+  EXPECT_TRUE(p.at("notes").empty());
+}
+
+TEST(FlgripIdentify, DriftingStampsAreRefusedOrResampledWhenAsked) {
+  const TempDir dir;
+  const fs::path study = dir.write("id.ini", kLogStudy);
+  const fs::path sim = dir.path() / "sim", refused = dir.path() / "refused", resampled = dir.path() / "resampled";
+  ASSERT_EQ(run_flgrip("identify " + study.string() + " --out " + sim.string(), dir.path()).code, 0);
+  // The logger's clock runs 0.01 % slow: 0.4 periods behind after 4 s.
+  const fs::path drifting = dir.write("drifting.csv", relogged(sim / "measured.csv", [](int, double t) { return t * 1.0001; }));
+  const std::string args = "identify " + study.string() + " --controller.sample_period 0.001 --data " + drifting.string();
+  const CommandResult no = run_flgrip(args + " --out " + refused.string(), dir.path());
+  EXPECT_EQ(no.code, 2);
+  EXPECT_NE(no.err.find("periods off the nominal grid"), std::string::npos) << no.err;
+  EXPECT_FALSE(fs::exists(refused));
+  const CommandResult yes = run_flgrip(args + " --identification.data_resample true --out " + resampled.string(), dir.path());
+  ASSERT_EQ(yes.code, 0) << yes.out << yes.err;
+  const json d = json::parse(read(resampled / "summary.json")).at("data_import");
+  EXPECT_EQ(d.at("timestamps"), "resampled");
+  EXPECT_EQ(d.at("samples").get<int>(), 4001);  // the grid up to the last stamp, 4.0004 s
+  EXPECT_NE(d.at("notes").dump().find("resampled to the nominal period 0.001 s"), std::string::npos) << d.dump();
+}
+
+TEST(FlgripIdentify, SimulatesTrajectoryCsvLoadsWithItsExtraColumnsNoted) {
+  const TempDir dir;
+  const fs::path sim_study = dir.write("sim.ini", "[sim]\nt_end = 1\n[output]\nplots = false\n");
+  const fs::path study = dir.write("id.ini", kLogStudy);
+  const fs::path sim = dir.path() / "sim", id = dir.path() / "id";
+  ASSERT_EQ(run_flgrip("simulate " + sim_study.string() + " --out " + sim.string(), dir.path()).code, 0);
+  const CommandResult r =
+      run_flgrip("identify " + study.string() + " --data " + (sim / "trajectory.csv").string() + " --out " + id.string(), dir.path());
+  // The paper's move may excite the parameters poorly (exit 3, flagged); the file is read either way.
+  EXPECT_TRUE(r.code == 0 || r.code == 3) << r.code << r.err;
+  const json d = json::parse(read(id / "summary.json")).at("data_import");
+  EXPECT_EQ(d.at("ignored_columns"),
+            json::array({"qd1", "qd2", "dqd1", "dqd2", "ddqd1", "ddqd2", "e1", "e2"}));
+  EXPECT_EQ(d.at("rows_read").get<int>(), 1001);
 }

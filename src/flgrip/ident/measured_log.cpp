@@ -100,14 +100,16 @@ void check_held(const Dataset& d, int m, const Where& where) {
   std::size_t phase = count.begin()->first;
   for (const auto& [residue, n] : count)
     if (n > count[phase]) phase = residue;
+  std::size_t first = 0;  // the first change in phase
+  for (std::size_t k = 1; k < d.size() && first == 0; ++k)
+    if (changed(k) && k % rows == phase) first = k;
   for (std::size_t k = 1; k < d.size(); ++k) {
     if (!changed(k) || k % rows == phase) continue;
     const int j = d.tau[k][0] != d.tau[k - 1][0] ? 0 : 1;
-    const std::size_t first = phase == 0 ? rows : phase;  // the first row where a period starts
     where.row(k, "tau" + std::to_string(j + 1) + " = " + fmt(d.tau[k][j]) + " (line " + std::to_string(where.line(k - 1)) +
                      ": " + fmt(d.tau[k - 1][j]) + "): a held command (identification.data_torque = command) " +
                      "must be constant over each controller period, changing only every " + std::to_string(m) +
-                     " rows (as at line " + std::to_string(where.line(std::min(first, d.size() - 1))) + ")");
+                     " rows (as at line " + std::to_string(where.line(first)) + ")");
   }
 }
 
