@@ -1487,7 +1487,8 @@ TEST(FlgripIdentify, DigitalLogWithJitterAndAnExtraColumnIdentifiesOnTheNominalG
   // Stamps off by up to 5 % of the 1 ms period, within the default tolerance (10 %).
   const fs::path jittered =
       dir.write("jittered.csv", relogged(sim / "measured.csv", [](int k, double t) { return t + 5e-5 * std::sin(k); }));
-  const std::string chain = " --controller.sample_period 0.001 --controller.delay_samples 1";
+  const std::string chain = " --controller.sample_period 0.001 --controller.delay_samples 1"
+                            " --controller.encoder_resolution_deg 0.087890625 --identification.data_rounding floor";
   const CommandResult r =
       run_flgrip("identify " + study.string() + chain + " --data " + jittered.string() + " --out " + log.string(), dir.path());
   ASSERT_EQ(r.code, 0) << r.out << r.err;
@@ -1498,6 +1499,9 @@ TEST(FlgripIdentify, DigitalLogWithJitterAndAnExtraColumnIdentifiesOnTheNominalG
   EXPECT_EQ(d.at("controller_period_s").get<double>(), 0.001);
   EXPECT_EQ(d.at("delay_samples").get<int>(), 1);
   EXPECT_EQ(d.at("rows_per_controller_sample").get<int>(), 1);
+  EXPECT_EQ(d.at("period_s").get<double>(), 0.001);
+  EXPECT_NEAR(d.at("encoder_resolution_rad").get<double>(), 0.087890625 * M_PI / 180, 1e-18);
+  EXPECT_EQ(d.at("encoder_rounding"), "floor");
   EXPECT_EQ(d.at("ignored_columns"), json::array({"status"}));
   EXPECT_GT(d.at("max_jitter_periods").get<double>(), 0.04);
   EXPECT_LE(d.at("max_jitter_periods").get<double>(), 0.05 + 1e-9);

@@ -75,7 +75,7 @@ struct IdentificationSpec {
   /// encoder_resolution (ident/measured_log.hpp): the torque column, the encoder's rounding, the
   /// rows' period (0 = the controller's), the accepted jitter [fraction of the period], resampling.
   DataTorque data_torque = DataTorque::automatic;
-  ident::EncoderRounding data_encoder_rounding = ident::EncoderRounding::round;
+  ident::EncoderRounding data_rounding = ident::EncoderRounding::round;
   double data_period = 0.0;
   double data_jitter = 0.1;
   bool data_resample = false;
