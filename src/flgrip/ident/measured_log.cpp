@@ -196,7 +196,7 @@ MeasuredLog parse_measured_log(std::string_view text, std::string_view name, con
         log.max_jitter = off;
         worst = k;
       }
-      if (off > tol && !format.resample) {
+      if (off > std::max(tol, 1e-6) && !format.resample) {  // 1e-6: the roundoff of printed stamps
         const double step = d.t[k] - d.t[k - 1];
         const long long gap = near_integer(step / h, 0.25);
         where.row(k, "t = " + fmt(d.t[k]) + ": " + short_number(off) + " periods off the nominal grid t_0 + k h = " +
