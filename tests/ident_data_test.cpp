@@ -761,6 +761,7 @@ TEST(MeasuredLog, AHeldCommandMayChangeOnlyOncePerControllerPeriod) {
   const auto held = [](int k) { return Vec2(1e-3 * ((k + 7) / 10), 2e-3 * ((k + 7) / 10)); };
   const ident::MeasuredLog ok = ident::parse_measured_log(log_csv(200, h, no_jitter, held), "log.csv", digital(ts, h));
   EXPECT_EQ(ok.rows_per_sample, 10);
+  EXPECT_EQ(ok.command_phase, 3);
   // Row 57 changes inside the period of rows 53..62.
   const auto broken = [&](int k) { return k == 57 ? Vec2(held(k)[0], 9e-3) : held(k); };
   const std::string text = log_csv(200, h, no_jitter, broken);

@@ -90,13 +90,14 @@ void torque_note(const Dataset& d, const model::Parameters& m, const Where& wher
 }
 
 // A held command with m rows per controller sample changes only at one phase of the rows.
-void check_held(const Dataset& d, int m, const Where& where) {
+// Returns the phase: the residue mod m of the rows where the command changes (0 if it never does).
+int check_held(const Dataset& d, int m, const Where& where) {
   std::map<std::size_t, std::size_t> count;  // residue -> changes
   const auto changed = [&](std::size_t k) { return d.tau[k][0] != d.tau[k - 1][0] || d.tau[k][1] != d.tau[k - 1][1]; };
   const std::size_t rows = static_cast<std::size_t>(m);
   for (std::size_t k = 1; k < d.size(); ++k)
     if (changed(k)) ++count[k % rows];
-  if (count.empty()) return;
+  if (count.empty()) return 0;
   std::size_t phase = count.begin()->first;
   for (const auto& [residue, n] : count)
     if (n > count[phase]) phase = residue;
@@ -111,6 +112,7 @@ void check_held(const Dataset& d, int m, const Where& where) {
                      "must be constant over each controller period, changing only every " + std::to_string(m) +
                      " rows (as at line " + std::to_string(where.line(first)) + ")");
   }
+  return static_cast<int>(phase);
 }
 
 // Interpolates `d` onto t0 + k h. `lines` (row -> line) becomes grid point -> line of the nearest row.
@@ -228,7 +230,7 @@ MeasuredLog parse_measured_log(std::string_view text, std::string_view name, con
                           fmt(h) + " s, tolerance " + fmt(tol) + " of a period, identification.data_jitter, worst at line " +
                           std::to_string(worst_line) + "): the nominal grid is used");
     }
-    if (held && log.rows_per_sample > 1) check_held(d, log.rows_per_sample, where);
+    if (held && log.rows_per_sample > 1) log.command_phase = check_held(d, log.rows_per_sample, where);
   }
   torque_note(d, format.model, where, log.notes);
   return log;

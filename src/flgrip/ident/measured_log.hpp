@@ -59,6 +59,9 @@ struct MeasuredLog {
   LogTimestamps timestamps = LogTimestamps::as_logged;
   double period = 0.0;                       ///< h [s]; 0 when as_logged
   int rows_per_sample = 0;                   ///< m = Ts / h; 0 without a digital controller
+  /// A held command with m > 1: the row index mod m at which it changes, i.e. the first row of
+  /// each controller period (rows phase + j m start period j); 0 otherwise or if it never changes.
+  int command_phase = 0;
   double max_jitter = 0.0;                   ///< max |t_k - (t_0 + k h)| / h of the stamps read (0 when as_logged)
   std::size_t rows_read = 0;                 ///< rows in the file
   std::vector<std::string> ignored_columns;  ///< header names outside the format, not read

@@ -112,6 +112,7 @@ std::string identification_summary_json(const IdentificationRun& run) {
                         {"timestamps", std::string(enum_name(ident::kLogTimestampsNames, m.timestamps))},
                         {"period_s", m.period},
                         {"rows_per_controller_sample", m.rows_per_sample},
+                        {"command_phase", m.command_phase},
                         {"max_jitter_periods", m.max_jitter},
                         {"rows_read", m.rows_read},
                         {"samples", m.data.size()},
