@@ -1493,7 +1493,7 @@ TEST(FlgripIdentify, DigitalLogWithJitterAndAnExtraColumnIdentifiesOnTheNominalG
   const fs::path jittered =
       dir.write("jittered.csv", relogged(sim / "measured.csv", [](int k, double t) { return t + 5e-5 * std::sin(k); }));
   const std::string chain = " --controller.sample_period 0.001 --controller.delay_samples 1"
-                            " --controller.encoder_resolution_deg 0.087890625 --identification.data_rounding floor";
+                            " --controller.encoder_resolution_deg 0.087890625 --controller.encoder_rounding floor";
   const CommandResult r =
       run_flgrip("identify " + study.string() + chain + " --data " + jittered.string() + " --out " + log.string(), dir.path());
   ASSERT_EQ(r.code, 0) << r.out << r.err;

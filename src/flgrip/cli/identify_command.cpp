@@ -24,16 +24,16 @@
 namespace flgrip::cli {
 namespace {
 
-// How the data were logged: the [controller]'s period, delay and encoder (the rig's controller, which
-// is also what a closed-loop estimator simulates) and [identification]'s data_torque and
-// data_rounding (ident/chain.hpp).
+// How the data were logged: the [controller]'s period, delay and encoder (resolution, rounding: the
+// rig's controller, which is also what a closed-loop estimator simulates) and [identification]'s
+// data_torque (ident/chain.hpp).
 ident::MeasurementChain measurement_chain(const SimulationStudy& s) {
   const control::DigitalOptions& digital = s.scenario.controller.digital;
   ident::MeasurementChain c;
   c.sample_period = digital.sample_period;
   c.delay_samples = digital.sample_period > 0.0 ? digital.delay_samples : 0;
   c.encoder_resolution = digital.encoder_resolution;
-  c.rounding = s.identification.data_rounding;
+  c.rounding = digital.encoder_rounding;
   const DataTorque t = s.identification.data_torque;
   c.torque = t == DataTorque::command || (t == DataTorque::automatic && c.digital()) ? ident::TorqueSignal::command
                                                                                        : ident::TorqueSignal::applied;

@@ -550,10 +550,6 @@ std::vector<Key> base_text_keys() {
              "the data's torque column: command (the digital controller's held command u_k, at the row of t_k), "
              "applied (a torque sensor) or auto (command when controller.sample_period > 0, else applied)",
              kDataTorqueNames, DataTorque::automatic, [](S& s) -> DataTorque& { return s.identification.data_torque; }),
-      choice("identification.data_rounding",
-             "the encoder's rounding of the data's angles (counts = round or floor of q / resolution + offset)",
-             ident::kEncoderRoundingNames, ident::EncoderRounding::round,
-             [](S& s) -> ident::EncoderRounding& { return s.identification.data_rounding; }),
       choice("identification.loss", "robust loss against outliers", ident::kLossNames, ident::NlsOptions::Loss::none,
              [](S& s) -> ident::NlsOptions::Loss& { return s.identification.options.nls.loss; }),
       text("identification.start", "start of the nonlinear fit: the linear estimate, or [controller_model]",

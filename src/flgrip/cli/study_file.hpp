@@ -72,10 +72,9 @@ inline constexpr EnumNames<DataTorque, 3> kDataTorqueNames{
 struct IdentificationSpec {
   std::string data;                 ///< measured CSV; empty = simulate the experiment
   /// How the measured CSV was logged, beyond the [controller]'s sample_period, delay_samples and
-  /// encoder_resolution (ident/measured_log.hpp): the torque column, the encoder's rounding, the
-  /// rows' period (0 = the controller's), the accepted jitter [fraction of the period], resampling.
+  /// encoder_resolution and encoder_rounding (ident/measured_log.hpp): the torque column, the rows'
+  /// period (0 = the controller's), the accepted jitter [fraction of the period], resampling.
   DataTorque data_torque = DataTorque::automatic;
-  ident::EncoderRounding data_rounding = ident::EncoderRounding::round;
   double data_period = 0.0;
   double data_jitter = 0.1;
   bool data_resample = false;

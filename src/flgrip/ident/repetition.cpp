@@ -215,10 +215,14 @@ RepetitionSummary repeat_identification(const Dataset& truth, const model::Param
 Eigen::MatrixXd experiment_bound(const sim::Scenario& scenario, const ExperimentOptions& sensors, const Experiment& ex,
                                  const Unknowns& unknowns, const NoiseModel& noise) {
   const Dataset& t = ex.truth;
-  if (!is_digital_experiment(scenario))
+  const control::DigitalOptions& d = scenario.controller.digital;
+  // A chain without noise on some joint (exact angles, exact actuator) has no bound of its own: the
+  // noise model's torque-only bound stands for it.
+  bool noisy = true;
+  for (int j = 0; j < 2; ++j) noisy = noisy && (d.encoder_resolution > 0.0 || d.noise_std > 0.0 || sensors.tau_noise_std[j] > 0.0);
+  if (!is_digital_experiment(scenario) || !noisy)
     return cramer_rao_bound(FitData{t.q, t.dq, t.ddq, t.tau}, scenario.plant, unknowns, noise);
   // The torque acting on [t_k, t_(k+1)) without the actuator's error: the logged command, delayed.
-  const control::DigitalOptions& d = scenario.controller.digital;
   const std::size_t delay = static_cast<std::size_t>(d.delay_samples);
   std::vector<Vec2> applied(t.size());
   for (std::size_t k = 0; k < t.size(); ++k) applied[k] = k >= delay ? ex.measured.tau[k - delay] : t.tau[k];

@@ -5,6 +5,7 @@
 // Repetition r draws its noise from repetition_seed(seed, r), so any one repetition can be replayed
 // alone and the summary is bit-identical for any number of threads.
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <string>
 #include <string_view>
@@ -67,7 +68,8 @@ struct RepetitionSummary {
   double mean_residual_std = 0.0;  ///< mean NLS residual std in units of tau_std (~1 if honest)
   /// Fraction of the repetitions whose joint 95 % region, (x - theta_hat)^T Cov^-1 (x - theta_hat)
   /// <= chi2_p(0.95) with their reported covariance, holds the truth; with its Wilson interval.
-  double joint_coverage95 = 0.0, joint_coverage_low = 0.0, joint_coverage_high = 0.0;
+  double joint_coverage95 = std::numeric_limits<double>::quiet_NaN(), joint_coverage_low = joint_coverage95,
+         joint_coverage_high = joint_coverage95;
   double time_s = 0.0;             ///< wall time of the whole call [s]
   int threads_used = 1;
 };

@@ -108,7 +108,7 @@ std::string identification_summary_json(const IdentificationRun& run) {
                         {"controller_period_s", c.sample_period},
                         {"delay_samples", c.delay_samples},
                         {"encoder_resolution_rad", c.encoder_resolution},
-                        {"encoder_rounding", std::string(enum_name(ident::kEncoderRoundingNames, c.rounding))},
+                        {"encoder_rounding", std::string(enum_name(control::kEncoderRoundingNames, c.rounding))},
                         {"timestamps", std::string(enum_name(ident::kLogTimestampsNames, m.timestamps))},
                         {"period_s", m.period},
                         {"rows_per_controller_sample", m.rows_per_sample},
