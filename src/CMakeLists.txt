@@ -31,7 +31,7 @@ target_link_libraries(flgrip_sim PUBLIC flgrip_control
 
 # Identification: estimators need no simulator (the simulated experiment uses sim).
 add_library(flgrip_ident STATIC flgrip/ident/dataset.cpp flgrip/ident/differentiate.cpp flgrip/ident/linear_ls.cpp
-  flgrip/ident/nonlinear_ls.cpp flgrip/ident/experiment.cpp flgrip/ident/identify.cpp flgrip/ident/repetition.cpp flgrip/ident/excitation.cpp)
+  flgrip/ident/nonlinear_ls.cpp flgrip/ident/experiment.cpp flgrip/ident/identify.cpp flgrip/ident/parallel_filter.cpp flgrip/ident/repetition.cpp flgrip/ident/excitation.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/cramer_rao.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/findings.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres flgrip_optimize)

@@ -36,6 +36,27 @@ bool is_valid_start(const model::Parameters& p, std::string* reason) {
   }
 }
 
+/// The parallel filter's noise model: the per-joint rms residual of a linear fit weighted by
+/// options.noise (floored at 1e-12 of the joint's rms torque, so that exact data stay weighted).
+NoiseModel estimate_noise(const FitData& fit, const IdentificationOptions& options) {
+  const LinearLsResult first = linear_least_squares(fit, options.known, options.unknowns, options.noise);
+  const double g = options.known.g, v = options.known.coulomb_velocity;
+  const model::LumpedVector pi = first.pi;
+  Vec2 sum_r = Vec2::Zero(), sum_tau = Vec2::Zero();
+  for (std::size_t k = 0; k < fit.size(); ++k) {
+    const Vec2 r = fit.tau[k] - model::regressor(g, v, fit.q[k], fit.dq[k], fit.ddq[k]) * pi;
+    sum_r += r.cwiseAbs2();
+    sum_tau += fit.tau[k].cwiseAbs2();
+  }
+  const double n = static_cast<double>(fit.size());
+  NoiseModel noise;
+  for (int j = 0; j < 2; ++j) {
+    const double floor = 1e-12 * std::sqrt(sum_tau[j] / n);
+    noise.tau_std[j] = std::max({std::sqrt(sum_r[j] / n), floor, 1e-300});
+  }
+  return noise;
+}
+
 }  // namespace
 
 void IdentificationOptions::validate(std::string_view where) const {
@@ -43,6 +64,7 @@ void IdentificationOptions::validate(std::string_view where) const {
   noise.validate(where);
   filter.validate(w + ": filter");
   nls.validate(w + ": nls");
+  parallel.validate(w + ": parallel");
   known.validate(w + ": known");
 }
 
@@ -58,7 +80,17 @@ IdentificationResult identify(const Dataset& data, const IdentificationOptions& 
 
   // 1. The samples to fit.
   FitData& fit = result.fit;
-  if (data.has_velocities() && data.has_accelerations()) {
+  NoiseModel noise = options.noise;
+  if (options.derivative_filter == DerivativeFilter::parallel) {
+    ParallelFilterResult f = parallel_filter(data, options.chain, options.parallel, kWhere);
+    result.derivatives_estimated = true;
+    result.filter_noise_gain = f.noise_gain;
+    result.decimation = f.decimation;
+    result.t = std::move(f.t);
+    fit = std::move(f.fit);
+    noise = estimate_noise(fit, options);
+    result.estimated_noise = noise;
+  } else if (data.has_velocities() && data.has_accelerations()) {
     result.t = data.t;
     fit = FitData{data.q, data.dq, data.ddq, data.tau};
   } else {
@@ -77,7 +109,7 @@ IdentificationResult identify(const Dataset& data, const IdentificationOptions& 
   }
 
   // 2. Linear least squares on the lumped parameters (throws InputError for invalid data).
-  result.linear = linear_least_squares(fit, options.known, unknowns, options.noise);
+  result.linear = linear_least_squares(fit, options.known, unknowns, noise);
 
   // 3. The Ceres start: the linear estimate when usable. Its friction comes straight from pi and
   // may be slightly negative on noisy data; Ceres bounds friction at 0, so start there instead.
@@ -101,7 +133,7 @@ IdentificationResult identify(const Dataset& data, const IdentificationOptions& 
   }
 
   // 4. Nonlinear least squares on the physical parameters.
-  result.nls = nonlinear_least_squares(fit, start, unknowns, options.noise, options.nls);
+  result.nls = nonlinear_least_squares(fit, start, unknowns, noise, options.nls);
   const NlsResult& nls = result.nls;
   const bool solver_converged = nls.termination.starts_with("CONVERGENCE") ||
                                 nls.termination.starts_with("USER_SUCCESS");

@@ -17,15 +17,27 @@
 #include "flgrip/ident/differentiate.hpp"
 #include "flgrip/ident/linear_ls.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/ident/parallel_filter.hpp"
 #include "flgrip/model/parameters.hpp"
 
 namespace flgrip::ident {
+
+/// How identify() turns the samples into FitData: a Savitzky-Golay filter of q (torques raw), or
+/// the parallel filter of q and the applied torque (parallel_filter.hpp) with the noise model
+/// estimated from the residuals.
+enum class DerivativeFilter { savitzky_golay, parallel };
+inline constexpr EnumNames<DerivativeFilter, 2> kDerivativeFilterNames{
+    {{DerivativeFilter::savitzky_golay, "savitzky-golay"}, {DerivativeFilter::parallel, "parallel"}}};
 
 /// Settings of identify(), with working defaults.
 struct IdentificationOptions {
   Unknowns unknowns;             ///< m1, l1, m2, l2 always; payload, friction on request
   NoiseModel noise;              ///< torque noise std [N m] per joint, used as residual weights
   SavitzkyGolayOptions filter;   ///< differentiates q when the dataset lacks dq or ddq
+  /// savitzky_golay: `filter` (above); parallel: `parallel` (below), always from q and tau, the
+  /// dataset's dq and ddq unused, `noise` only the first pass's weights.
+  DerivativeFilter derivative_filter = DerivativeFilter::savitzky_golay;
+  ParallelFilterOptions parallel;  ///< cut-off, order, decimation of the parallel filter
   NlsOptions nls;                ///< Ceres settings (the solver always runs single-threaded)
   /// Start Ceres from the linear estimate; when that is unusable (rank deficient or
   /// non-physical), or when false, start from `known`.
@@ -74,6 +86,10 @@ struct IdentificationResult {
   /// Standard deviations of the filtered q, dq, ddq per unit std of white angle noise
   /// [rad, rad/s, rad/s^2 per rad] (savitzky_golay_noise_gain); zero when nothing was filtered.
   Eigen::Vector3d filter_noise_gain = Eigen::Vector3d::Zero();
+  /// Parallel filter only: the decimation D used (1 otherwise), and the per-joint residual std of
+  /// the first linear fit [N m, filtered], the weights of the second linear fit and of Ceres.
+  int decimation = 1;
+  NoiseModel estimated_noise;
 };
 
 /// Identifies the plant from measured data `data` (t [s], q [rad], tau [N m], optional dq, ddq):
