@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
-#include <utility>
 #include <vector>
 
 #include "flgrip/core/parallel.hpp"
@@ -157,20 +156,27 @@ IdentificationOptions parallel_options(const model::Parameters& nominal) {
 
 TEST(IdentParallelFilter, NoiseFreeContinuousTimeDataGiveTheTruth) {
   // The experiment in continuous time, integrated by CVODES at rtol 1e-11. With a 10 Hz cut-off
-  // the estimate is the truth to 1e-8 (integrator level; measured 1.4e-9); at the default 5 Hz
-  // the torque's harmonics beyond the pass band (the products of the 0.625 Hz motion) leave
-  // 1.5e-6 (the commuting of L with the nonlinear regressor), bounded at 5e-6.
+  // of order 6 the estimate is the truth to 1e-8 (integrator level; measured 1.4e-9). At the
+  // default 5 Hz, order 4, the torque's harmonics beyond the pass band (products of the 0.625 Hz
+  // motion: L does not commute exactly with the nonlinear regressor) leave 2.6e-5 (measured),
+  // bounded at 5e-5 here: 0.003 of the std with the rig's torque noise.
   const sim::Scenario sc = study_scenario();
   const Dataset d = run(sc, 8.0, sim::Integrator::cvodes, 1e-11);
   const Eigen::VectorXd truth = parameter_values(sc.plant, {});
-  for (const auto& [cutoff, tolerance] : {std::pair(10.0, 1e-8), std::pair(5.0, 5e-6)}) {
+  struct Case {
+    double cutoff;
+    int order;
+    double tolerance;
+  };
+  for (const Case& c : {Case{10.0, 6, 1e-8}, Case{5.0, 4, 5e-5}}) {
     IdentificationOptions o = parallel_options(sc.controller.model);
-    o.parallel.cutoff_hz = cutoff;
+    o.parallel.cutoff_hz = c.cutoff;
+    o.parallel.order = c.order;
     const IdentificationResult r = identify(d, o);
     ASSERT_TRUE(r.ok) << r.message;
     for (int i = 0; i < 4; ++i) {
       const double rel = r.nls.estimates[static_cast<std::size_t>(i)].value / truth[i] - 1.0;
-      EXPECT_LT(std::abs(rel), tolerance) << r.nls.estimates[static_cast<std::size_t>(i)].name << " at " << cutoff;
+      EXPECT_LT(std::abs(rel), c.tolerance) << r.nls.estimates[static_cast<std::size_t>(i)].name << " at " << c.cutoff;
     }
   }
 }

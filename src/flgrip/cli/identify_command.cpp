@@ -31,6 +31,23 @@ ident::IdentificationOptions identification_options(const SimulationStudy& s) {
     o.noise.tau_std[j] = given > 0.0 ? given : sensor > 0.0 ? sensor : 1e-5;
   }
   o.known = s.scenario.controller.model;  // the nominal model: known g, start, fixed parameters
+  // Parallel filter: cut-off 0 = 8 x the Fourier excitation's highest harmonic; the chain of a
+  // simulated experiment is its controller's (the log holds the applied torque of each period).
+  if (o.derivative_filter == ident::DerivativeFilter::parallel) {
+    if (o.parallel.cutoff_hz == 0.0 && s.scenario.reference.is_fourier()) {
+      const trajectory::FourierTrajectory& f = s.scenario.reference.fourier();
+      o.parallel.cutoff_hz = 8.0 * f.base_frequency() * f.harmonics();
+    }
+    require(o.parallel.cutoff_hz > 0.0, s.file, "identification.filter_cutoff_hz", 0.0,
+            "0 (automatic) needs trajectory.mode = fourier");
+    const control::DigitalOptions& digital = s.scenario.controller.digital;
+    if (s.identification.data.empty() && !o.chain.digital() && digital.enabled()) {
+      o.chain.sample_period = digital.sample_period;
+      o.chain.delay_samples = digital.delay_samples;
+      o.chain.encoder_resolution = s.experiment.encoder_resolution;
+      o.chain.torque = ident::TorqueSignal::applied;
+    }
+  }
   o.validate("identification");
   return o;
 }

@@ -389,6 +389,10 @@ std::vector<Key> own_number_keys() {
   // [identification]
   add("identification.loss_scale", "torque stds", "scale of the robust loss", Rule::positive, Group::always,
       [](S& s) -> double& { return s.identification.options.nls.loss_scale; });
+  add("identification.filter_cutoff_hz", "Hz",
+      "cut-off of the parallel filter (|H| = 1/2); rule: >= 8 x the excitation's highest frequency, 0 = that "
+      "(Fourier reference), <= sample rate / 20", Rule::non_negative, Group::always,
+      [](S& s) -> double& { return s.identification.options.parallel.cutoff_hz; });
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
     add("identification.tau" + n + "_std", "N m",
@@ -549,6 +553,11 @@ std::vector<Key> base_text_keys() {
       choice("identification.design_criterion", "criterion of the excitation design", ident::kDesignCriterionNames,
              ident::DesignCriterion::max_relative_std,
              [](S& s) -> ident::DesignCriterion& { return s.identification.design_options.criterion; }),
+      choice("identification.filter",
+             "derivatives and torques for the fit: savitzky-golay (q only, torque raw) or parallel (the same low-pass on "
+             "q and the applied torque, noise model from the residuals)",
+             ident::kDerivativeFilterNames, ident::DerivativeFilter::savitzky_golay,
+             [](S& s) -> ident::DerivativeFilter& { return s.identification.options.derivative_filter; }),
       choice("robustness.design", "sampling design", robust::kDesignKindNames, robust::DesignKind::monte_carlo,
              [](S& s) -> robust::DesignKind& { return s.robustness.design; }),
       // A path: load_study sets it once the study's name is known.

@@ -39,10 +39,10 @@ namespace flgrip::ident {
 /// Settings of the parallel filter.
 struct ParallelFilterOptions {
   /// f_c [Hz]: |H| = 1/2 there. The default, 5 Hz, is 8 x the highest harmonic of the designed
-  /// excitation (0.625 Hz), where 1 - H < 1e-10 (order 6); the rule: cutoff_hz >= 8 x the highest
+  /// excitation (0.625 Hz), where 1 - H = 1.6e-8 (order 4); the rule: cutoff_hz >= 8 x the highest
   /// frequency of the excitation, and <= sample rate / 20 (checked by parallel_filter).
   double cutoff_hz = 5.0;
-  int order = 6;        ///< n in 1..12: flatness of the pass band (1 - H = O(omega^(2n+2)))
+  int order = 4;        ///< n in 1..12: flatness of the pass band (1 - H = O(omega^(2n+2)))
   int decimation = 0;   ///< D >= 1 keeps every D-th filtered sample; 0 = automatic (see above)
 
   /// Throws InputError naming `where` and the field unless cutoff_hz is finite and > 0, order is
