@@ -9,6 +9,8 @@
 // Timed:
 //   BM_NlsFit4Parameters6000Samples   one nonlinear_least_squares, 4 unknowns, from 15-25 % off;
 //   BM_Identify6000SamplesFiltered    identify() on t, q, tau: filter + linear LS + NLS;
+//   BM_ParallelFilter8000Samples      parallel_filter() alone on the rig's chain (8 s digital);
+//   BM_IdentifyParallel8000Samples    identify() with the parallel filter on the same data;
 //   BM_Repeat1000*                    repeat_identification, 1000 repetitions on 2 threads, one
 //                                     iteration, real time; the statistics are counters.
 // Run: build/ident_bench   (targets: fit <= 50 ms; 1000 repetitions <= 60 s on 2 cores)
@@ -22,6 +24,7 @@
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/identify.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/ident/parallel_filter.hpp"
 #include "flgrip/ident/repetition.hpp"
 #include "flgrip/sim/scenario.hpp"
 
@@ -108,6 +111,72 @@ void BM_Identify6000SamplesFiltered(benchmark::State& state) {
   state.counters["ok"] = ok;
 }
 BENCHMARK(BM_Identify6000SamplesFiltered)->Unit(benchmark::kMillisecond);
+
+/// The same plant and move under the rig's chain: a 1 kHz digital controller with a one-sample
+/// delay and a 4096-count encoder, 8 s = 8001 samples; the measured angles quantized by the same
+/// encoder, torque noise 2e-5 N m on the held torque.
+const Dataset& rig_dataset() {
+  static const Dataset d = [] {
+    sim::Scenario sc;
+    sc.plant = study_plant();
+    sc.controller.model = model::Parameters{};
+    sc.reference = trajectory::TrapezoidTrajectory::from_times(
+        Vec2(deg_to_rad(80), deg_to_rad(-30)), Vec2(deg_to_rad(-40), deg_to_rad(70)), 1.5, 0.5);
+    sc.controller.digital.sample_period = 1e-3;
+    sc.controller.digital.delay_samples = 1;
+    sc.controller.digital.encoder_resolution = 2.0 * kPi / 4096.0;
+    sim::SimOptions so;
+    so.t_end = 8.0;
+    ExperimentOptions sensors;
+    sensors.tau_noise_std = Vec2::Constant(2e-5);
+    sensors.encoder_resolution = 2.0 * kPi / 4096.0;
+    return simulate_experiment(sc, so, sensors).measured;
+  }();
+  return d;
+}
+
+IdentificationOptions rig_identification() {
+  IdentificationOptions o = study_identification();
+  o.derivative_filter = DerivativeFilter::parallel;
+  o.chain.sample_period = 1e-3;
+  o.chain.delay_samples = 1;
+  o.chain.encoder_resolution = 2.0 * kPi / 4096.0;
+  return o;
+}
+
+/// The parallel filter alone on 8001 samples (q, its two derivatives and the held torque).
+void BM_ParallelFilter8000Samples(benchmark::State& state) {
+  const Dataset& d = rig_dataset();
+  const IdentificationOptions o = rig_identification();
+  double fitted = 0;
+  for (auto _ : state) {
+    const ParallelFilterResult f = parallel_filter(d, o.chain, o.parallel);
+    benchmark::DoNotOptimize(f.fit.tau.data());
+    fitted = static_cast<double>(f.fit.size());
+  }
+  state.counters["samples"] = static_cast<double>(d.size());
+  state.counters["fitted"] = fitted;
+}
+BENCHMARK(BM_ParallelFilter8000Samples)->Unit(benchmark::kMillisecond);
+
+/// identify() with the parallel filter on 8001 samples: filter, two linear fits (noise model),
+/// Ceres.
+void BM_IdentifyParallel8000Samples(benchmark::State& state) {
+  const Dataset& d = rig_dataset();
+  const IdentificationOptions o = rig_identification();
+  bool ok = true;
+  double fitted = 0;
+  for (auto _ : state) {
+    const IdentificationResult r = identify(d, o);
+    benchmark::DoNotOptimize(r.nls.final_cost);
+    ok = ok && r.ok;
+    fitted = static_cast<double>(r.fit.size());
+  }
+  state.counters["samples"] = static_cast<double>(d.size());
+  state.counters["fitted"] = fitted;
+  state.counters["ok"] = ok;
+}
+BENCHMARK(BM_IdentifyParallel8000Samples)->Unit(benchmark::kMillisecond);
 
 /// 1000 repetitions on 2 threads; the statistics (worst over the 4 parameters) become counters.
 void repeat_1000(benchmark::State& state, bool filtered) {
