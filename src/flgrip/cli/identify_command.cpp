@@ -40,6 +40,10 @@ ident::IdentificationOptions identification_options(const SimulationStudy& s) {
     }
     require(o.parallel.cutoff_hz > 0.0, s.file, "identification.filter_cutoff_hz", 0.0,
             "0 (automatic) needs trajectory.mode = fourier");
+    const double highest = s.experiment.sample_rate / 20.0;
+    require(!s.identification.data.empty() || o.parallel.cutoff_hz <= highest, s.file,
+            "identification.filter_cutoff_hz", o.parallel.cutoff_hz,
+            "must be <= experiment.sample_rate / 20 = " + format_number(highest) + " Hz");
     const control::DigitalOptions& digital = s.scenario.controller.digital;
     if (s.identification.data.empty() && !o.chain.digital() && digital.enabled()) {
       o.chain.sample_period = digital.sample_period;
