@@ -71,6 +71,7 @@ flgrip_add_test(report_plots_test flgrip_report)
 set(FLGRIP_HEAVY_TEST_PATTERNS
   "^IdentRepetition\\."                         # repetition and coverage studies
   "^IdentNls\\.MonteCarlo"
+  "^IdentParallelFilter\\.(Unbiased|ExactTorque)"   # closed-loop repetition studies of the parallel filter
   "^FlgripStudy\\.PipelineRunsEndToEnd"         # whole pipelines
   "^RobustTuning\\.Backoff"                      # robust tuning, back-off rounds, calibrations
   "MpiRanks"                                    # mpirun
@@ -89,6 +90,7 @@ set(FLGRIP_RELEASE_ONLY_TEST_PATTERNS
   "^FlgripTune\\.GlobalSearchIsAtLeast"         # tune_algorithms_test
   "^FlgripRobustness\\.InterruptedCampaignResumes"  # Faults.Sigkill* (smoke)
   "^RobustTuning\\.Backoff"                     # tune_test's robust cases, FlgripStudy.Pipeline... (smoke)
+  "^IdentParallelFilter\\.(Unbiased|ExactTorque)"   # IdentParallelFilter.NoiseFree*, kernel tests
 )
 
 function(flgrip_label_heavy_tests)

@@ -276,17 +276,19 @@ TEST(IdentParallelFilter, UnbiasedWithHonestIntervalsOnTheRigsChain) {
   }
 }
 
-TEST(IdentParallelFilter, ExactTorqueAndQuantizedAnglesGiveUnbiasedConservativeIntervals) {
-  // The torque known exactly (the applied one), the angles through the 4096-count encoder: the
-  // errors-in-variables bias stays below 0.3 std; the filtered angle noise is blue (most of it
-  // near the cut-off), so the white-residual covariance over-states the std (a documented limit).
-  const int R = repetitions(100);
+TEST(IdentParallelFilter, ExactTorqueAndQuantizedAnglesGiveUnbiasedHonestIntervals) {
+  // The torque known exactly (the applied one), the angles through the 4096-count encoder, 200
+  // repetitions: the errors-in-variables bias stays below 0.3 std, and the covariance propagated
+  // from the encoder's r^2 / 12 through the filter holds (a white-residual scale would over-state
+  // it 2-4 times: the filtered quantization noise is blue, little of it in the excitation's band).
+  const int R = repetitions(200);
   const RigStatistics s = rig_study(R, 8.0, 0.0);
   ASSERT_EQ(s.n, R);
   for (int p = 0; p < 4; ++p) {
     EXPECT_LE(std::abs(s.bias[p]), 0.3 * s.reported_std[p]) << p;
-    EXPECT_GE(s.reported_std[p], s.empirical_std[p]) << p;
-    EXPECT_GE(static_cast<double>(s.covered[p]) / s.n, 0.95) << p;
+    EXPECT_GE(s.reported_std[p] / s.empirical_std[p], 0.85) << p;
+    EXPECT_LE(s.reported_std[p] / s.empirical_std[p], 1.8) << p;
+    EXPECT_GE(static_cast<double>(s.covered[p]) / s.n, 0.91) << p;
   }
 }
 

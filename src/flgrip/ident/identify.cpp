@@ -1,6 +1,7 @@
 #include "flgrip/ident/identify.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <string>
 
 #include "flgrip/core/error.hpp"
@@ -81,13 +82,14 @@ IdentificationResult identify(const Dataset& data, const IdentificationOptions& 
   // 1. The samples to fit.
   FitData& fit = result.fit;
   NoiseModel noise = options.noise;
+  std::optional<ParallelFilterResult> filtered;
   if (options.derivative_filter == DerivativeFilter::parallel) {
-    ParallelFilterResult f = parallel_filter(data, options.chain, options.parallel, kWhere);
+    filtered = parallel_filter(data, options.chain, options.parallel, kWhere);
     result.derivatives_estimated = true;
-    result.filter_noise_gain = f.noise_gain;
-    result.decimation = f.decimation;
-    result.t = std::move(f.t);
-    fit = std::move(f.fit);
+    result.filter_noise_gain = filtered->noise_gain;
+    result.decimation = filtered->decimation;
+    result.t = filtered->t;
+    fit = filtered->fit;
     noise = estimate_noise(fit, options);
     result.estimated_noise = noise;
   } else if (data.has_velocities() && data.has_accelerations()) {
@@ -134,6 +136,15 @@ IdentificationResult identify(const Dataset& data, const IdentificationOptions& 
 
   // 4. Nonlinear least squares on the physical parameters.
   result.nls = nonlinear_least_squares(fit, start, unknowns, noise, options.nls);
+  // Parallel filter: the covariance propagated from white angle noise (the encoder's r^2 / 12)
+  // and torque noise (its variance from the residuals) through the filter and the fit.
+  if (filtered && result.nls.converged && result.nls.rank == unknowns.count()) {
+    const double r = options.chain.encoder_resolution;
+    const PropagatedCovariance c = propagated_covariance(*filtered, result.nls.parameters, unknowns, noise,
+                                                         Vec2::Constant(r * r / 12.0));
+    replace_covariance(result.nls, c.covariance);
+    result.torque_noise_std = c.torque_noise_std;
+  }
   const NlsResult& nls = result.nls;
   const bool solver_converged = nls.termination.starts_with("CONVERGENCE") ||
                                 nls.termination.starts_with("USER_SUCCESS");

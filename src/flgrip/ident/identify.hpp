@@ -90,6 +90,10 @@ struct IdentificationResult {
   /// the first linear fit [N m, filtered], the weights of the second linear fit and of Ceres.
   int decimation = 1;
   NoiseModel estimated_noise;
+  /// Parallel filter only: the std of white torque noise on the rows [N m] that the residuals
+  /// imply beside the encoder's quantization (propagated_covariance); the covariance is propagated
+  /// from both.
+  Vec2 torque_noise_std = Vec2::Zero();
 };
 
 /// Identifies the plant from measured data `data` (t [s], q [rad], tau [N m], optional dq, ddq):

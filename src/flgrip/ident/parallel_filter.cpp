@@ -4,7 +4,10 @@
 #include <cmath>
 #include <string>
 
+#include <Eigen/Cholesky>
+
 #include "flgrip/core/error.hpp"
+#include "flgrip/model/dynamics.hpp"
 
 namespace flgrip::ident {
 namespace {
@@ -173,6 +176,10 @@ ParallelFilterResult parallel_filter(const Dataset& data, const MeasurementChain
   const Eigen::VectorXd& wt = held ? pw.hold : pw.w[0];
   const Vec2 offset = Vec2::Constant(chain.reading_offset());
   // Centre the decimated grid in the usable range.
+  out.raw_samples = n;
+  out.weights = pw;
+  out.held = held;
+  out.shift = shift;
   const std::size_t count = (last - first) / static_cast<std::size_t>(D) + 1;
   const std::size_t start = first + ((last - first) - (count - 1) * static_cast<std::size_t>(D)) / 2;
   FitData& fit = out.fit;
@@ -188,12 +195,104 @@ ParallelFilterResult parallel_filter(const Dataset& data, const MeasurementChain
       tau += wt[m + M] * data.tau[j - static_cast<std::size_t>(shift)];
     }
     out.t.push_back(data.t[k]);
+    out.rows.push_back(k);
     fit.q.push_back(s[0] + offset);
     fit.dq.push_back(s[1]);
     fit.ddq.push_back(s[2]);
     fit.tau.push_back(tau);
   }
   return out;
+}
+
+PropagatedCovariance propagated_covariance(const ParallelFilterResult& f, const model::Parameters& estimate,
+                                           const Unknowns& unknowns, const NoiseModel& weights,
+                                           const Vec2& angle_variance) {
+  const int p = unknowns.count();
+  const FitData& fit = f.fit;
+  const std::size_t n = fit.size();
+  FLGRIP_DEMAND(f.rows.size() == n && n > 0);
+  const Eigen::MatrixXd G = lumped_jacobian(estimate, unknowns);  // 9 x p
+  const model::LumpedVector pi = model::lumped_parameters(estimate);
+  const double g = estimate.g, v = estimate.coulomb_velocity;
+  const Eigen::Vector2d w = weights.tau_std.cwiseInverse();
+  const auto torque = [&](const Vec2& q, const Vec2& dq, const Vec2& ddq) -> Vec2 {
+    return model::regressor(g, v, q, dq, ddq) * pi;
+  };
+  // Per fitted sample: J (2 x p) and d(Y pi)/d(q, dq, ddq) (2 x 2 each), weighted.
+  std::vector<Eigen::MatrixXd> J(n);
+  std::vector<Eigen::Matrix2d> B[3];
+  for (auto& b : B) b.resize(n);
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(p, p);
+  Vec2 mean_square = Vec2::Zero();
+  for (std::size_t s = 0; s < n; ++s) {
+    const Vec2 &q = fit.q[s], &dq = fit.dq[s], &ddq = fit.ddq[s];
+    J[s] = w.asDiagonal() * (model::regressor(g, v, q, dq, ddq) * G);
+    A += J[s].transpose() * J[s];
+    mean_square += (w.asDiagonal() * (fit.tau[s] - torque(q, dq, ddq))).cwiseAbs2();
+    for (int i = 0; i < 2; ++i) {
+      const Vec2 e = Vec2::Unit(i);
+      constexpr double h = 1e-6;
+      B[0][s].col(i) = w.asDiagonal() * ((torque(q + h * e, dq, ddq) - torque(q - h * e, dq, ddq)) / (2 * h));
+      B[1][s].col(i) = w.asDiagonal() * ((torque(q, dq + h * e, ddq) - torque(q, dq - h * e, ddq)) / (2 * h));
+      B[2][s].col(i) = w.asDiagonal() * (torque(q, dq, ddq + e) - torque(q, dq, ddq));
+    }
+  }
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+  FLGRIP_DEMAND(ldlt.info() == Eigen::Success);
+  const Eigen::MatrixXd A_inv = ldlt.solve(Eigen::MatrixXd::Identity(p, p));
+
+  // d theta / d noise of each row: g_j (angle), h_j (torque), p x 2 each (column = joint).
+  const ParallelWeights& pw = f.weights;
+  const int M = pw.M;
+  const Eigen::VectorXd& wt = f.held ? pw.hold : pw.w[0];
+  std::vector<Eigen::MatrixXd> ga(f.raw_samples, Eigen::MatrixXd::Zero(p, 2)), gt(ga);
+  Vec2 angle_explained = Vec2::Zero();  // mean weighted residual variance due to angle noise
+  for (std::size_t s = 0; s < n; ++s) {
+    const Eigen::MatrixXd C = A_inv * J[s].transpose();  // p x 2 (weighted residual -> theta)
+    const Eigen::MatrixXd Ct = C * w.asDiagonal();        // per unit raw torque
+    for (int m = -M; m <= M; ++m) {
+      const Eigen::Matrix2d D = -(pw.w[0][m + M] * B[0][s] + pw.w[1][m + M] * B[1][s] + pw.w[2][m + M] * B[2][s]);
+      const std::size_t j = f.rows[s] - static_cast<std::size_t>(m);
+      ga[j] += C * D;
+      gt[j - static_cast<std::size_t>(f.shift)] += wt[m + M] * Ct;
+      angle_explained += (D * angle_variance.asDiagonal() * D.transpose()).diagonal();
+    }
+  }
+  const double nn = static_cast<double>(n);
+  const double dof = nn / std::max(1.0, nn - 0.5 * p);
+  const double wt2 = wt.squaredNorm();
+  PropagatedCovariance out;
+  Vec2 torque_variance;
+  for (int i = 0; i < 2; ++i) {
+    const double excess = std::max(0.0, mean_square[i] * dof / nn - angle_explained[i] / nn);
+    torque_variance[i] = excess / (w[i] * w[i] * wt2);
+    out.torque_noise_std[i] = std::sqrt(torque_variance[i]);
+  }
+  out.covariance = Eigen::MatrixXd::Zero(p, p);
+  for (std::size_t j = 0; j < f.raw_samples; ++j)
+    out.covariance += ga[j] * angle_variance.asDiagonal() * ga[j].transpose() +
+                      gt[j] * torque_variance.asDiagonal() * gt[j].transpose();
+  return out;
+}
+
+void replace_covariance(NlsResult& nls, const Eigen::MatrixXd& covariance) {
+  const auto p = covariance.rows();
+  FLGRIP_DEMAND(covariance.cols() == p && static_cast<std::size_t>(p) == nls.estimates.size());
+  nls.covariance = covariance;
+  Eigen::VectorXd stds(p);
+  for (Eigen::Index c = 0; c < p; ++c) stds[c] = std::sqrt(std::max(covariance(c, c), 0.0));
+  for (Eigen::Index r = 0; r < p; ++r)
+    for (Eigen::Index c = 0; c < p; ++c) {
+      const double d = stds[r] * stds[c];
+      nls.correlation(r, c) = r == c ? 1.0 : d > 0.0 ? covariance(r, c) / d : 0.0;
+    }
+  constexpr double kZ95 = 1.959963984540054;
+  for (Eigen::Index c = 0; c < p; ++c) {
+    ParameterEstimate& e = nls.estimates[static_cast<std::size_t>(c)];
+    e.std = stds[c];
+    e.lower95 = e.value - kZ95 * e.std;
+    e.upper95 = e.value + kZ95 * e.std;
+  }
 }
 
 }  // namespace flgrip::ident

@@ -33,6 +33,7 @@
 #include "flgrip/ident/chain.hpp"
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/linear_ls.hpp"
+#include "flgrip/ident/nonlinear_ls.hpp"
 
 namespace flgrip::ident {
 
@@ -93,6 +94,12 @@ struct ParallelFilterResult {
   double cutoff_hz = 0.0;
   /// Noise gains per unit std of white angle noise [rad, rad/s, rad/s^2 per rad].
   Eigen::Vector3d noise_gain = Eigen::Vector3d::Zero();
+  // What propagated_covariance needs: the rows fitted, the weights, the torque rows' shift.
+  std::vector<std::size_t> rows;  ///< row of the dataset of each fitted sample
+  std::size_t raw_samples = 0;    ///< rows of the dataset
+  ParallelWeights weights;
+  bool held = false;              ///< the torque weights are weights.hold (else weights.w[0])
+  int shift = 0;                  ///< a_j = tau[j - shift]
 };
 
 /// Filters a dataset (t uniform within 1e-6 of the mean step, q [rad], tau [N m]; dq, ddq are not
@@ -105,5 +112,23 @@ struct ParallelFilterResult {
 ParallelFilterResult parallel_filter(const Dataset& data, const MeasurementChain& chain,
                                      const ParallelFilterOptions& options,
                                      std::string_view where = "parallel_filter");
+
+/// The covariance of the fitted parameters propagated from white noise on the dataset's rows
+/// through the filter and the linearized fit at `estimate` (p x p, parameter_names order, SI):
+/// angle noise of variance angle_variance [rad^2] per joint (an encoder's r^2 / 12), and torque
+/// noise whose variance per joint is estimated from the fit's residuals: their mean square (times
+/// n / (n - p/2)) less what the angle noise explains, floored at 0. `weights` are the fit's
+/// residual weights. The filtered residuals of angle noise are blue (most of their power near the
+/// cut-off, little in the excitation's band), which a white-residual scale would over-state.
+struct PropagatedCovariance {
+  Eigen::MatrixXd covariance;
+  Vec2 torque_noise_std = Vec2::Zero();  ///< estimated std of white torque noise per row [N m]
+};
+PropagatedCovariance propagated_covariance(const ParallelFilterResult& filtered, const model::Parameters& estimate,
+                                           const Unknowns& unknowns, const NoiseModel& weights,
+                                           const Vec2& angle_variance);
+
+/// Replaces nls.covariance by `covariance` and updates the stds, 95 % intervals and correlation.
+void replace_covariance(NlsResult& nls, const Eigen::MatrixXd& covariance);
 
 }  // namespace flgrip::ident
