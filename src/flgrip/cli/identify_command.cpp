@@ -45,11 +45,13 @@ ident::IdentificationOptions identification_options(const SimulationStudy& s) {
             "identification.filter_cutoff_hz", o.parallel.cutoff_hz,
             "must be <= experiment.sample_rate / 20 = " + format_number(highest) + " Hz");
     const control::DigitalOptions& digital = s.scenario.controller.digital;
-    if (s.identification.data.empty() && !o.chain.digital() && digital.enabled()) {
-      o.chain.sample_period = digital.sample_period;
-      o.chain.delay_samples = digital.delay_samples;
-      o.chain.encoder_resolution = s.experiment.encoder_resolution;
-      o.chain.torque = ident::TorqueSignal::applied;
+    if (s.identification.data.empty() && !o.chain.digital() && o.chain.encoder_resolution == 0.0) {
+      o.chain.encoder_resolution = s.experiment.encoder_resolution;  // measure() rounds
+      if (digital.enabled()) {
+        o.chain.sample_period = digital.sample_period;
+        o.chain.delay_samples = digital.delay_samples;
+        o.chain.torque = ident::TorqueSignal::applied;
+      }
     }
   }
   o.validate("identification");
