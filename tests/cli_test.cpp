@@ -1443,3 +1443,37 @@ TEST(StudyStages, IdentifyStageWritesTheExcitationOnItsControllersGrid) {
   EXPECT_EQ(e.at("rows").get<std::size_t>(), 2001u);
   EXPECT_TRUE(fs::exists(id.output_dir / "excitation.ini"));
 }
+
+TEST(FlgripIdentify, ParallelFilterHoldsOnTheRigsChainWhereSavitzkyGolayFails) {
+  // studies/identification.ini on the rig's chain: the 1 kHz controller with one sample of delay
+  // and the 4096-count encoder in the loop and on the logged angles. The Savitzky-Golay path is
+  // many stds off (9.7 in this run; docs/identification.md); identification.filter = parallel is
+  // within 4.
+  const TempDir dir;
+  const std::string rig = " --controller.sample_period 0.001 --controller.delay_samples 1"
+                          " --controller.encoder_resolution_deg 0.087890625"
+                          " --experiment.encoder_resolution_deg 0.087890625 --identification.repetitions 0"
+                          " --output.plots false";
+  for (const char* filter : {"savitzky-golay", "parallel"}) {
+    SCOPED_TRACE(filter);
+    const fs::path out = dir.path() / filter;
+    const CommandResult r = run_flgrip("identify " + std::string(FLGRIP_SOURCE_DIR) + "/studies/identification.ini" +
+                                           rig + " --identification.filter " + filter + " --out " + out.string(),
+                                       dir.path());
+    ASSERT_TRUE(r.code == 0 || r.code == 3) << r.out << r.err;
+    const auto j = nlohmann::json::parse(read(out / "estimates.json"));
+    EXPECT_EQ(j["filter"]["kind"], filter);
+    double worst = 0.0;
+    for (const char* name : {"m1", "l1", "m2", "l2"}) {
+      const auto& p = j["parameters"][name];
+      worst = std::max(worst, std::abs(p["value"].get<double>() - p["truth"].get<double>()) / p["std"].get<double>());
+    }
+    if (std::string(filter) == "parallel") {
+      EXPECT_EQ(r.code, 0) << r.out;
+      EXPECT_LT(worst, 4.0);
+      EXPECT_EQ(j["filter"]["decimation"], 113);
+    } else {
+      EXPECT_GT(worst, 5.0);
+    }
+  }
+}

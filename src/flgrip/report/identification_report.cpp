@@ -169,11 +169,17 @@ std::string estimates_json(const IdentificationRun& run) {
       {"started_from_linear", r.started_from_linear},
       {"start_note", r.start_note},
       {"derivatives_estimated", r.derivatives_estimated},
-      {"filter",
-       {{"kind", "savitzky-golay"},
-        {"half_window", run.options.filter.half_window},
-        {"order", run.options.filter.order},
-        {"noise_gain_q_dq_ddq", vector(r.filter_noise_gain)}}},
+      {"filter", run.options.derivative_filter == ident::DerivativeFilter::parallel
+                     ? nlohmann::json{{"kind", "parallel"},
+                                      {"cutoff_hz", run.options.parallel.cutoff_hz},
+                                      {"order", run.options.parallel.order},
+                                      {"decimation", r.decimation},
+                                      {"torque_noise_std", vector(r.torque_noise_std)},
+                                      {"noise_gain_q_dq_ddq", vector(r.filter_noise_gain)}}
+                     : nlohmann::json{{"kind", "savitzky-golay"},
+                                      {"half_window", run.options.filter.half_window},
+                                      {"order", run.options.filter.order},
+                                      {"noise_gain_q_dq_ddq", vector(r.filter_noise_gain)}}},
       {"units", {{"mass", "kg"}, {"length", "m"}, {"viscous", "N m s/rad"}, {"coulomb", "N m"}}},
       {"names", names},
       {"parameters", parameters},
@@ -300,7 +306,10 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
   md << "# Identification report: " << run.study_name << "\n\n"
      << flags_markdown(identification_flags(run)) << "Study file `" << run.study_file << "`, flgrip " << version() << "; data: " << run.data_source << ", "
      << run.measured.size() << " samples (" << r.t.size() << " fitted"
-     << (r.derivatives_estimated ? ", velocities and accelerations from a zero-phase Savitzky-Golay filter" : "")
+     << (!r.derivatives_estimated ? ""
+         : run.options.derivative_filter == ident::DerivativeFilter::parallel
+             ? ", angles, velocities, accelerations and torques through the same zero-phase low-pass (parallel filter)"
+             : ", velocities and accelerations from a zero-phase Savitzky-Golay filter")
      << "). `resolved.ini` repeats the run; `identified.ini` carries the estimates into a later study.\n\n";
   if (!r.ok) md << "**The identification did not succeed (" << ident::to_string(r.status) << "): " << r.message << "**\n\n";
 
@@ -342,7 +351,14 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
      << fmt(n.residual_std, "%.3g") << " torque-noise stds (about 1 when the noise model is right); the covariance is "
      << "scaled by it.\n\n";
 
-  if (r.derivatives_estimated && run.measured.size() > 1) {
+  if (r.derivatives_estimated && run.options.derivative_filter == ident::DerivativeFilter::parallel) {
+    md << "## Parallel filter\n\nThe angles, their two derivatives and the applied torque (integrated over each hold "
+       << "interval) through one zero-phase low-pass of cut-off " << fmt(run.options.parallel.cutoff_hz, "%.3g")
+       << " Hz, order " << run.options.parallel.order << "; the ends dropped, every " << r.decimation
+       << "-th sample fitted. The covariance is propagated from the encoder's quantization and a torque noise of std "
+       << fmt(r.torque_noise_std[0], "%.3g") << ", " << fmt(r.torque_noise_std[1], "%.3g")
+       << " N m per sample (from the residuals). docs/identification.md, \"Parallel filtering\".\n\n";
+  } else if (r.derivatives_estimated && run.measured.size() > 1) {
     const double dt = (run.measured.t.back() - run.measured.t.front()) / static_cast<double>(run.measured.size() - 1);
     const ident::SavitzkyGolayOptions& f = run.options.filter;
     md << "## Velocities and accelerations\n\n"
