@@ -50,7 +50,7 @@ struct IdentificationOptions {
   MeasurementChain chain;
 
   /// Throws InputError "<where>: <field> = <value>: <rule>" (fields noise.tau_std[i],
-  /// "filter: order", "filter: half_window", "nls: <option>", "known: <parameter>") unless every
+  /// "filter: order", "filter: half_window", "parallel: <option>", "nls: <option>", "known: <parameter>") unless every
   /// part is valid.
   void validate(std::string_view where) const;
 };
