@@ -49,6 +49,20 @@ ident::IdentificationOptions identification_options(const SimulationStudy& s) {
   }
   o.known = s.scenario.controller.model;  // the nominal model: known g, start, fixed parameters
   o.chain = measurement_chain(s);
+  // Parallel filter: cut-off 0 = 8 x the Fourier excitation's highest harmonic. (A simulated
+  // experiment's chain is set from the experiment itself, identify_study.)
+  if (o.derivative_filter == ident::DerivativeFilter::parallel) {
+    if (o.parallel.cutoff_hz == 0.0 && s.scenario.reference.is_fourier()) {
+      const trajectory::FourierTrajectory& f = s.scenario.reference.fourier();
+      o.parallel.cutoff_hz = 8.0 * f.base_frequency() * f.harmonics();
+    }
+    require(o.parallel.cutoff_hz > 0.0, s.file, "identification.filter_cutoff_hz", 0.0,
+            "0 (automatic) needs trajectory.mode = fourier");
+    const double highest = s.experiment.sample_rate / 20.0;
+    require(!s.identification.data.empty() || o.parallel.cutoff_hz <= highest, s.file,
+            "identification.filter_cutoff_hz", o.parallel.cutoff_hz,
+            "must be <= experiment.sample_rate / 20 = " + format_number(highest) + " Hz");
+  }
   o.validate("identification");
   return o;
 }

@@ -132,6 +132,7 @@ Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions si
   sim_options.output_dt = 1.0 / options.sample_rate;
   sim::TrajectoryLog log;
   Experiment ex;
+  ex.chain.encoder_resolution = options.encoder_resolution;  // measure() rounds the sampled angles
   ex.summary = sim::simulate(scenario, sim_options, &log);
   if (!ex.summary.ok()) return ex;
   const std::size_t n = log.rows.size();
