@@ -232,7 +232,7 @@ TEST(DigitalController, FloorEncoderWithAGridOffsetReadsTheLowerEdgeOfItsCount) 
   ControllerOptions o = digital_options();
   o.digital.encoder_resolution = 2.0 * kPi / 4096.0;
   o.digital.encoder_rounding = flgrip::control::EncoderRounding::floor;
-  o.digital.encoder_offset = Vec2(0.3, 0.85);
+  o.digital.encoder_offset = Vec2(0.3, -0.35);
   o.digital.velocity = VelocityEstimate::state;
   const double r = o.digital.encoder_resolution;
   const Controller c(o);
@@ -456,8 +456,8 @@ TEST(ControllerOptions, EveryValidationRuleThrowsNamingTheField) {
          o.digital.sample_period = 0.0;
          o.digital.encoder_resolution = 1e-4;
        }},
-      {"encoder_offset1", [](ControllerOptions& o) { o.digital.encoder_offset[0] = 1.0; }},
-      {"encoder_offset2", [](ControllerOptions& o) { o.digital.encoder_offset[1] = -0.1; }},
+      {"encoder_offset1", [](ControllerOptions& o) { o.digital.encoder_offset[0] = 0.5; }},
+      {"encoder_offset2", [](ControllerOptions& o) { o.digital.encoder_offset[1] = -0.6; }},
       {"actuator_noise_std1", [](ControllerOptions& o) { o.digital.actuator_noise_std[0] = -1e-5; }},
       {"actuator_noise_std2", [](ControllerOptions& o) {
          o.digital.sample_period = 0.0;

@@ -110,8 +110,8 @@ TEST(Experiment, DigitalLogHoldsTheControllersReadingsAndItsExactCommands) {
   EXPECT_EQ(ex.chain.sample_period, 1e-3);
   EXPECT_EQ(ex.chain.rounding, control::EncoderRounding::floor);
   for (int j = 0; j < 2; ++j) {
-    EXPECT_GT(ex.encoder_offset[j], 0.0);
-    EXPECT_LT(ex.encoder_offset[j], 1.0);
+    EXPECT_GE(ex.encoder_offset[j], -0.5);
+    EXPECT_LT(ex.encoder_offset[j], 0.5);
   }
   const model::Model plant(sc.plant);
   const control::Controller controller(sc.controller);

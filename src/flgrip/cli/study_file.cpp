@@ -1092,7 +1092,10 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
     build_scenario(s);
     s.scenario.validate();
     s.sim.validate("sim");
-    if (kind == StudyKind::identification) ident::check_experiment(s.scenario, s.experiment, "experiment");
+    // The experiment's sensors must fit its controller when it is simulated (not for measured data).
+    const bool measured = !s.identification.data.empty() || overrides.count("data") > 0;
+    if (kind == StudyKind::identification && !measured) ident::check_experiment(s.scenario, s.experiment, "experiment");
+    if (kind == StudyKind::identification && measured) s.experiment.validate("experiment");
     // A study's experiment runs under its identify stage's controller ([excitation] sample_period).
     if (kind == StudyKind::study)
       ident::check_experiment(stage_study(s, StudyKind::identification).scenario, s.experiment, "experiment");

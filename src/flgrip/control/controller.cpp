@@ -59,8 +59,8 @@ void ControllerOptions::validate(std::string_view where) const {
           d.encoder_resolution, "needs sample_period > 0");
   for (int i = 0; i < 2; ++i) {
     const std::string n = std::to_string(i + 1);
-    require(std::isfinite(d.encoder_offset[i]) && d.encoder_offset[i] >= 0.0 && d.encoder_offset[i] < 1.0, where,
-            "encoder_offset" + n, d.encoder_offset[i], "must be in [0, 1) counts");
+    require(std::isfinite(d.encoder_offset[i]) && d.encoder_offset[i] >= -0.5 && d.encoder_offset[i] < 0.5, where,
+            "encoder_offset" + n, d.encoder_offset[i], "must be in [-0.5, 0.5) counts");
     require(std::isfinite(d.actuator_noise_std[i]) && d.actuator_noise_std[i] >= 0.0, where,
             "actuator_noise_std" + n, d.actuator_noise_std[i], "must be a finite number >= 0 N m");
     require(d.actuator_noise_std[i] == 0.0 || d.enabled(), where, "actuator_noise_std" + n,

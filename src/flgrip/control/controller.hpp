@@ -36,7 +36,8 @@ std::string_view to_string(VelocityEstimate v);
 VelocityEstimate parse_velocity_estimate(std::string_view text, std::string_view where);
 
 /// How an encoder turns an angle into a count: count = round(q / r + o) or floor(q / r + o), with o
-/// the offset of the count grid from the joint's zero [counts, in [0, 1)].
+/// the offset of the count grid from the joint's zero [counts, in [-1/2, 1/2)]: a rig zeroed on a
+/// count knows its zero only to within one count.
 enum class EncoderRounding { round, floor };
 inline constexpr EnumNames<EncoderRounding, 2> kEncoderRoundingNames{
     {{EncoderRounding::round, "round"}, {EncoderRounding::floor, "floor"}}};
@@ -58,7 +59,7 @@ struct DigitalOptions {
   int delay_samples = 0;           ///< 0 or 1: torque computed at t_k is applied from t_k or t_{k+1}
   double encoder_resolution = 0.0; ///< angle quantum r [rad]; 0 = exact angles
   EncoderRounding encoder_rounding = EncoderRounding::round;
-  /// Offset o of each joint's count grid [counts, in [0, 1)]: the reading is r R(q / r + o).
+  /// Offset o of each joint's count grid [counts, in [-1/2, 1/2)]: the reading is r R(q / r + o).
   Vec2 encoder_offset = Vec2::Zero();
   /// The actuator's error [N m]: the torque acting over [t_k, t_(k+1)) is the held command plus a
   /// Gaussian draw of this std per joint and sample (stream 1 of noise_seed); 0 = exact actuator.

@@ -3,8 +3,8 @@
 //
 // The digital controller samples at t_k = k Ts. At t_k it reads the encoder,
 //   count_k = R(q(t_k) / r + o),  reading q_k = r count_k,
-// with R = round or floor and o in [0, 1) the offset of the count grid from the joint's zero, in
-// counts (a real rig does not know it). From the reading it computes the command u_k, which is
+// with R = round or floor and o in [-1/2, 1/2) the offset of the count grid from the joint's zero,
+// in counts (a real rig does not know it). From the reading it computes the command u_k, which is
 // held over [t_(k+d), t_(k+d+1)) for a delay of d = delay_samples samples. The actuator adds its
 // own error: the torque acting on [t_j, t_(j+1)) is a_j = u_(j-d) + w_j, w_j the actuator noise.
 //

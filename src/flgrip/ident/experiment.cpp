@@ -87,7 +87,7 @@ namespace {
 Experiment simulate_digital(sim::Scenario scenario, sim::SimOptions sim_options, const ExperimentOptions& options) {
   control::DigitalOptions& d = scenario.controller.digital;
   const CounterRng offset(options.seed, kEncoderOffset);
-  if (d.encoder_resolution > 0.0) d.encoder_offset = Vec2(offset.uniform(0), offset.uniform(1));
+  if (d.encoder_resolution > 0.0) d.encoder_offset = Vec2(offset.uniform(0) - 0.5, offset.uniform(1) - 0.5);
   d.actuator_noise_std = options.tau_noise_std;
   d.noise_seed = CounterRng(options.seed, kControllerNoise).bits(0);
   sim_options.output_dt = d.sample_period;

@@ -86,7 +86,7 @@ IdentificationResult identify(const Dataset& logged, const IdentificationOptions
   NoiseModel noise = options.noise;
   std::optional<ParallelFilterResult> filtered;
   if (options.derivative_filter == DerivativeFilter::parallel) {
-    filtered = parallel_filter(data, options.chain, options.parallel, kWhere);
+    filtered = parallel_filter(logged, options.chain, options.parallel, kWhere);  // aligns the held torque itself
     result.derivatives_estimated = true;
     result.filter_noise_gain = filtered->noise_gain;
     result.decimation = filtered->decimation;
