@@ -81,7 +81,9 @@ TEST(Experiment, QuantizedAnglesAreMultiplesOfTheResolution) {
     for (int j = 0; j < 2; ++j) {
       const double counts = ex.measured.q[k][j] / o.encoder_resolution;
       EXPECT_NEAR(counts, std::round(counts), 1e-6);
-      EXPECT_LE(std::abs(ex.measured.q[k][j] - ex.truth.q[k][j]), 0.5 * o.encoder_resolution + 6e-5);
+      // Within half a count of the angle shifted by the grid offset drawn from the seed.
+      const double shifted = ex.truth.q[k][j] + encoder_offset(o.seed)[j] * o.encoder_resolution;
+      EXPECT_LE(std::abs(ex.measured.q[k][j] - shifted), 0.5 * o.encoder_resolution + 6e-5);
     }
 }
 

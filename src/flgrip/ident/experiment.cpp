@@ -33,6 +33,11 @@ void ExperimentOptions::validate(std::string_view where) const {
           "must be a finite number >= 0");
 }
 
+Vec2 encoder_offset(std::uint64_t seed) {
+  const CounterRng offset(seed, kEncoderOffset);
+  return Vec2(offset.uniform(0) - 0.5, offset.uniform(1) - 0.5);
+}
+
 Dataset measure(const Dataset& truth, const ExperimentOptions& options, std::uint64_t seed) {
   const CounterRng angle_noise(seed, kAngleNoise), torque_noise(seed, kTorqueNoise),
       outlier_pick(seed, kOutlierPick), outlier_sign(seed, kOutlierSign);
@@ -42,12 +47,13 @@ Dataset measure(const Dataset& truth, const ExperimentOptions& options, std::uin
   measured.q.resize(n);
   measured.tau.resize(n);
   const double r = options.encoder_resolution;
+  const Vec2 o = encoder_offset(seed);
   for (std::size_t k = 0; k < n; ++k) {
     Vec2 q = truth.q[k], tau = truth.tau[k];
     for (int j = 0; j < 2; ++j) {
       const std::uint64_t index = 2 * k + static_cast<std::uint64_t>(j);
       q[j] += options.q_noise_std[j] * angle_noise.normal(index);
-      if (r > 0.0) q[j] = r * std::round(q[j] / r);
+      if (r > 0.0) q[j] = r * std::round(q[j] / r + o[j]);
       tau[j] += options.tau_noise_std[j] * torque_noise.normal(index);
       if (options.outlier_fraction > 0.0 && outlier_pick.uniform(index) < options.outlier_fraction)
         tau[j] += (outlier_sign.uniform(index) < 0.5 ? -1.0 : 1.0) * options.outlier_scale * options.tau_noise_std[j];
@@ -86,8 +92,7 @@ namespace {
 
 Experiment simulate_digital(sim::Scenario scenario, sim::SimOptions sim_options, const ExperimentOptions& options) {
   control::DigitalOptions& d = scenario.controller.digital;
-  const CounterRng offset(options.seed, kEncoderOffset);
-  if (d.encoder_resolution > 0.0) d.encoder_offset = Vec2(offset.uniform(0) - 0.5, offset.uniform(1) - 0.5);
+  if (d.encoder_resolution > 0.0) d.encoder_offset = encoder_offset(options.seed);
   d.actuator_noise_std = options.tau_noise_std;
   d.noise_seed = CounterRng(options.seed, kControllerNoise).bits(0);
   sim_options.output_dt = d.sample_period;

@@ -4,7 +4,8 @@
 // joint).
 //
 // Continuous-time controller: the joint angles and torques are sampled at a given rate with seeded
-// Gaussian noise, optional encoder quantization and an optional fraction of torque outliers.
+// Gaussian noise, optional encoder quantization (with a count-grid offset drawn from the seed) and
+// an optional fraction of torque outliers.
 //
 // Digital controller (the rig, ident/chain.hpp): the log is the controller's own, one row per
 // sample t_k = k Ts: the encoder reading it used and the command it computed (exact). The encoder
@@ -62,8 +63,13 @@ void check_experiment(const sim::Scenario& scenario, const ExperimentOptions& op
 Experiment simulate_experiment(const sim::Scenario& scenario, sim::SimOptions sim_options,
                                const ExperimentOptions& options);
 
+/// The count-grid offset of an encoder drawn from `seed` [counts, uniform in [-1/2, 1/2) per joint]:
+/// the reading of angle q is r round(q / r + o) (measure) or the controller's r R(q / r + o).
+Vec2 encoder_offset(std::uint64_t seed);
+
 /// What the sensors report for `truth` (t, q, tau; dq and ddq are not measured): the noise,
-/// quantization and outliers of `options`, drawn with `seed`. The simulation is deterministic,
+/// quantization (with the grid offset encoder_offset(seed), unknown to the estimators) and
+/// outliers of `options`, drawn with `seed`. The simulation is deterministic,
 /// so repetitions of an experiment simulate once and call this with different seeds.
 Dataset measure(const Dataset& truth, const ExperimentOptions& options, std::uint64_t seed);
 

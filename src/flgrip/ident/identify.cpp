@@ -4,6 +4,8 @@
 #include <optional>
 #include <string>
 
+#include <Eigen/Cholesky>
+
 #include "flgrip/core/error.hpp"
 #include "flgrip/model/dynamics.hpp"
 
@@ -56,6 +58,34 @@ NoiseModel estimate_noise(const FitData& fit, const IdentificationOptions& optio
     noise.tau_std[j] = std::max({std::sqrt(sum_r[j] / n), floor, 1e-300});
   }
   return noise;
+}
+
+/// Sensitivity S (p x 2) of the fitted physical parameters to a constant error delta_j of joint j's
+/// angle (an encoder's unknown grid offset) at the estimate: the Gauss-Newton step
+/// S = -(A^T A)^-1 A^T dr/d delta, A = W Y G the weighted residuals' Jacobian (G = d pi / d theta),
+/// dr/d delta_j = W (dY / dq_j) pi by central differences.
+Eigen::MatrixXd offset_sensitivity(const FitData& fit, const model::Parameters& estimate, const Unknowns& unknowns,
+                                   const NoiseModel& noise) {
+  const Eigen::MatrixXd G = lumped_jacobian(estimate, unknowns);
+  const model::LumpedVector pi = model::lumped_parameters(estimate);
+  const auto p = G.cols();
+  const double g = estimate.g, v = estimate.coulomb_velocity, h = 1e-6;
+  Eigen::MatrixXd AtA = Eigen::MatrixXd::Zero(p, p), Atd = Eigen::MatrixXd::Zero(p, 2);
+  const Eigen::Vector2d w = noise.tau_std.cwiseInverse();
+  for (std::size_t k = 0; k < fit.size(); ++k) {
+    const model::RegressorMatrix Y = model::regressor(g, v, fit.q[k], fit.dq[k], fit.ddq[k]);
+    const Eigen::MatrixXd A = w.asDiagonal() * (Y * G);
+    AtA.noalias() += A.transpose() * A;
+    for (int j = 0; j < 2; ++j) {
+      Vec2 up = fit.q[k], down = fit.q[k];
+      up[j] += h;
+      down[j] -= h;
+      const Vec2 dr = w.asDiagonal() * ((model::regressor(g, v, up, fit.dq[k], fit.ddq[k]) -
+                                         model::regressor(g, v, down, fit.dq[k], fit.ddq[k])) * pi / (2.0 * h));
+      Atd.col(j).noalias() += A.transpose() * dr;
+    }
+  }
+  return -AtA.ldlt().solve(Atd);
 }
 
 }  // namespace
@@ -146,6 +176,15 @@ IdentificationResult identify(const Dataset& logged, const IdentificationOptions
                                                          Vec2::Constant(r * r / 12.0));
     replace_covariance(result.nls, c.covariance);
     result.torque_noise_std = c.torque_noise_std;
+  }
+  // An encoder's count grid sits at an offset from the joint's zero that no rig knows, uniform in
+  // one count: a constant angle error of variance r^2 / 12 per joint, common to every sample, which
+  // no residual shows. Its share of the covariance: S diag(r^2 / 12) S^T.
+  const double r = options.chain.encoder_resolution;
+  if (r > 0.0 && result.nls.converged && result.nls.rank == unknowns.count()) {
+    const Eigen::MatrixXd S = offset_sensitivity(fit, result.nls.parameters, unknowns, noise);
+    result.encoder_offset_covariance = (r * r / 12.0) * S * S.transpose();
+    replace_covariance(result.nls, result.nls.covariance + result.encoder_offset_covariance);
   }
   const NlsResult& nls = result.nls;
   const bool solver_converged = nls.termination.starts_with("CONVERGENCE") ||

@@ -83,6 +83,10 @@ struct IdentificationResult {
   /// Y(q, dq, ddq) pi(theta_hat) at those samples [N m]: the torques the estimate explains.
   std::vector<Vec2> tau_predicted;
   bool derivatives_estimated = false;  ///< dq and/or ddq came from the filter
+  /// The share of nls.covariance from the encoder's unknown grid offset (options.chain's
+  /// resolution r > 0): S diag(r^2 / 12) S^T, S the estimate's sensitivity to a constant angle
+  /// error per joint [SI units squared]; empty without an encoder or a usable fit.
+  Eigen::MatrixXd encoder_offset_covariance;
   /// Standard deviations of the filtered q, dq, ddq per unit std of white angle noise
   /// [rad, rad/s, rad/s^2 per rad] (savitzky_golay_noise_gain); zero when nothing was filtered.
   Eigen::Vector3d filter_noise_gain = Eigen::Vector3d::Zero();
