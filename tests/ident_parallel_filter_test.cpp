@@ -190,7 +190,7 @@ struct RigStatistics {
 };
 
 // R closed-loop experiments on the rig's chain, each with its own controller noise seed (angle
-// noise 1e-5 rad before the encoder) and encoder grid offset of the logged angles.
+// noise 1e-5 rad before the encoder) and an unknown encoder grid offset of the logged angles.
 RigStatistics rig_study(int R, double t_end, double tau_noise) {
   const double r = 2.0 * kPi / 4096.0;
   sim::Scenario base = study_scenario();
@@ -205,9 +205,11 @@ RigStatistics rig_study(int R, double t_end, double tau_noise) {
     sim::Scenario sc = base;
     sc.controller.digital.noise_seed = 1000 + i;
     Dataset d = run(sc, t_end, sim::Integrator::dopri5, 1e-9);
-    const double offset = CounterRng(77, 5).uniform(i);
+    // The chain's encoder (ident/chain.hpp): reading r round(q / r + o), o unknown, uniform in a count.
+    const CounterRng offsets(77, 5);
+    const Vec2 offset(offsets.uniform(2 * i) - 0.5, offsets.uniform(2 * i + 1) - 0.5);  // one per joint
     for (Vec2& q : d.q)
-      for (int j = 0; j < 2; ++j) q[j] = r * (std::round(q[j] / r + offset) - offset);
+      for (int j = 0; j < 2; ++j) q[j] = r * std::round(q[j] / r + offset[j]);
     if (tau_noise > 0.0) {
       const CounterRng noise(2000 + i, 9);
       for (std::size_t k = 0; k < d.size(); ++k)
@@ -272,13 +274,18 @@ TEST(IdentParallelFilter, UnbiasedWithHonestIntervalsOnTheRigsChain) {
     EXPECT_NEAR(s.reported_std[p] / s.empirical_std[p], 1.0, 0.2) << p;
     const double coverage = static_cast<double>(s.covered[p]) / s.n;
     EXPECT_GE(coverage, 0.91) << p;
-    EXPECT_LE(coverage, 0.99) << p;
+    // l1's error is mostly the grid offsets' (uniform, not Gaussian: its 95 % interval covers
+    // nearly always); its std is checked above.
+    if (p != 1) {
+      EXPECT_LE(coverage, 0.99) << p;
+    }
   }
 }
 
 TEST(IdentParallelFilter, ExactTorqueAndQuantizedAnglesGiveUnbiasedHonestIntervals) {
-  // The torque known exactly (the applied one), the angles through the 4096-count encoder, 200
-  // repetitions: the errors-in-variables bias stays below 0.3 std, and the covariance propagated
+  // The torque known exactly (the applied one), the angles through the 4096-count encoder with an
+  // unknown grid offset, 200 repetitions: the errors-in-variables bias stays below 0.3 std, and the
+  // covariance propagated
   // from the encoder's r^2 / 12 through the filter holds (a white-residual scale would over-state
   // it 2-4 times: the filtered quantization noise is blue, little of it in the excitation's band).
   const int R = repetitions(200);
@@ -286,8 +293,7 @@ TEST(IdentParallelFilter, ExactTorqueAndQuantizedAnglesGiveUnbiasedHonestInterva
   ASSERT_EQ(s.n, R);
   for (int p = 0; p < 4; ++p) {
     EXPECT_LE(std::abs(s.bias[p]), 0.3 * s.reported_std[p]) << p;
-    EXPECT_GE(s.reported_std[p] / s.empirical_std[p], 0.85) << p;
-    EXPECT_LE(s.reported_std[p] / s.empirical_std[p], 1.8) << p;
+    EXPECT_NEAR(s.reported_std[p] / s.empirical_std[p], 1.0, 0.2) << p;  // with the grid offsets' share
     EXPECT_GE(static_cast<double>(s.covered[p]) / s.n, 0.91) << p;
   }
 }
