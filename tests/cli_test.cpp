@@ -1095,6 +1095,10 @@ namespace {
 // Runs the flagship on a reduced size with `extra` options and checks that every flag of every
 // stage's summary.json reaches the study's summary.json (the stage named) and its first screen
 // (before the identified parameters), and that the study exits 3. Returns the study's flag ids.
+// A gripper twice as heavy as its experiment's limits allow: the identify stage is flagged
+// (excitation_infeasible, poorly_identifiable) but its estimate is usable.
+const char* const kHeavyGripper = " --controller_model.m1 0.016 --controller_model.m2 0.0104 --plant.m1 0.0166 --plant.m2 0.0098";
+
 std::vector<std::string> study_flags_carried(const TempDir& dir, const std::string& name, const std::string& extra) {
   const fs::path out = dir.path() / name;
   const std::string args =
@@ -1135,9 +1139,35 @@ std::vector<std::string> study_flags_carried(const TempDir& dir, const std::stri
 TEST(FlgripFlags, StudyCarriesTheIdentifyStagesFlagsToItsSummaryAndFirstScreen) {
   const TempDir dir;
   const std::vector<std::string> ids = study_flags_carried(
-      dir, "heavy", " --controller_model.m1 0.016 --controller_model.m2 0.0104 --plant.m1 0.0166 --plant.m2 0.0098");
+      dir, "heavy", kHeavyGripper + std::string(" --identification.continue_when_flagged true"));
   EXPECT_TRUE(has(ids, "identify/excitation_infeasible"));
   EXPECT_TRUE(has(ids, "identify/poorly_identifiable"));
+}
+
+// The same flagged (but usable) identification without identification.continue_when_flagged: the
+// study stops after it, saying how to go on.
+TEST(FlgripFlags, StudyStopsAfterAFlaggedIdentificationUnlessAllowed) {
+  const TempDir dir;
+  const fs::path out = dir.path() / "heavy";
+  const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " +
+                                         out.string() + " --identification.repetitions 0 --identification.design_evaluations 60"
+                                         " --output.plots false --identification.continue_when_flagged false" +
+                                         kHeavyGripper,
+                                     dir.path());
+  EXPECT_EQ(r.code, 3) << r.out << r.err;
+  EXPECT_EQ(r.out.find("== 2/4"), std::string::npos) << "no tuning on a flagged estimate";
+  const json summary = json::parse(read(out / "summary.json"));
+  const std::vector<std::string> ids = flag_ids(summary);
+  EXPECT_TRUE(has(ids, "identify/poorly_identifiable")) << summary["flags"];
+  EXPECT_TRUE(has(ids, "study/stopped_after_identification")) << summary["flags"];
+  EXPECT_NE(summary["flags"].dump().find("identification.continue_when_flagged = true"), std::string::npos);
+  EXPECT_FALSE(fs::exists(out / "tune-nominal"));
+  // The key belongs to flgrip study only.
+  const CommandResult id = run_flgrip("identify " + std::string(FLGRIP_SOURCE_DIR) +
+                                          "/studies/identification.ini --identification.continue_when_flagged true --out " +
+                                          (dir.path() / "id").string(), dir.path());
+  EXPECT_EQ(id.code, 2) << id.err;
+  EXPECT_NE(id.err.find("identification.continue_when_flagged = true: a key of flgrip study only"), std::string::npos) << id.err;
 }
 
 // Narrow bounds on omega0 (higher gains track better, so the tuned values sit on them).

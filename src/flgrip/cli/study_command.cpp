@@ -206,14 +206,22 @@ int identify_stage(Pipeline& p) {
   return rc;
 }
 
-// A flagged identification goes on while its estimate is usable (converged, identifiable): its
-// flags reach the study's first screen. Otherwise the pipeline stops after it, with its flags.
+// A flagged identification stops the pipeline after it, with its flags: unless its estimate is
+// usable (converged, identifiable) and the study says identification.continue_when_flagged, when
+// the flags reach the study's first screen and the tuning goes on.
 int stop_after_identification(Pipeline& p, int rc) {
-  std::fprintf(stderr, "flgrip study: the identification stage gave no usable estimate (exit %d); stopping\n", rc);
-  p.run.own_flags.push_back({"study", "stopped_after_identification",
-                             "The pipeline stopped after the identify stage: its estimate is unusable (see that stage's "
-                             "flags), so no gains were tuned. Change the experiment ([excitation], [identification]) "
-                             "until identify/ is not flagged identification_failed or not_identifiable."});
+  const bool usable = p.identification.usable;
+  std::fprintf(stderr, "flgrip study: the identification stage %s (exit %d); stopping\n",
+               usable ? "is flagged" : "gave no usable estimate", rc);
+  p.run.own_flags.push_back(
+      {"study", "stopped_after_identification",
+       usable ? "The pipeline stopped after the identify stage: it is flagged (see that stage's flags), so no gains were "
+                "tuned on its estimate. Change the experiment ([excitation], [identification]) until identify/ is not "
+                "flagged, or set identification.continue_when_flagged = true to tune with it anyway (its flags stay on "
+                "this screen)."
+              : "The pipeline stopped after the identify stage: its estimate is unusable (see that stage's flags), so no "
+                "gains were tuned. Change the experiment ([excitation], [identification]) until identify/ is not flagged "
+                "identification_failed or not_identifiable."});
   p.run.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - p.start).count();
   const report::Flags flags = report::study_flags(p.run);
   p.out->write("summary.json", report::study_stopped_summary_json(p.run));
@@ -406,8 +414,8 @@ int study_command(const std::vector<std::string>& args) {
         "Every stage's flags (failed checks) are carried to summary.json and the report's first screen, the stage\n"
         "named. Killed or interrupted (130), the same command resumes: finished stages are kept in .NAME.work next\n"
         "to the output. Exit codes: 0 ok, 2 bad input (nothing written), 3 flagged: a stage or the study failed a\n"
-        "check (the result is written; an unusable identification stops the pipeline after its stage), 1 I/O\n"
-        "failure, 130 interrupted.",
+        "check (the result is written; a flagged identification stops the pipeline after its stage unless\n"
+        "identification.continue_when_flagged = true), 1 I/O failure, 130 interrupted.",
         keys, po::options_description(""));
     return kExitOk;
   }
@@ -418,7 +426,8 @@ int study_command(const std::vector<std::string>& args) {
     ~RestoreSigint() { std::signal(SIGINT, SIG_DFL); }
   } restore_sigint;
   const int rc_identify = identify_stage(p);
-  if (rc_identify != kExitOk && !p.identification.usable) return stop_after_identification(p, rc_identify);
+  if (rc_identify != kExitOk && (!p.identification.usable || !p.study.identification.continue_when_flagged))
+    return stop_after_identification(p, rc_identify);
   const auto [rc_nominal, rc_robust] = tune_stages(p);
   if (rc_nominal == kExitBadInput || rc_robust == kExitBadInput) return kExitBadInput;
   choose_gains(p);
