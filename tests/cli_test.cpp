@@ -1162,12 +1162,6 @@ TEST(FlgripFlags, StudyStopsAfterAFlaggedIdentificationUnlessAllowed) {
   EXPECT_TRUE(has(ids, "study/stopped_after_identification")) << summary["flags"];
   EXPECT_NE(summary["flags"].dump().find("identification.continue_when_flagged = true"), std::string::npos);
   EXPECT_FALSE(fs::exists(out / "tune-nominal"));
-  // The key belongs to flgrip study only.
-  const CommandResult id = run_flgrip("identify " + std::string(FLGRIP_SOURCE_DIR) +
-                                          "/studies/identification.ini --identification.continue_when_flagged true --out " +
-                                          (dir.path() / "id").string(), dir.path());
-  EXPECT_EQ(id.code, 2) << id.err;
-  EXPECT_NE(id.err.find("identification.continue_when_flagged = true: a key of flgrip study only"), std::string::npos) << id.err;
 }
 
 // Narrow bounds on omega0 (higher gains track better, so the tuned values sit on them).

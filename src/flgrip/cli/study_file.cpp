@@ -588,8 +588,8 @@ std::vector<Key> flag_keys() {
       flag("identification.friction", "estimate viscous and Coulomb friction",
            [](S& s) -> bool& { return s.identification.options.unknowns.friction; }),
       flag("identification.continue_when_flagged",
-           "flgrip study only: tune with a flagged but usable identification (its flags stay on the report's first "
-           "screen) instead of stopping after it", [](S& s) -> bool& { return s.identification.continue_when_flagged; }),
+           "flgrip study: tune with a flagged but usable identification (its flags stay on the report's first "
+           "screen) instead of stopping after it; flgrip identify ignores it", [](S& s) -> bool& { return s.identification.continue_when_flagged; }),
       flag("identification.data_resample", "interpolate the data onto the nominal grid t_0 + k period instead of "
            "refusing time stamps beyond data_jitter", [](S& s) -> bool& { return s.identification.data_resample; }),
       flag("identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
@@ -1070,9 +1070,6 @@ SimulationStudy load_study(const std::string& file, const po::variables_map& ove
         fail(src, hi, format_number(q_max), "must be > " + lo + " = " + format_number(q_min));
       fail(src, lo, format_number(q_min), "must be < " + hi + " = " + format_number(q_max));
     }
-  if (kind != StudyKind::study && src.find("identification.continue_when_flagged") != nullptr)
-    fail(src, "identification.continue_when_flagged", src.find("identification.continue_when_flagged")->as<std::string>(),
-         "a key of flgrip study only (whether the pipeline goes on after a flagged identify stage)");
   // A designed excitation is chosen by the optimizer: its coefficients must not also be given.
   if (kind == StudyKind::study && src.find("identification.design") != nullptr)
     fail(src, "identification.design", src.find("identification.design")->as<std::string>(),

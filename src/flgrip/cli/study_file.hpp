@@ -81,7 +81,7 @@ struct IdentificationSpec {
   Vec2 tau_std = Vec2::Zero();      ///< weights [N m]; 0 = the experiment's torque noise (else 1e-5)
   bool design = false;              ///< design the Fourier excitation (NLopt) instead of using a, b
   /// flgrip study: tune with a flagged but usable identification (its flags on the first screen)
-  /// instead of stopping after it.
+  /// instead of stopping after it (flgrip identify ignores it).
   bool continue_when_flagged = false;
   /// unknowns, filter, nls.loss, nls.loss_scale, start_from_linear (noise and known: from the study)
   ident::IdentificationOptions options;
