@@ -1627,3 +1627,30 @@ TEST(FlgripIdentify, ParallelFilterHoldsOnTheRigsChainWhereSavitzkyGolayFails) {
     }
   }
 }
+
+// studies/identification.ini runs on the rig: its validation by repetition simulates every
+// repetition's closed loop, reports the joint region's coverage and names the chain's bound.
+TEST(FlgripIdentify, RigStudyReportsTheJointRegionAndTheChainsBound) {
+  const TempDir dir;
+  const fs::path out = dir.path() / "rig";
+  const CommandResult r = run_flgrip("identify " + std::string(FLGRIP_SOURCE_DIR) +
+                                         "/studies/identification.ini --identification.repetitions 20 --output.plots false"
+                                         " --out " + out.string(),
+                                     dir.path());
+  ASSERT_TRUE(r.code == 0 || r.code == 3) << r.out << r.err;
+  const auto j = nlohmann::json::parse(read(out / "estimates.json"));
+  const auto& rep = j["repetitions"];
+  EXPECT_EQ(rep["repetitions"], 20);
+  EXPECT_EQ(rep["failures"], 0);
+  const double joint = rep["joint_coverage95"].get<double>();
+  EXPECT_GE(joint, 0.0);
+  EXPECT_LE(joint, 1.0);
+  EXPECT_LE(rep["joint_coverage95_wilson"][0].get<double>(), joint);
+  EXPECT_GE(rep["joint_coverage95_wilson"][1].get<double>(), joint);
+  const std::string md = read(out / "report.md");
+  EXPECT_NE(md.find("linearized measurement chain"), std::string::npos);
+  EXPECT_NE(md.find("joint 95 % region"), std::string::npos);
+  EXPECT_EQ(j["filter"]["kind"], "parallel");
+  // 20 closed loops, each with its own grid offset and actuator noise: the estimates differ.
+  for (const auto& p : rep["parameters"]) EXPECT_GT(p["empirical_std"].get<double>(), 0.0) << p["name"];
+}

@@ -493,8 +493,14 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
           "from) holds the truth in "
        << fmt(100.0 * rep.joint_coverage95, "%.1f") << " % of the repetitions (Wilson 95 % ["
        << fmt(100.0 * rep.joint_coverage_low, "%.1f") << ", " << fmt(100.0 * rep.joint_coverage_high, "%.1f") << "] %).\n";
-    md << "\nThe Cramer-Rao bound counts torque noise only (exact angles and derivatives); with angle noise and "
-          "filtered derivatives the empirical std may exceed it.\n\n";
+    if (run.options.chain.digital())
+      md << "\nThe Cramer-Rao bound is the linearized measurement chain's (the encoder's quantization as white noise "
+            "of variance r^2/12, the controller's hold and delay, the actuator's noise; docs/identification.md, \"What "
+            "the measurement chain allows\"); it does not count the encoder's unknown grid offset or the samples an "
+            "estimator's filter drops, so the empirical std may exceed it.\n\n";
+    else
+      md << "\nThe Cramer-Rao bound counts torque noise only (exact angles and derivatives); with angle noise and "
+            "filtered derivatives the empirical std may exceed it.\n\n";
   }
 
   if (!plots.made) md << "Figures: not made (" << plots.message << ").\n\n";
