@@ -5,6 +5,7 @@
 #include <string>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 
 #include "flgrip/core/error.hpp"
 #include "flgrip/model/dynamics.hpp"
@@ -206,7 +207,8 @@ ParallelFilterResult parallel_filter(const Dataset& data, const MeasurementChain
 
 PropagatedCovariance propagated_covariance(const ParallelFilterResult& f, const model::Parameters& estimate,
                                            const Unknowns& unknowns, const NoiseModel& weights,
-                                           const Vec2& angle_variance) {
+                                           const Vec2& angle_variance,
+                                           const std::vector<model::RegressorMatrix>* instruments) {
   const int p = unknowns.count();
   const FitData& fit = f.fit;
   const std::size_t n = fit.size();
@@ -237,9 +239,22 @@ PropagatedCovariance propagated_covariance(const ParallelFilterResult& f, const 
       B[2][s].col(i) = w.asDiagonal() * (torque(q, dq, ddq + e) - torque(q, dq, ddq));
     }
   }
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
-  FLGRIP_DEMAND(ldlt.info() == Eigen::Success);
-  const Eigen::MatrixXd A_inv = ldlt.solve(Eigen::MatrixXd::Identity(p, p));
+  Eigen::MatrixXd A_inv;
+  if (instruments == nullptr) {
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
+    FLGRIP_DEMAND(ldlt.info() == Eigen::Success);
+    A_inv = ldlt.solve(Eigen::MatrixXd::Identity(p, p));
+  } else {
+    // IV: d theta = H^-1 sum (W Z_s G)^T dr_s, H = sum (W Z_s G)^T J_s; C below uses W Z_s G.
+    FLGRIP_DEMAND(instruments->size() == n);
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(p, p);
+    for (std::size_t s = 0; s < n; ++s) {
+      Eigen::MatrixXd Jz = w.asDiagonal() * ((*instruments)[s] * G);
+      H += Jz.transpose() * J[s];
+      J[s] = std::move(Jz);
+    }
+    A_inv = H.partialPivLu().inverse();
+  }
 
   // d theta / d noise of each row: g_j (angle), h_j (torque), p x 2 each (column = joint).
   const ParallelWeights& pw = f.weights;

@@ -34,6 +34,7 @@
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/linear_ls.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
+#include "flgrip/model/dynamics.hpp"
 
 namespace flgrip::ident {
 
@@ -124,9 +125,12 @@ struct PropagatedCovariance {
   Eigen::MatrixXd covariance;
   Vec2 torque_noise_std = Vec2::Zero();  ///< estimated std of white torque noise per row [N m]
 };
+/// With `instruments` (one Z_k per fitted sample, ident/instrumental.hpp) the fit is the IV one,
+/// sum (Z_k G)^T W r_k = 0, and the covariance its sandwich.
 PropagatedCovariance propagated_covariance(const ParallelFilterResult& filtered, const model::Parameters& estimate,
                                            const Unknowns& unknowns, const NoiseModel& weights,
-                                           const Vec2& angle_variance);
+                                           const Vec2& angle_variance,
+                                           const std::vector<model::RegressorMatrix>* instruments = nullptr);
 
 /// Replaces nls.covariance by `covariance` and updates the stds, 95 % intervals and correlation.
 void replace_covariance(NlsResult& nls, const Eigen::MatrixXd& covariance);
