@@ -287,6 +287,8 @@ std::vector<Case> catalogue() {
       {"identify_parallel_auto_cutoff_needs_fourier", "identify",
        "[identification]\nfilter = parallel\nfilter_cutoff_hz = 0\n", "", {}, kStudy,
        {"identification.filter_cutoff_hz = 0", "needs trajectory.mode = fourier"}},
+      {"identify_cross_check_needs_parallel", "identify", "[identification]\ncross_check = true\n", "", {}, kStudy + ":2",
+       {"identification.cross_check = true", "needs identification.filter = parallel"}},
       {"identify_outlier_fraction", "identify", "[experiment]\noutlier_fraction = 0.7\n", "", {}, kStudy + ":2",
        {"experiment.outlier_fraction = 0.7"}},
       {"identify_design_needs_fourier", "identify", "[identification]\ndesign = true\n", "", {}, kStudy + ":2",

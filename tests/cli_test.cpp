@@ -1633,3 +1633,36 @@ TEST(FlgripIdentify, ParallelFilterHoldsOnTheRigsChainWhereSavitzkyGolayFails) {
     }
   }
 }
+
+TEST(FlgripIdentify, CrossCheckGivesBothEstimatesAndTheirDifference) {
+  // identification.cross_check on the rig's chain: the IV estimate beside the parallel filter's in
+  // summary.json, estimates.json and report.md; on honest data they agree (no estimators_disagree).
+  const TempDir dir;
+  const fs::path out = dir.path() / "out";
+  const CommandResult r = run_flgrip(
+      "identify " + std::string(FLGRIP_SOURCE_DIR) + "/studies/identification.ini" +
+          " --controller.sample_period 0.001 --controller.delay_samples 1 --controller.encoder_resolution_deg 0.087890625"
+          " --experiment.q1_noise_std_deg 0 --experiment.q2_noise_std_deg 0 --identification.repetitions 0"
+          " --output.plots false --identification.filter parallel --identification.cross_check true --out " +
+          out.string(),
+      dir.path());
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const auto summary = nlohmann::json::parse(read(out / "summary.json"));
+  const auto estimates = nlohmann::json::parse(read(out / "estimates.json"));
+  for (const auto* j : {&summary, &estimates}) {
+    const auto& c = (*j)["cross_check"];
+    ASSERT_TRUE(c["ok"].get<bool>()) << c.dump();
+    EXPECT_FALSE(c["disagree"].get<bool>());
+    double worst = 0.0;
+    for (const char* name : {"m1", "l1", "m2", "l2"}) {
+      const auto& p = c["parameters"][name];
+      EXPECT_DOUBLE_EQ(p["parallel"].get<double>(), estimates["parameters"][name]["value"].get<double>());
+      const double z = (p["iv"].get<double>() - p["parallel"].get<double>()) /
+                       std::hypot(p["parallel_std"].get<double>(), p["iv_std"].get<double>());
+      EXPECT_NEAR(p["z"].get<double>(), z, 1e-12);
+      worst = std::max(worst, std::abs(z));
+    }
+    EXPECT_NEAR(c["max_abs_z"].get<double>(), worst, 1e-12);
+  }
+  EXPECT_NE(read(out / "report.md").find("**Cross-check**"), std::string::npos);
+}

@@ -14,6 +14,7 @@
 #include "flgrip/core/parallel.hpp"
 #include "flgrip/core/statistics.hpp"
 #include "flgrip/ident/experiment.hpp"
+#include "flgrip/ident/findings.hpp"
 #include "flgrip/ident/identify.hpp"
 #include "flgrip/ident/instrumental.hpp"
 #include "flgrip/trajectory/fourier.hpp"
@@ -145,6 +146,31 @@ TEST(IdentInstrumental, ComparisonIsInUnitsOfTheCombinedStd) {
   EXPECT_TRUE(c.disagree);
   b.estimates[0].value = 1.0 + 3.0 * 0.5 - 0.01;
   EXPECT_FALSE(compare_estimators(a, b).disagree);
+}
+
+TEST(IdentInstrumental, DisagreementOrAFailedIvIsFlagged) {
+  // The trust rule: a cross-check that fails (beyond 3 combined std, or no IV estimate) flags.
+  IdentificationResult r;
+  r.ok = true;
+  r.status = IdentificationStatus::ok;
+  r.nls.estimates = {{"m1", 1.0, 0.3, 0, 0}, {"l1", 2.0, 0.1, 0, 0}};
+  r.nls.rank = 2;
+  r.nls.condition_number = 10.0;
+  const auto has = [](const Findings& f) {
+    return std::any_of(f.begin(), f.end(), [](const Finding& x) { return x.check == "estimators_disagree"; });
+  };
+  CrossCheck c;
+  c.iv.ok = true;
+  c.iv.iv.estimates = {{"m1", 1.0 + 1.0, 0.4, 0, 0}, {"l1", 2.0, 0.1, 0, 0}};  // 2 combined std
+  c.comparison = compare_estimators(r.nls, c.iv.iv);
+  EXPECT_FALSE(has(identification_findings(r, nullptr, nullptr, &c)));
+  c.iv.iv.estimates[0].value = 1.0 + 1.6;  // 3.2 combined std
+  c.comparison = compare_estimators(r.nls, c.iv.iv);
+  EXPECT_TRUE(has(identification_findings(r, nullptr, nullptr, &c)));
+  c.iv.ok = false;
+  c.iv.message = "no convergence";
+  EXPECT_TRUE(has(identification_findings(r, nullptr, nullptr, &c)));
+  EXPECT_FALSE(has(identification_findings(r, nullptr, nullptr, nullptr)));
 }
 
 // ---- the rig's chain ------------------------------------------------------------------------

@@ -13,6 +13,7 @@
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/findings.hpp"
 #include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/instrumental.hpp"
 #include "flgrip/ident/measured_log.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/ident/repetition.hpp"
@@ -216,6 +217,14 @@ int write_results(report::OutputDir& out, const SimulationStudy& study, const re
                   ident::parameter_values(*run.truth, run.options.unknowns)[static_cast<Eigen::Index>(i)]);
     std::printf("\n");
   }
+  if (run.cross_check != nullptr) {
+    const ident::CrossCheck& c = *run.cross_check;
+    if (c.iv.ok)
+      std::printf("  cross-check (IDIM-IV): largest |difference| %.2f combined std (%s): %s\n", c.comparison.max_abs_z,
+                  c.comparison.worst.c_str(), c.comparison.disagree ? "the estimators disagree" : "agree");
+    else
+      std::printf("  cross-check (IDIM-IV) failed: %s\n", c.iv.message.c_str());
+  }
   if (run.repetitions != nullptr)
     std::printf("  %d repetitions, %d failed, %.3g s\n", run.repetitions->repetitions, run.repetitions->failures,
                 run.repetitions->time_s);
@@ -287,6 +296,15 @@ int identify_study(SimulationStudy study, const StageContext& context, report::I
   report::IdentificationRun run{study.name, study.file, source, measured, options, result, v.truth, v.crb,
                                 v.repetitions ? &*v.repetitions : nullptr, {}, design ? &*design : nullptr};
   if (log) run.data_import = &*log;
+  // identification.cross_check: the second estimator, IDIM-IV on the same data, simulating the
+  // study's controller and reference (the designed one when designed) with its estimate as the plant.
+  std::optional<ident::CrossCheck> cross_check;
+  if (study.identification.cross_check) {
+    cross_check.emplace();
+    cross_check->iv = ident::identify_iv(measured, options, study.scenario, study.sim, result);
+    if (cross_check->iv.ok) cross_check->comparison = ident::compare_estimators(result.nls, cross_check->iv.iv);
+    run.cross_check = &*cross_check;
+  }
   add_experiment_facts(run, study, limits, experiment.has_value(), designed);
   // A simulated experiment's Fourier excitation, as a rig runs it: at the controller's rate, else
   // at the experiment's sample rate.

@@ -590,6 +590,10 @@ std::vector<Key> flag_keys() {
       flag("identification.continue_when_flagged",
            "flgrip study only: tune with a flagged but usable identification (its flags stay on the report's first "
            "screen) instead of stopping after it", [](S& s) -> bool& { return s.identification.continue_when_flagged; }),
+      flag("identification.cross_check", "also estimate by instrumental variables with instruments from the simulated "
+           "closed loop (IDIM-IV) and flag estimators_disagree when it and the parallel filter differ by more than 3 "
+           "combined std on a parameter (needs identification.filter = parallel)",
+           [](S& s) -> bool& { return s.identification.cross_check; }),
       flag("identification.data_resample", "interpolate the data onto the nominal grid t_0 + k period instead of "
            "refusing time stamps beyond data_jitter", [](S& s) -> bool& { return s.identification.data_resample; }),
       flag("identification.design", "design the Fourier excitation (trajectory.mode = fourier; its base_frequency and "
@@ -837,6 +841,9 @@ void check_data_keys(const Source& src, const S& s) {
   if (!(id.data_jitter < 0.5))
     fail(src, "identification.data_jitter", format_number(id.data_jitter),
          "must be < 0.5 (of a period: each time stamp must be nearest its own place on the grid)");
+  if (id.cross_check && id.options.derivative_filter != ident::DerivativeFilter::parallel)
+    fail(src, "identification.cross_check", "true",
+         "needs identification.filter = parallel (the IV estimator's instruments are parallel-filtered)");
   if (id.data_torque == DataTorque::command && !(ts > 0.0))
     fail(src, "identification.data_torque", "command",
          "needs controller.sample_period > 0 (the held command of a digital controller)");

@@ -83,6 +83,9 @@ struct IdentificationSpec {
   /// flgrip study: tune with a flagged but usable identification (its flags on the first screen)
   /// instead of stopping after it.
   bool continue_when_flagged = false;
+  /// Run the second estimator (IDIM-IV, ident/instrumental.hpp) beside the parallel filter and
+  /// compare them (finding estimators_disagree); needs filter = parallel.
+  bool cross_check = false;
   /// unknowns, filter, nls.loss, nls.loss_scale, start_from_linear (noise and known: from the study)
   ident::IdentificationOptions options;
   ident::ExcitationLimits limits;   ///< of the designed excitation

@@ -45,7 +45,7 @@ Findings experiment_findings(const sim::SimSummary& experiment) {
 }
 
 Findings identification_findings(const IdentificationResult& r, const ExcitationDesign* design,
-                                 const RepetitionSummary* repetitions) {
+                                 const RepetitionSummary* repetitions, const CrossCheck* cross_check) {
   const NlsResult& n = r.nls;
   Findings findings;
   if (!r.ok)
@@ -102,6 +102,23 @@ Findings identification_findings(const IdentificationResult& r, const Excitation
                               ". The reported uncertainty is not trustworthy for this experiment: look for a bias (sampling, "
                               "filter window identification.filter_half_window, unmodelled payload or friction) before "
                               "using the estimates."});
+  }
+  if (cross_check != nullptr && r.ok) {
+    const CrossCheck& c = *cross_check;
+    if (!c.iv.ok)
+      findings.push_back({"estimators_disagree",
+                          "The second estimator (instrumental variables, identification.cross_check) failed (" + c.iv.message +
+                              "), so nothing confirms the parallel filter's estimate. Check the chain ([controller] period, "
+                              "delay, encoder) and the excitation the data were taken with."});
+    else if (c.comparison.disagree)
+      findings.push_back({"estimators_disagree",
+                          "The two estimators disagree beyond their intervals: " + c.comparison.worst +
+                              " differs by " + fmt(c.comparison.max_abs_z, "%.3g") +
+                              " combined standard deviations between the parallel filter and instrumental variables "
+                              "(flagged above " + fmt(kEstimatorDisagreement, "%.0f") +
+                              "). The data do not support one estimate: look for an unmodelled effect (friction, payload), "
+                              "a wrong chain (period, delay, encoder) or a controller or reference other than the one the data "
+                              "were taken with."});
   }
   return findings;
 }

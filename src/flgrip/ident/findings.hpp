@@ -9,6 +9,7 @@
 #include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/instrumental.hpp"
 #include "flgrip/ident/repetition.hpp"
 
 namespace flgrip::ident {
@@ -46,7 +47,10 @@ Findings experiment_findings(const sim::SimSummary& experiment);
 /// poorly_identifiable; excitation_infeasible when `design` (the designed excitation, may be null)
 /// violates its limits; validation_failed when `repetitions` (may be null) has failed repetitions
 /// or a parameter's coverage below kValidationCoverage.
+/// With `cross_check` (may be null; ident/instrumental.hpp): estimators_disagree when the IV
+/// estimate differs from the parallel filter's by more than kEstimatorDisagreement combined std on
+/// a parameter, or when the IV estimator failed (the check could not confirm the estimate).
 Findings identification_findings(const IdentificationResult& result, const ExcitationDesign* design,
-                                 const RepetitionSummary* repetitions);
+                                 const RepetitionSummary* repetitions, const CrossCheck* cross_check = nullptr);
 
 }  // namespace flgrip::ident

@@ -81,4 +81,11 @@ struct EstimatorComparison {
 /// Compares two fits of the same parameters (same parameter order).
 EstimatorComparison compare_estimators(const NlsResult& a, const NlsResult& b);
 
+/// The cross-check of a run: the IV estimator and, when it succeeded, its comparison with the
+/// parallel filter's estimate (a = parallel filter, b = IV).
+struct CrossCheck {
+  InstrumentalResult iv;
+  EstimatorComparison comparison;  ///< empty unless iv.ok
+};
+
 }  // namespace flgrip::ident

@@ -69,8 +69,36 @@ double crb_std_of(const IdentificationRun& run, int i) {
 
 }  // namespace
 
+namespace {
+// "cross_check" of summary.json and estimates.json: both estimates, their difference in combined stds.
+json cross_check_json(const ident::CrossCheck& c) {
+  const ident::InstrumentalResult& iv = c.iv;
+  json j = {{"estimator", "idim-iv"},
+            {"ok", iv.ok},
+            {"message", iv.message},
+            {"iterations", iv.iterations},
+            {"converged", iv.converged},
+            {"rule", "estimators_disagree when |iv - parallel| > 3 sqrt(std_parallel^2 + std_iv^2) on any parameter"},
+            {"disagree", iv.ok && c.comparison.disagree}};
+  if (!iv.ok) return j;
+  const ident::EstimatorComparison& m = c.comparison;
+  json parameters = json::object();
+  for (std::size_t i = 0; i < m.names.size(); ++i) {
+    const auto k = static_cast<Eigen::Index>(i);
+    parameters[m.names[i]] = {{"parallel", number(m.a[k])},   {"parallel_std", number(m.std_a[k])},
+                              {"iv", number(m.b[k])},         {"iv_std", number(m.std_b[k])},
+                              {"difference", number(m.difference[k])}, {"z", number(m.z[k])}};
+  }
+  j["parameters"] = parameters;
+  j["max_abs_z"] = number(m.max_abs_z);
+  j["worst"] = m.worst;
+  j["iv_torque_noise_std"] = {number(iv.torque_noise_std[0]), number(iv.torque_noise_std[1])};
+  return j;
+}
+}  // namespace
+
 Flags identification_flags(const IdentificationRun& run) {
-  return flags_of("identify", ident::identification_findings(run.result, run.design, run.repetitions));
+  return flags_of("identify", ident::identification_findings(run.result, run.design, run.repetitions, run.cross_check));
 }
 
 std::size_t ExcitationSamples::rows() const {
@@ -101,6 +129,7 @@ std::string identification_summary_json(const IdentificationRun& run) {
                   {"identifiable", identifiable(run.result.nls)},
                   {"flags", flags_json(identification_flags(run))},
                   {"estimates", "estimates.json"}};
+  if (run.cross_check != nullptr) j["cross_check"] = cross_check_json(*run.cross_check);
   if (run.data_import != nullptr) {
     const ident::MeasuredLog& m = *run.data_import;
     const ident::MeasurementChain& c = run.options.chain;
@@ -231,6 +260,7 @@ std::string estimates_json(const IdentificationRun& run) {
         {"m2", number(lin.parameters.m2)},
         {"l2", number(lin.parameters.l2)}}},
   };
+  if (run.cross_check != nullptr) j["cross_check"] = cross_check_json(*run.cross_check);
   if (!run.predictions.empty()) {
     json predictions = json::array();
     for (const IdentificationRun::Prediction& p : run.predictions)
@@ -354,6 +384,29 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
     md << " **This experiment identifies some parameters poorly** (condition number " << fmt(n.condition_number, "%.3g")
        << ", rank " << n.rank << " of " << n.estimates.size() << "): see Identifiability.";
   md << "\n\n";
+  if (run.cross_check != nullptr) {
+    const ident::CrossCheck& c = *run.cross_check;
+    md << "**Cross-check** (identification.cross_check): ";
+    if (!c.iv.ok) {
+      md << "the instrumental-variable estimator failed (" << c.iv.message << "); nothing confirms the estimate.\n\n";
+    } else {
+      const ident::EstimatorComparison& m = c.comparison;
+      md << "instrumental variables with instruments from the simulated closed loop (" << c.iv.iterations
+         << " simulations) give ";
+      for (std::size_t i = 0; i < m.names.size(); ++i) {
+        const auto k = static_cast<Eigen::Index>(i);
+        const Display d = display_of(m.names[i]);
+        md << (i ? ", " : "") << m.names[i] << " = " << fmt(m.b[k] * d.scale, "%.5g") << " +- "
+           << fmt(1.96 * m.std_b[k] * d.scale, "%.2g") << " " << d.unit << " (" << fmt(m.z[k], "%+.2f") << ")";
+      }
+      md << "; in brackets the difference from the parallel filter in combined standard deviations, sqrt(std_a^2 + "
+            "std_b^2). Largest |difference|: "
+         << fmt(m.max_abs_z, "%.2f") << " (" << m.worst << "); "
+         << (m.disagree ? "**above 3: the estimators disagree (flag estimators_disagree)**"
+                        : "within 3: the estimators agree")
+         << ". The two share the data, so the rule is conservative.\n\n";
+    }
+  }
 
   md << "| parameter | estimate | std | 95 % interval | truth | (estimate - truth) / std | Cramer-Rao std | unit |\n"
      << "|---|---|---|---|---|---|---|---|\n";

@@ -9,6 +9,7 @@
 #include "flgrip/ident/dataset.hpp"
 #include "flgrip/ident/excitation.hpp"
 #include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/instrumental.hpp"
 #include "flgrip/ident/measured_log.hpp"
 #include "flgrip/ident/repetition.hpp"
 #include "flgrip/model/parameters.hpp"
@@ -59,6 +60,9 @@ struct IdentificationRun {
   /// Measured data: how the log was read (its chain, time stamps, ignored columns and notes; in
   /// summary.json as "data_import" and in the report); null for a simulated experiment.
   const ident::MeasuredLog* data_import = nullptr;
+  /// identification.cross_check: the IV estimator and its comparison with the parallel filter (in
+  /// report.md after the headline, summary.json and estimates.json as "cross_check"); null otherwise.
+  const ident::CrossCheck* cross_check = nullptr;
 };
 
 /// ident::identification_findings of the run (identification_failed, not_identifiable,
