@@ -11,6 +11,7 @@
 //   BM_Identify6000SamplesFiltered    identify() on t, q, tau: filter + linear LS + NLS;
 //   BM_ParallelFilter8000Samples      parallel_filter() alone on the rig's chain (8 s digital);
 //   BM_IdentifyParallel8000Samples    identify() with the parallel filter on the same data;
+//   BM_IdentifyIv8000Samples          identify_iv() (IDIM-IV) on the same data, converged;
 //   BM_Repeat1000*                    repeat_identification, 1000 repetitions on 2 threads, one
 //                                     iteration, real time; the statistics are counters.
 // Run: build/ident_bench   (targets: fit <= 50 ms; 1000 repetitions <= 60 s on 2 cores)
@@ -23,6 +24,7 @@
 #include "flgrip/core/types.hpp"
 #include "flgrip/ident/experiment.hpp"
 #include "flgrip/ident/identify.hpp"
+#include "flgrip/ident/instrumental.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 #include "flgrip/ident/parallel_filter.hpp"
 #include "flgrip/ident/repetition.hpp"
@@ -115,16 +117,21 @@ BENCHMARK(BM_Identify6000SamplesFiltered)->Unit(benchmark::kMillisecond);
 /// The same plant and move under the rig's chain: a 1 kHz digital controller with a one-sample
 /// delay and a 4096-count encoder, 8 s = 8001 samples; the measured angles quantized by the same
 /// encoder, torque noise 2e-5 N m on the held torque.
+sim::Scenario rig_scenario() {
+  sim::Scenario sc;
+  sc.plant = study_plant();
+  sc.controller.model = model::Parameters{};
+  sc.reference = trajectory::TrapezoidTrajectory::from_times(
+      Vec2(deg_to_rad(80), deg_to_rad(-30)), Vec2(deg_to_rad(-40), deg_to_rad(70)), 1.5, 0.5);
+  sc.controller.digital.sample_period = 1e-3;
+  sc.controller.digital.delay_samples = 1;
+  sc.controller.digital.encoder_resolution = 2.0 * kPi / 4096.0;
+  return sc;
+}
+
 const Dataset& rig_dataset() {
   static const Dataset d = [] {
-    sim::Scenario sc;
-    sc.plant = study_plant();
-    sc.controller.model = model::Parameters{};
-    sc.reference = trajectory::TrapezoidTrajectory::from_times(
-        Vec2(deg_to_rad(80), deg_to_rad(-30)), Vec2(deg_to_rad(-40), deg_to_rad(70)), 1.5, 0.5);
-    sc.controller.digital.sample_period = 1e-3;
-    sc.controller.digital.delay_samples = 1;
-    sc.controller.digital.encoder_resolution = 2.0 * kPi / 4096.0;
+    const sim::Scenario sc = rig_scenario();
     sim::SimOptions so;
     so.t_end = 8.0;
     ExperimentOptions sensors;
@@ -177,6 +184,29 @@ void BM_IdentifyParallel8000Samples(benchmark::State& state) {
   state.counters["ok"] = ok;
 }
 BENCHMARK(BM_IdentifyParallel8000Samples)->Unit(benchmark::kMillisecond);
+
+/// identify_iv() on the same 8001 samples, started from identify() with the parallel filter
+/// (not timed): each iteration simulates the 8 s closed loop (DOPRI5, rtol 1e-8) and filters it.
+void BM_IdentifyIv8000Samples(benchmark::State& state) {
+  const Dataset& d = rig_dataset();
+  const IdentificationOptions o = rig_identification();
+  const IdentificationResult first = identify(d, o);
+  const sim::Scenario sc = rig_scenario();
+  sim::SimOptions so;
+  so.t_end = 8.0;
+  bool ok = true;
+  int iterations = 0;
+  for (auto _ : state) {
+    const InstrumentalResult r = identify_iv(d, o, sc, so, first);
+    benchmark::DoNotOptimize(r.iv.estimates.data());
+    ok = ok && r.ok;
+    iterations = r.iterations;
+  }
+  state.counters["samples"] = static_cast<double>(d.size());
+  state.counters["simulations"] = iterations;
+  state.counters["ok"] = ok;
+}
+BENCHMARK(BM_IdentifyIv8000Samples)->Unit(benchmark::kMillisecond);
 
 /// 1000 repetitions on 2 threads; the statistics (worst over the 4 parameters) become counters.
 void repeat_1000(benchmark::State& state, bool filtered) {
