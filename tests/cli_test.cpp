@@ -1015,7 +1015,8 @@ fs::path write_still_csv(const TempDir& dir) {
   std::ostringstream csv;
   csv.precision(17);
   csv << "t,q1,q2,tau1,tau2\n";
-  for (int k = 0; k < 2001; ++k) csv << k * 0.002 << "," << q[0] << "," << q[1] << "," << tau[0] << "," << tau[1] << "\n";
+  // 1 ms: the flagship's controller rate, at which its rig logs.
+  for (int k = 0; k < 4001; ++k) csv << k * 0.001 << "," << q[0] << "," << q[1] << "," << tau[0] << "," << tau[1] << "\n";
   return dir.write("still.csv", csv.str());
 }
 
@@ -1096,8 +1097,11 @@ namespace {
 // stage's summary.json reaches the study's summary.json (the stage named) and its first screen
 // (before the identified parameters), and that the study exits 3. Returns the study's flag ids.
 // A gripper twice as heavy as its experiment's limits allow: the identify stage is flagged
-// (excitation_infeasible, poorly_identifiable) but its estimate is usable.
-const char* const kHeavyGripper = " --controller_model.m1 0.016 --controller_model.m2 0.0104 --plant.m1 0.0166 --plant.m2 0.0098";
+// (excitation_infeasible, poorly_identifiable) but its estimate is usable, from the continuous-time
+// experiment with exact angles (on the rig's chain its fit does not converge: unusable).
+const char* const kHeavyGripper =
+    " --controller_model.m1 0.016 --controller_model.m2 0.0104 --plant.m1 0.0166 --plant.m2 0.0098"
+    " --excitation.sample_period 0 --identification.filter savitzky-golay --identification.cross_check false";
 
 std::vector<std::string> study_flags_carried(const TempDir& dir, const std::string& name, const std::string& extra) {
   const fs::path out = dir.path() / name;
@@ -1608,7 +1612,8 @@ TEST(FlgripIdentify, ParallelFilterHoldsOnTheRigsChainWhereSavitzkyGolayFails) {
     SCOPED_TRACE(filter);
     const fs::path out = dir.path() / filter;
     const CommandResult r = run_flgrip("identify " + std::string(FLGRIP_SOURCE_DIR) + "/studies/identification.ini" +
-                                           rig + " --identification.filter " + filter + " --out " + out.string(),
+                                           rig + " --identification.filter " + filter +
+                                           " --identification.cross_check false --out " + out.string(),
                                        dir.path());
     ASSERT_TRUE(r.code == 0 || r.code == 3) << r.out << r.err;
     const auto j = nlohmann::json::parse(read(out / "estimates.json"));
