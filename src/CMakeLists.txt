@@ -36,6 +36,7 @@ target_sources(flgrip_ident PRIVATE flgrip/ident/cramer_rao.cpp flgrip/ident/cha
 target_sources(flgrip_ident PRIVATE flgrip/ident/findings.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/chain.cpp)
 target_sources(flgrip_ident PRIVATE flgrip/ident/measured_log.cpp)
+target_sources(flgrip_ident PRIVATE flgrip/ident/joint_region.cpp)
 target_link_libraries(flgrip_ident PUBLIC flgrip_sim PRIVATE Ceres::ceres flgrip_optimize)
 
 # Robustness: Monte-Carlo campaigns over parameter mismatch, their statistics and designs.

@@ -17,7 +17,7 @@ foreach(name IN ITEMS model_test trajectory_test control_test sim_test hot_path_
   flgrip_add_test(${name} flgrip_sim)
 endforeach()
 foreach(name IN ITEMS ident_data_test ident_estimator_test ident_experiment_test ident_pipeline_test ident_excitation_test
-                     ident_chain_bound_test ident_parallel_filter_test)
+                     ident_chain_bound_test ident_parallel_filter_test ident_joint_region_test)
   flgrip_add_test(${name} flgrip_ident)
 endforeach()
 # The robot on ceres::Jet, the identification's instantiation.

@@ -16,6 +16,7 @@
 #include "flgrip/core/statistics.hpp"
 #include "flgrip/core/random.hpp"
 #include "flgrip/ident/chain_bound.hpp"
+#include "flgrip/ident/joint_region.hpp"
 #include "flgrip/ident/nonlinear_ls.hpp"
 
 namespace flgrip::ident {
@@ -31,7 +32,7 @@ struct Outcome {
   bool ok = false;
   std::string reason;  // failure key when !ok
   Eigen::VectorXd value, std, lower, upper;
-  Eigen::MatrixXd covariance;
+  JointRegion region;  // the joint 95 % region (joint_region.hpp)
   double residual_std = 0.0;
 };
 
@@ -61,7 +62,9 @@ Outcome run_one(const Measure& measure_repetition, const IdentificationOptions& 
       out.lower[i] = e.lower95;
       out.upper[i] = e.upper95;
     }
-    out.covariance = id.nls.covariance;
+    // The region with the fit's own weights: the parallel filter's are estimated from its residuals.
+    const NoiseModel& weights = o.derivative_filter == DerivativeFilter::parallel ? id.estimated_noise : o.noise;
+    out.region = joint_region(id.fit, id.nls, o.unknowns, weights);
     out.residual_std = id.nls.residual_std;
   } catch (const std::exception& e) {
     out.ok = false;
@@ -73,14 +76,10 @@ Outcome run_one(const Measure& measure_repetition, const IdentificationOptions& 
   return out;
 }
 
-/// True when theta lies in the 95 % ellipsoid {x : (x - value)^T covariance^-1 (x - value) <=
-/// chi2_p(0.95)}; false when the covariance is not positive definite.
-bool in_joint_region(const Outcome& o, const Eigen::VectorXd& theta, double chi2) {
-  if (o.covariance.rows() != theta.size() || !o.covariance.allFinite()) return false;
-  const Eigen::LLT<Eigen::MatrixXd> llt(o.covariance);
-  if (llt.info() != Eigen::Success) return false;
-  const Eigen::VectorXd d = o.value - theta;
-  return d.dot(llt.solve(d)) <= chi2;
+/// True when theta lies in the repetition's joint 95 % region (JointRegion: the covariance's
+/// ellipsoid in the coordinates in which the model is linear); false when it holds nothing.
+bool in_joint_region(const Outcome& o, const model::Parameters& theta, double chi2) {
+  return o.region.distance2(theta) <= chi2;
 }
 
 /// Runs the repetitions and reduces them in index order (independent of which thread ran what).
@@ -119,7 +118,7 @@ RepetitionSummary run_repetitions(const Measure& measure_repetition, const model
     for (Eigen::Index i = 0; i < p; ++i) {
       covered[i] += (o.lower[i] <= theta[i] && theta[i] <= o.upper[i]) ? 1 : 0;
     }
-    jointly_covered += in_joint_region(o, theta, chi2) ? 1 : 0;
+    jointly_covered += in_joint_region(o, true_parameters, chi2) ? 1 : 0;
     sum_residual_std += o.residual_std;
   }
   const int ok = static_cast<int>(summary.estimates.size());
