@@ -66,8 +66,9 @@ struct RepetitionSummary {
   /// Cramer-Rao bound (p x p, SI) on the noise-free truth at the true parameters.
   Eigen::MatrixXd crb;
   double mean_residual_std = 0.0;  ///< mean NLS residual std in units of tau_std (~1 if honest)
-  /// Fraction of the repetitions whose joint 95 % region, (x - theta_hat)^T Cov^-1 (x - theta_hat)
-  /// <= chi2_p(0.95) with their reported covariance, holds the truth; with its Wilson interval.
+  /// Fraction of the repetitions whose joint 95 % region (joint_region.hpp: d^T Cov^-1 d <=
+  /// chi2_p(0.95) with their reported covariance, d = G (pi(x) - pi(theta_hat)) the distance in the
+  /// coordinates in which the model is linear) holds the truth; with its Wilson interval.
   double joint_coverage95 = std::numeric_limits<double>::quiet_NaN(), joint_coverage_low = joint_coverage95,
          joint_coverage_high = joint_coverage95;
   double time_s = 0.0;             ///< wall time of the whole call [s]

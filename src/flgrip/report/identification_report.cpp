@@ -489,8 +489,8 @@ std::string identification_markdown(const IdentificationRun& run, const PlotSet&
          << fmt(100.0 * p.coverage95, "%.1f") << " % [" << fmt(100.0 * p.coverage_low, "%.1f") << ", "
          << fmt(100.0 * p.coverage_high, "%.1f") << "] |\n";
     }
-    md << "\nThe joint 95 % region (the ellipsoid of the reported covariance that tuning and the Monte-Carlo draw "
-          "from) holds the truth in "
+    md << "\nThe joint 95 % region (the ellipsoid of the reported covariance in the model's linear, lumped "
+          "coordinates) holds the truth in "
        << fmt(100.0 * rep.joint_coverage95, "%.1f") << " % of the repetitions (Wilson 95 % ["
        << fmt(100.0 * rep.joint_coverage_low, "%.1f") << ", " << fmt(100.0 * rep.joint_coverage_high, "%.1f") << "] %).\n";
     md << "\nThe Cramer-Rao bound counts torque noise only (exact angles and derivatives); with angle noise and "
