@@ -150,8 +150,8 @@ TEST(IdentJointRegion, DistanceToTheTruthIsTheLinearModelsChiSquareWhereTheTheta
   const double rms_region = std::sqrt(sum_region / R), rms_theta = std::sqrt(sum_theta / R);
   std::printf("[ joint region ] rms difference to the score statistic: region %.4f, theta ellipsoid %.4f\n",
               rms_region, rms_theta);
-  EXPECT_LT(rms_region, 0.05);  // measured 0.006 (chi2_4's own std: 2.8)
-  EXPECT_GT(rms_theta, 0.3);    // measured 1.1: the curvature the region removes is present
+  EXPECT_LT(rms_region, 0.05);  // measured 0.013 (chi2_4 itself: std 2.8)
+  EXPECT_GT(rms_theta, 0.3);    // measured 1.3: the curvature the region removes is present
 }
 
 }  // namespace
