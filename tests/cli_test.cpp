@@ -374,8 +374,8 @@ TEST(FlgripIdentify, SimulatedExperimentGivesEstimatesWithinTheirIntervalsAndAll
   const fs::path file = dir.write("id.ini", kIdentifyStudy);
   const fs::path out = dir.path() / "out";
   const CommandResult r = run_flgrip("identify " + file.string() + " --out " + out.string(), dir.path());
-  // The joint 95 % region of the reported covariance under-covers on this experiment (26 of 30
-  // here; 92.4 % of 1000 on studies/identification.ini, issue 12): that flag, and only it, may be up.
+  // 30 repetitions may leave the joint 95 % region's Wilson upper end below 95 % by chance
+  // (docs/identification.md): that flag, and only it, may be up.
   if (r.code != 0) {
     ASSERT_EQ(r.code, 3) << r.out << r.err;
     const auto flags = nlohmann::json::parse(read(out / "summary.json"))["flags"];
