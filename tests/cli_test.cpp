@@ -852,6 +852,8 @@ TEST(FlgripStudy, PipelineRunsEndToEndAndItsStagesRepeatAlone) {
       std::string(smoke ? " --identification.design_evaluations 20 --tuning.max_evaluations 6 --tuning.verification_samples 20"
                         : " --identification.design_evaluations 60 --tuning.max_evaluations 15 --tuning.verification_samples 60") +
       " --identification.repetitions 0 --tuning.ensemble_samples 8 --tuning.backoff_rounds 1"
+      // The reduced design leaves m1 near the poorly-identified line (5 %): go on regardless.
+      " --identification.continue_when_flagged true"
       " --robustness.samples " + std::to_string(samples) +
       " --robustness.envelope_samples 0 --robustness.sweeps false --output.plots false";
   const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " +
@@ -1107,6 +1109,7 @@ std::vector<std::string> study_flags_carried(const TempDir& dir, const std::stri
   const fs::path out = dir.path() / name;
   const std::string args =
       " --identification.repetitions 0 --identification.design_evaluations 60 --tuning.max_evaluations 15"
+      " --identification.continue_when_flagged true"
       " --tuning.ensemble_samples 8 --tuning.verification_samples 60 --tuning.backoff_rounds 1"
       " --robustness.samples 64 --robustness.envelope_samples 0 --robustness.sweeps false --output.plots false" + extra;
   const CommandResult r = run_flgrip("study " + std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini --out " +
@@ -1143,7 +1146,7 @@ std::vector<std::string> study_flags_carried(const TempDir& dir, const std::stri
 TEST(FlgripFlags, StudyCarriesTheIdentifyStagesFlagsToItsSummaryAndFirstScreen) {
   const TempDir dir;
   const std::vector<std::string> ids = study_flags_carried(
-      dir, "heavy", kHeavyGripper + std::string(" --identification.continue_when_flagged true"));
+      dir, "heavy", kHeavyGripper);
   EXPECT_TRUE(has(ids, "identify/excitation_infeasible"));
   EXPECT_TRUE(has(ids, "identify/poorly_identifiable"));
 }

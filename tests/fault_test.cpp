@@ -632,6 +632,8 @@ namespace {
 std::vector<std::string> small_study(const fs::path& out, const std::vector<std::string>& more = {}) {
   std::vector<std::string> args = {"study", std::string(FLGRIP_SOURCE_DIR) + "/studies/gripper.ini", "--out", out.string(),
                                    "--identification.repetitions", "0", "--identification.design_evaluations", "60",
+                                   // the reduced design may flag the identification (m1 near 5 %): go on
+                                   "--identification.continue_when_flagged", "true",
                                    "--tuning.max_evaluations", "15", "--tuning.ensemble_samples", "8",
                                    "--tuning.verification_samples", "60", "--tuning.backoff_rounds", "1",
                                    "--robustness.samples", "520", "--robustness.envelope_samples", "0",
