@@ -1695,3 +1695,22 @@ TEST(FlgripIdentify, CrossCheckGivesBothEstimatesAndTheirDifference) {
   }
   EXPECT_NE(read(out / "report.md").find("**Cross-check**"), std::string::npos);
 }
+
+// A study file whose name holds newlines and INI text: the comment line of resolved.ini that names
+// it escapes them (\x0a), so no key is injected and resolved.ini repeats the run.
+TEST(FlgripSimulate, AFileNameWithNewlinesInjectsNothingIntoResolvedIni) {
+  const TempDir dir;
+  const fs::path file = dir.write("evil\n[plant]\nm1 = 5.ini", "[sim]\nt_end = 1\n[output]\nplots = false\n");
+  const fs::path out = dir.path() / "out", again = dir.path() / "again";
+  ASSERT_EQ(run_flgrip("simulate '" + file.string() + "' --out " + out.string(), dir.path()).code, 0);
+  const std::string ini = read(out / "resolved.ini");
+  std::istringstream lines(ini);
+  std::string first, second;
+  std::getline(lines, first);
+  std::getline(lines, second);
+  EXPECT_NE(first.find("evil\\x0a[plant]\\x0am1 = 5.ini"), std::string::npos) << first;
+  EXPECT_EQ(second.rfind("# Every key", 0), 0u) << second;
+  EXPECT_EQ(ini.find("\nm1 = 5\n"), std::string::npos);
+  ASSERT_EQ(run_flgrip("simulate " + (out / "resolved.ini").string() + " --out " + again.string(), dir.path()).code, 0);
+  EXPECT_EQ(read(again / "trajectory.csv"), read(out / "trajectory.csv"));
+}

@@ -1213,10 +1213,29 @@ SimulationStudy stage_study(const SimulationStudy& pipeline, StudyKind kind) {
   return s;
 }
 
+namespace {
+// `text` for one comment line of an INI file: control characters (a newline in a file name would
+// end the comment and start a key) written as \xNN.
+std::string comment_text(std::string_view text) {
+  std::string out;
+  for (const char c : text) {
+    const auto u = static_cast<unsigned char>(c);
+    if (u < 0x20 || u == 0x7f) {
+      char escaped[5];
+      std::snprintf(escaped, sizeof escaped, "\\x%02x", u);
+      out += escaped;
+    } else {
+      out += c;
+    }
+  }
+  return out;
+}
+}  // namespace
+
 std::string resolved_ini(const SimulationStudy& s) {
   const char* command = command_name(s.kind);
   std::ostringstream out;
-  out << "# Resolved configuration of study '" << s.name << "' (from " << s.file << ").\n"
+  out << "# Resolved configuration of study '" << s.name << "' (from " << comment_text(s.file) << ").\n"
       << "# Every key has its effective value; `flgrip " << command << " resolved.ini` repeats the run.\n";
   for (const std::string& section : sections_of(s.kind)) {
     out << "\n[" << section << "]\n";
@@ -1257,7 +1276,7 @@ std::string excitation_ini(const SimulationStudy& study, const trajectory::Fouri
   s.trajectory.b = excitation.b();
   s.identification.design = false;
   std::ostringstream out;
-  out << "# The Fourier excitation of identify study '" << s.name << "' (from " << s.file << "):\n"
+  out << "# The Fourier excitation of identify study '" << s.name << "' (from " << comment_text(s.file) << ").\n"
       << "# `[study] include = excitation.ini` (or this section pasted) makes a study's reference repeat it.\n"
       << "\n[trajectory]\n";
   for (const Key& k : keys()) {
