@@ -63,27 +63,20 @@ NoiseModel estimate_noise(const FitData& fit, const IdentificationOptions& optio
 /// Sensitivity S (p x 2) of the fitted physical parameters to a constant error delta_j of joint j's
 /// angle (an encoder's unknown grid offset) at the estimate: the Gauss-Newton step
 /// S = -(A^T A)^-1 A^T dr/d delta, A = W Y G the weighted residuals' Jacobian (G = d pi / d theta),
-/// dr/d delta_j = W (dY / dq_j) pi by central differences.
+/// dr/d delta_j = W (dY / dq_j) pi (torque_angle_jacobian).
 Eigen::MatrixXd offset_sensitivity(const FitData& fit, const model::Parameters& estimate, const Unknowns& unknowns,
                                    const NoiseModel& noise) {
   const Eigen::MatrixXd G = lumped_jacobian(estimate, unknowns);
   const model::LumpedVector pi = model::lumped_parameters(estimate);
   const auto p = G.cols();
-  const double g = estimate.g, v = estimate.coulomb_velocity, h = 1e-6;
+  const double g = estimate.g, v = estimate.coulomb_velocity;
   Eigen::MatrixXd AtA = Eigen::MatrixXd::Zero(p, p), Atd = Eigen::MatrixXd::Zero(p, 2);
   const Eigen::Vector2d w = noise.tau_std.cwiseInverse();
   for (std::size_t k = 0; k < fit.size(); ++k) {
     const model::RegressorMatrix Y = model::regressor(g, v, fit.q[k], fit.dq[k], fit.ddq[k]);
     const Eigen::MatrixXd A = w.asDiagonal() * (Y * G);
     AtA.noalias() += A.transpose() * A;
-    for (int j = 0; j < 2; ++j) {
-      Vec2 up = fit.q[k], down = fit.q[k];
-      up[j] += h;
-      down[j] -= h;
-      const Vec2 dr = w.asDiagonal() * ((model::regressor(g, v, up, fit.dq[k], fit.ddq[k]) -
-                                         model::regressor(g, v, down, fit.dq[k], fit.ddq[k])) * pi / (2.0 * h));
-      Atd.col(j).noalias() += A.transpose() * dr;
-    }
+    Atd.noalias() += A.transpose() * (w.asDiagonal() * torque_angle_jacobian(g, v, fit.q[k], fit.dq[k], fit.ddq[k], pi));
   }
   return -AtA.ldlt().solve(Atd);
 }

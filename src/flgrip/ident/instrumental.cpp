@@ -165,18 +165,10 @@ InstrumentalResult identify_iv(const Dataset& data, const IdentificationOptions&
     const Eigen::MatrixXd G = lumped_jacobian(estimate, unknowns);
     const model::LumpedVector pi = model::lumped_parameters(estimate);
     Eigen::MatrixXd Atd = Eigen::MatrixXd::Zero(p, 2), H = Eigen::MatrixXd::Zero(p, p);
-    constexpr double h = 1e-6;
     for (std::size_t k = 0; k < n; ++k) {
       const Eigen::MatrixXd A = w.asDiagonal() * (Z[k] * G);
       H.noalias() += A.transpose() * (w.asDiagonal() * (Phi[k] * G));
-      for (int j = 0; j < 2; ++j) {
-        Vec2 up = fit.q[k], down = fit.q[k];
-        up[j] += h;
-        down[j] -= h;
-        const Vec2 dr = w.asDiagonal() * ((model::regressor(g, v, up, fit.dq[k], fit.ddq[k]) -
-                                           model::regressor(g, v, down, fit.dq[k], fit.ddq[k])) * pi / (2.0 * h));
-        Atd.col(j).noalias() += A.transpose() * dr;
-      }
+      Atd.noalias() += A.transpose() * (w.asDiagonal() * torque_angle_jacobian(g, v, fit.q[k], fit.dq[k], fit.ddq[k], pi));
     }
     const Eigen::MatrixXd S = -H.partialPivLu().solve(Atd);
     result.encoder_offset_covariance = (r * r / 12.0) * S * S.transpose();

@@ -216,4 +216,18 @@ LinearLsResult linear_least_squares(const FitData& data, double g, double coulom
   return linear_least_squares(data, known, unknowns, noise);
 }
 
+Mat2 torque_angle_jacobian(double g, double coulomb_velocity, const Vec2& q, const Vec2& dq, const Vec2& ddq,
+                           const model::LumpedVector& pi) {
+  constexpr double h = 1e-6;
+  Mat2 J;
+  for (int j = 0; j < 2; ++j) {
+    Vec2 up = q, down = q;
+    up[j] += h;
+    down[j] -= h;
+    J.col(j) = (model::regressor(g, coulomb_velocity, up, dq, ddq) - model::regressor(g, coulomb_velocity, down, dq, ddq)) *
+               pi / (2.0 * h);
+  }
+  return J;
+}
+
 }  // namespace flgrip::ident

@@ -95,6 +95,12 @@ struct LinearLsResult {
   double consistency_residual = 0.0;  ///< see LumpedInversion
 };
 
+/// d(Y(q, dq, ddq) pi) / dq [N m/rad], 2 x 2, column j the change of the torques Y pi explains per
+/// radian of a constant error in joint j's angle (dq, ddq held), by central differences (step
+/// 1e-6 rad). What an encoder's unknown grid offset does to an inverse-dynamics fit.
+Mat2 torque_angle_jacobian(double g, double coulomb_velocity, const Vec2& q, const Vec2& dq, const Vec2& ddq,
+                           const model::LumpedVector& pi);
+
 /// Weighted linear least squares of tau = Y pi over the fitted columns (p1..p5, plus the four
 /// friction columns when unknowns.friction; known friction from `known` is subtracted from tau),
 /// by Householder QR of the column-equilibrated [W | b] and an SVD of R; then the closed-form map
